@@ -1,0 +1,335 @@
+"""Benchmark replay buffers: add, sample, update and sample+update per call.
+
+Compares the prioritized buffer's sum tree ("tree") and cumsum+searchsorted
+("cumsum") variants with uniform replay and with Flashbax's prioritised flat
+buffer, on Ant-sized transitions (obs 27, action 8, reward, next_obs 27,
+terminated; float32), for several capacities and batch sizes.
+
+Each operation runs ITERS times inside one jitted ``lax.fori_loop`` with the
+state donated, so dispatch is excluded; the first call compiles and warms up,
+the best of REPS later calls is reported, in microseconds per operation. In the
+sample-only loop the state passes through ``lax.optimization_barrier`` each
+iteration so XLA cannot hoist work on the unchanged state out of the loop (e.g.
+the cumsum of the leaves), which a real training loop would not allow either;
+the other loops change the state anyway and go without it.
+
+Buffers start full (random transitions; our prioritized ones also get random
+priorities). ``add`` writes ``batch`` transitions per call; ``update`` writes
+``batch`` random priorities (random indices, so duplicates occur);
+``sample+update`` samples then updates the sampled indices, as a learner does.
+
+Flashbax (imported lazily; install it yourself, it is not a project
+dependency) stores time steps and samples (first, second) pairs, so it is given
+the natural time-step item (obs, action, reward, terminated) and builds
+next_obs from the pair; it returns probabilities, not IS weights.
+
+    python experiments/bench_replay.py                # full run (GPU: a few minutes)
+    python experiments/bench_replay.py --quick        # tiny CPU smoke test
+    python experiments/bench_replay.py --out experiments/results/replay_h100.md
+"""
+
+from __future__ import annotations
+
+import argparse
+import datetime
+import shlex
+import subprocess
+import sys
+import time
+import traceback
+from typing import Callable
+
+import jax
+import jax.numpy as jnp
+
+try:
+    from pddpg_jax import replay
+except ImportError:
+    # The package __init__ pulls in the trainer (Brax, MJX); the buffer needs only
+    # JAX, so on a bare GPU box import its modules without running the __init__.
+    import pathlib
+    import types
+
+    _package = types.ModuleType("pddpg_jax")
+    _package.__path__ = [str(pathlib.Path(__file__).resolve().parents[1] / "pddpg_jax")]
+    sys.modules["pddpg_jax"] = _package
+    from pddpg_jax import replay
+
+OBS, ACT = 27, 8
+ALPHA, BETA, EPS = 0.6, 0.4, 1e-6
+OPS = ("add", "sample", "update", "sample+update")
+
+
+def ant_transitions(key: jax.Array, count: int) -> dict:
+    k_obs, k_act, k_rew, k_next = jax.random.split(key, 4)
+    return {
+        "obs": jax.random.normal(k_obs, (count, OBS)),
+        "action": jax.random.uniform(k_act, (count, ACT), minval=-1, maxval=1),
+        "reward": jax.random.normal(k_rew, (count,)),
+        "next_obs": jax.random.normal(k_next, (count, OBS)),
+        "terminated": jnp.zeros((count,), jnp.float32),
+    }
+
+
+def checksum(tree) -> jax.Array:
+    # Consumes every sampled array so XLA cannot drop the gathers.
+    return sum(jnp.sum(x).astype(jnp.float32) for x in jax.tree.leaves(tree))
+
+
+def time_loop(step: Callable, state, inputs, iters: int, reps: int, barrier: bool):
+    """Microseconds per ``step(state, i, inputs) -> (state, scalar)``; returns (us, state)."""
+
+    def loop(state, inputs):
+        def body(i, carry):
+            state, acc = carry
+            if barrier:  # the step leaves the state unchanged: stop XLA hoisting it
+                state = jax.lax.optimization_barrier(state)
+            state, out = step(state, i, inputs)
+            return state, acc + out
+
+        return jax.lax.fori_loop(0, iters, body, (state, jnp.zeros((), jnp.float32)))
+
+    run = jax.jit(loop, donate_argnums=0)
+    state, acc = run(state, inputs)  # compile + warm up
+    jax.block_until_ready(acc)
+    best = float("inf")
+    for _ in range(reps):
+        start = time.perf_counter()
+        state, acc = run(state, inputs)
+        jax.block_until_ready(acc)
+        best = min(best, time.perf_counter() - start)
+    return best / iters * 1e6, state
+
+
+# ----------------------------------------------------------------------------
+# Our buffers (tree, cumsum, uniform) share one interface.
+
+
+def bench_ours(buf: replay.ReplayBuffer, capacity: int, batches, iters: int, reps: int):
+    key = jax.random.key(0)
+
+    @jax.jit
+    def filled():
+        state = buf.init(jax.tree.map(lambda x: x[0], ant_transitions(key, 1)))
+        state = buf.add(state, ant_transitions(key, capacity))
+        td = jax.random.normal(jax.random.fold_in(key, 1), (capacity,))
+        return buf.update(state, jnp.arange(capacity), td)
+
+    state = filled()
+    results = {}
+    for batch in batches:
+        k_idx, k_td, k_add = jax.random.split(jax.random.fold_in(key, batch), 3)
+        inputs = {
+            "new": ant_transitions(k_add, batch),
+            "indices": jax.random.randint(k_idx, (iters, batch), 0, capacity),
+            "td": jax.random.normal(k_td, (iters, batch)),
+        }
+
+        def add(state, i, inp):
+            return buf.add(state, inp["new"]), jnp.float32(0)
+
+        def sample(state, i, inp):
+            data, idx, w = buf.sample(state, jax.random.fold_in(key, i), batch, BETA)
+            return state, checksum((data, idx, w))
+
+        def update(state, i, inp):
+            return buf.update(state, inp["indices"][i], inp["td"][i]), jnp.float32(0)
+
+        def sample_update(state, i, inp):
+            data, idx, w = buf.sample(state, jax.random.fold_in(key, i), batch, BETA)
+            return buf.update(state, idx, inp["td"][i]), checksum((data, w))
+
+        row = {}
+        for name, step in zip(OPS, (add, sample, update, sample_update)):
+            row[name], state = time_loop(step, state, inputs, iters, reps, name == "sample")
+        results[batch] = row
+    return results
+
+
+# ----------------------------------------------------------------------------
+# Flashbax, for reference.
+
+
+def bench_flashbax(capacity: int, batches, iters: int, reps: int):
+    import flashbax  # lazily: optional, not a project dependency
+
+    backend = jax.default_backend()
+    device = backend if backend in ("cpu", "gpu", "tpu") else "cpu"
+    key = jax.random.key(0)
+    results = {}
+    for batch in batches:
+        try:
+            buf = flashbax.make_prioritised_flat_buffer(
+                max_length=capacity,
+                min_length=batch,
+                sample_batch_size=batch,
+                add_batch_size=batch,
+                priority_exponent=ALPHA,
+                device=device,
+            )
+
+            def timestep(k, count):
+                item = ant_transitions(k, count)
+                del item["next_obs"]  # a flat buffer pairs consecutive steps
+                return item
+
+            @jax.jit
+            def filled():
+                state = buf.init(jax.tree.map(lambda x: x[0], timestep(key, 1)))
+                new = timestep(key, batch)
+                return jax.lax.fori_loop(
+                    0, capacity // batch, lambda _, s: buf.add(s, new), state
+                )
+
+            state = filled()
+            k_idx, k_td, k_add = jax.random.split(jax.random.fold_in(key, batch), 3)
+            inputs = {
+                "new": timestep(k_add, batch),
+                "indices": jax.random.randint(k_idx, (iters, batch), 0, capacity),
+                "td": jax.random.normal(k_td, (iters, batch)),
+            }
+
+            def add(state, i, inp):
+                return buf.add(state, inp["new"]), jnp.float32(0)
+
+            def sample(state, i, inp):
+                out = buf.sample(state, jax.random.fold_in(key, i))
+                return state, checksum((out.experience, out.indices, out.probabilities))
+
+            def update(state, i, inp):
+                priorities = jnp.abs(inp["td"][i]) + EPS
+                return buf.set_priorities(state, inp["indices"][i], priorities), jnp.float32(0)
+
+            def sample_update(state, i, inp):
+                out = buf.sample(state, jax.random.fold_in(key, i))
+                priorities = jnp.abs(inp["td"][i]) + EPS
+                state = buf.set_priorities(state, out.indices, priorities)
+                return state, checksum((out.experience, out.probabilities))
+
+            row = {}
+            for name, step in zip(OPS, (add, sample, update, sample_update)):
+                row[name], state = time_loop(step, state, inputs, iters, reps, name == "sample")
+            results[batch] = row
+            del state
+        except Exception as error:  # noqa: BLE001 - report and go on
+            results[batch] = {"error": f"{type(error).__name__}: {error}".splitlines()[0][:200]}
+    return results
+
+
+# ----------------------------------------------------------------------------
+# Report.
+
+
+def git_commit() -> str:
+    try:
+        out = subprocess.run(
+            ["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True, timeout=10
+        )
+        return out.stdout.strip() or "unknown"
+    except Exception:  # noqa: BLE001
+        return "unknown"
+
+
+def header(args) -> str:
+    device = jax.devices()[0]
+    return "\n".join(
+        [
+            "# Replay buffer benchmark",
+            "",
+            f"- date: {datetime.datetime.now(datetime.timezone.utc):%Y-%m-%d %H:%M UTC}",
+            f"- jax {jax.__version__}, backend {jax.default_backend()}, "
+            f"device {device.device_kind} (x{jax.device_count()})",
+            f"- git commit: {git_commit()}",
+            f"- command: {' '.join(shlex.quote(a) for a in sys.argv)}",
+            f"- {args.iters} iterations per jitted fori_loop, best of {args.reps}; "
+            f"alpha={ALPHA}, beta={BETA}; Ant transition = 64 float32",
+            "- times in microseconds per call; `fbx/this` and `this/uniform` compare "
+            "sample+update",
+            "",
+        ]
+    )
+
+
+def fmt(value: float) -> str:
+    return f"{value:.1f}" if value < 1000 else f"{value:.0f}"
+
+
+def table(results: dict, capacities, batches, impls) -> str:
+    cols = ["capacity", "batch", "impl", *[f"{op} us" for op in OPS], "fbx/this", "this/uniform"]
+    lines = ["| " + " | ".join(cols) + " |", "|" + "---|" * len(cols)]
+    for capacity in capacities:
+        for batch in batches:
+            row_of = {impl: results.get((capacity, batch, impl), {}) for impl in impls}
+            uniform = row_of.get("uniform", {}).get("sample+update")
+            fbx = row_of.get("flashbax", {}).get("sample+update")
+            for impl in impls:
+                row = row_of[impl]
+                cells = [f"2^{capacity.bit_length() - 1}", str(batch), impl]
+                if "error" in row:
+                    cells += [f"error: {row['error']}"] + [""] * (len(cols) - 4)
+                elif not row:
+                    cells += ["not run"] + [""] * (len(cols) - 4)
+                else:
+                    cells += [fmt(row[op]) for op in OPS]
+                    ours = impl in ("tree", "cumsum")
+                    su = row["sample+update"]
+                    cells.append(f"{fbx / su:.2f}" if ours and fbx else "")
+                    cells.append(f"{su / uniform:.2f}" if ours and uniform else "")
+                lines.append("| " + " | ".join(cells) + " |")
+    return "\n".join(lines) + "\n"
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--quick", action="store_true", help="tiny sizes, for a CPU smoke test")
+    parser.add_argument("--out", help="also write the markdown report to this path")
+    parser.add_argument("--capacities", type=int, nargs="+", default=[2**17, 2**20, 2**22])
+    parser.add_argument("--batches", type=int, nargs="+", default=[256, 4096])
+    parser.add_argument("--impls", nargs="+", default=["tree", "cumsum", "uniform", "flashbax"])
+    parser.add_argument("--iters", type=int, default=100)
+    parser.add_argument("--reps", type=int, default=2)
+    args = parser.parse_args()
+    if args.quick:
+        args.capacities, args.batches, args.iters, args.reps = [2**10], [64], 10, 1
+
+    results = {}
+    start = time.perf_counter()
+    for capacity in args.capacities:
+        batches = [b for b in args.batches if b <= capacity]
+        for impl in args.impls:
+            t0 = time.perf_counter()
+            try:
+                if impl == "flashbax":
+                    per_batch = bench_flashbax(capacity, batches, args.iters, args.reps)
+                elif impl == "uniform":
+                    per_batch = bench_ours(replay.uniform(capacity), capacity, batches, args.iters, args.reps)
+                else:
+                    buf = replay.prioritized(capacity, alpha=ALPHA, eps=EPS, method=impl)
+                    per_batch = bench_ours(buf, capacity, batches, args.iters, args.reps)
+            except Exception as error:  # noqa: BLE001 - keep the other rows
+                traceback.print_exc()
+                message = f"{type(error).__name__}: {error}".splitlines()[0][:200]
+                per_batch = {b: {"error": message} for b in batches}
+            for batch, row in per_batch.items():
+                results[(capacity, batch, impl)] = row
+            print(
+                f"[{time.perf_counter() - start:6.1f}s] capacity 2^{capacity.bit_length() - 1} "
+                f"{impl}: {time.perf_counter() - t0:.1f}s",
+                file=sys.stderr,
+                flush=True,
+            )
+
+    report = header(args) + table(results, args.capacities, args.batches, args.impls)
+    print(report)
+    if args.out:
+        with open(args.out, "w") as f:
+            f.write(report)
+
+
+SCRATCH = 'import time, jax, jax.numpy as jnp\nfrom pddpg_jax import sum_tree\nITERS = 100\ndef set_combined(nodes_arr, positions, values):\n    P = (nodes_arr.shape[0]) // 3; depth = P.bit_length() - 1\n    n = positions + P\n    a = nodes_arr.at[n].set(values)\n    for level in range(depth):\n        n = n // 2\n        l, r = 2 * n, 2 * n + 1\n        ls, rs = a[l], a[r]\n        if level == 0:\n            lm, rm = jnp.where(ls > 0, ls, jnp.inf), jnp.where(rs > 0, rs, jnp.inf)\n        else:\n            lm, rm = a[2 * P + l], a[2 * P + r]\n        a = a.at[jnp.concatenate([n, 2 * P + n])].set(jnp.concatenate([ls + rs, jnp.minimum(lm, rm)]))\n    return a\ndef timeit(f, state, xs, barrier=False):\n    def loop(state, xs):\n        def body(i, c):\n            state, acc = c\n            if barrier: state = jax.lax.optimization_barrier(state)\n            x = jax.tree.map(lambda a: a[i], xs)\n            state, out = f(state, x)\n            return state, acc + out\n        return jax.lax.fori_loop(0, ITERS, body, (state, jnp.zeros((), jnp.float32)))\n    j = jax.jit(loop, donate_argnums=0)\n    t = time.perf_counter(); state, acc = j(state, xs); jax.block_until_ready(acc); ct = time.perf_counter() - t\n    best = 1e9\n    for _ in range(3):\n        t = time.perf_counter(); state, acc = j(state, xs); jax.block_until_ready(acc); best = min(best, time.perf_counter() - t)\n    return best / ITERS * 1e6, ct\ncaps = [2**10] if jax.default_backend() == "cpu" else [2**17, 2**22]\nfor cap in caps:\n  for B in [256, 4096]:\n    k = jax.random.key(0)\n    pos = jax.random.randint(k, (ITERS, B), 0, cap); vals = jax.random.uniform(k, (ITERS, B)) + 0.1\n    tg = jax.random.uniform(jax.random.key(1), (ITERS, B))\n    P = sum_tree.num_leaves(cap)\n    mk = lambda: sum_tree.set_leaves(sum_tree.init(cap), jnp.arange(cap), jax.random.uniform(k, (cap,)) + 0.1)\n    mkc = lambda: set_combined(jnp.concatenate([jnp.zeros(2 * P), jnp.full(P, jnp.inf)]), jnp.arange(cap), jax.random.uniform(k, (cap,)) + 0.1)\n    res = {}\n    res["set_current"] = timeit(lambda s, x: (sum_tree.set_leaves(s, x[0], x[1]), jnp.float32(0)), mk(), (pos, vals))\n    res["set_combined"] = timeit(lambda s, x: (set_combined(s, x[0], x[1]), jnp.float32(0)), mkc(), (pos, vals))\n    def su_cur(s, x):\n        i = sum_tree.find(s, x[0] * sum_tree.total(s))\n        return sum_tree.set_leaves(s, i, x[1]), s.mins[1]\n    def su_comb(a, x):\n        i = sum_tree.find(sum_tree.SumMinTree(a[:2 * P], a[2 * P:]), x[0] * a[1])\n        return set_combined(a, i, x[1]), a[2 * P + 1]\n    res["su_current"] = timeit(su_cur, mk(), (tg, vals))\n    res["su_combined"] = timeit(su_comb, mkc(), (tg, vals))\n    print(cap, B, " ".join(f"{n}={v[0]:.1f}us(compile {v[1]:.1f}s)" for n, v in res.items()), flush=True)\n'
+
+if __name__ == "__main__":
+    if "--scratch" in sys.argv:
+        exec(compile(SCRATCH, "scratch", "exec"), {})
+    else:
+        main()

@@ -1,0 +1,110 @@
+"""DDPG losses and one pure update step: critic (IS-weighted TD), actor (DPG), soft targets.
+
+Everything here is a pure function of pytrees. The optimisers are rebuilt from the traced
+learning rates on every call (they hold no state of their own), so learning rates can differ
+between vmapped runs of one compiled program.
+"""
+from __future__ import annotations
+
+from typing import Any, NamedTuple
+
+import jax
+import jax.numpy as jnp
+import optax
+from flax import struct
+
+from pddpg_jax import normalization
+from pddpg_jax.config import Config, Hyperparams
+from pddpg_jax.networks import Actor, Critic
+
+
+@struct.dataclass
+class AgentState:
+    actor: Any
+    critic: Any
+    target_actor: Any
+    target_critic: Any
+    actor_opt: Any
+    critic_opt: Any
+
+
+class Networks(NamedTuple):
+    actor: Actor
+    critic: Critic
+
+
+def make_networks(cfg: Config, action_size: int) -> Networks:
+    a = cfg.agent
+    return Networks(
+        actor=Actor(action_size, a.actor_hidden, a.activation, cfg.layer_norm),
+        critic=Critic(a.critic_hidden, a.activation, cfg.layer_norm))
+
+
+def optimizers(cfg: Config, hp: Hyperparams) -> tuple[optax.GradientTransformation, optax.GradientTransformation]:
+    def adam(lr):
+        tx = optax.adam(lr)
+        return optax.chain(optax.clip_by_global_norm(cfg.agent.max_grad_norm), tx) if cfg.agent.max_grad_norm else tx
+    return adam(hp.actor_lr), adam(hp.critic_lr)
+
+
+def init(key, cfg: Config, hp: Hyperparams, nets: Networks, obs_size: int, action_size: int) -> AgentState:
+    k_actor, k_critic = jax.random.split(key)
+    obs, act = jnp.zeros((1, obs_size)), jnp.zeros((1, action_size))
+    actor = nets.actor.init(k_actor, obs)
+    critic = nets.critic.init(k_critic, obs, act)
+    actor_tx, critic_tx = optimizers(cfg, hp)
+    return AgentState(actor, critic, actor, critic, actor_tx.init(actor), critic_tx.init(critic))
+
+
+def td_target(nets: Networks, target_actor, target_critic, reward, next_obs, terminated, gamma):
+    """y = r + gamma (1 - terminated) Q'(s', mu'(s')): bootstraps through truncation, not termination."""
+    next_q = nets.critic.apply(target_critic, next_obs, nets.actor.apply(target_actor, next_obs))
+    return reward + gamma * (1.0 - terminated) * next_q
+
+
+def _kernel_l2(params):
+    leaves = jax.tree_util.tree_leaves_with_path(params)
+    return sum(jnp.sum(jnp.square(x)) for path, x in leaves if "kernel" in str(path[-1]))
+
+
+def critic_loss(critic_params, nets: Networks, obs, action, target, weights, l2):
+    """mean(w * (y - Q)^2) + l2 * |W|^2; also returns the TD errors for the new priorities."""
+    td = target - nets.critic.apply(critic_params, obs, action)
+    return jnp.mean(weights * jnp.square(td)) + l2 * _kernel_l2(critic_params), td
+
+
+def actor_loss(actor_params, critic_params, nets: Networks, obs):
+    return -jnp.mean(nets.critic.apply(critic_params, obs, nets.actor.apply(actor_params, obs)))
+
+
+def soft_update(target, online, tau):
+    return jax.tree.map(lambda t, o: t + tau * (o - t), target, online)
+
+
+def update(agent: AgentState, batch: dict, weights, normalizer, cfg: Config, hp: Hyperparams,
+           nets: Networks):
+    """One DDPG step on a batch; returns the new agent, |TD error| per item and scalar metrics."""
+    norm = lambda x: normalization.normalize(normalizer, x, cfg.agent.obs_clip, cfg.agent.normalize_observations)
+    obs, next_obs = norm(batch["obs"]), norm(batch["next_obs"])
+    target = jax.lax.stop_gradient(td_target(
+        nets, agent.target_actor, agent.target_critic, hp.reward_scale * batch["reward"], next_obs,
+        batch["terminated"], hp.gamma))
+    actor_tx, critic_tx = optimizers(cfg, hp)
+
+    (c_loss, td), c_grads = jax.value_and_grad(critic_loss, has_aux=True)(
+        agent.critic, nets, obs, batch["action"], target, weights, hp.critic_l2)
+    c_updates, critic_opt = critic_tx.update(c_grads, agent.critic_opt, agent.critic)
+    critic = optax.apply_updates(agent.critic, c_updates)
+
+    a_loss, a_grads = jax.value_and_grad(actor_loss)(agent.actor, critic, nets, obs)
+    a_updates, actor_opt = actor_tx.update(a_grads, agent.actor_opt, agent.actor)
+    actor = optax.apply_updates(agent.actor, a_updates)
+
+    agent = AgentState(
+        actor=actor, critic=critic,
+        target_actor=soft_update(agent.target_actor, actor, hp.tau),
+        target_critic=soft_update(agent.target_critic, critic, hp.tau),
+        actor_opt=actor_opt, critic_opt=critic_opt)
+    metrics = {"critic_loss": c_loss, "actor_loss": a_loss, "td_abs": jnp.mean(jnp.abs(td)),
+               "q": jnp.mean(target)}
+    return agent, jnp.abs(td), metrics

@@ -1,0 +1,129 @@
+"""Array sum tree (with a min tree beside it) for proportional prioritized replay.
+
+Layout: one flat float32 array per tree, of length ``2 * P`` where ``P`` is the
+capacity rounded up to a power of two. Node ``k`` has children ``2k`` and
+``2k + 1``; the root is node 1 (node 0 is unused); leaf ``i`` lives at ``P + i``.
+
+- ``sums`` holds leaf priorities (0 for an empty slot) and, in each parent,
+  ``left + right``.
+- ``mins`` (length ``P``) holds, in each parent, the smallest positive leaf
+  below it (``+inf`` if none), so ``mins[1]`` is the smallest stored priority,
+  which is what the importance-sampling weights are normalised by. Leaves are
+  not duplicated in ``mins``: a leaf's min value is read from ``sums`` (an empty
+  slot, leaf 0, counts as ``+inf``), which saves a scatter per write and keeps
+  the two trees from ever disagreeing about a leaf.
+
+Every write recomputes the ancestors of the written leaves from their children,
+one level at a time. Parents are therefore always exactly ``left + right`` in
+float32: the root cannot drift away from the leaves however many updates happen,
+and duplicate indices in one write all compute the same parent value, so they
+are harmless. All functions are pure and work under ``jit`` and ``vmap``.
+"""
+
+from __future__ import annotations
+
+import flax.struct
+import jax
+import jax.numpy as jnp
+
+
+@flax.struct.dataclass
+class SumMinTree:
+    sums: jax.Array  # (2P,) float32: leaves at [P, 2P), node k = sums[2k] + sums[2k+1]
+    mins: jax.Array  # (P,) float32: internal nodes only, min positive leaf below
+
+
+def num_leaves(capacity: int) -> int:
+    """Smallest power of two >= capacity (the tree's leaf count P)."""
+    return 1 << max(int(capacity) - 1, 0).bit_length()
+
+
+def init(capacity: int) -> SumMinTree:
+    """An empty tree with room for ``capacity`` leaves."""
+    leaf_count = num_leaves(capacity)
+    return SumMinTree(
+        sums=jnp.zeros((2 * leaf_count,), jnp.float32),
+        mins=jnp.full((leaf_count,), jnp.inf, jnp.float32),
+    )
+
+
+def _num_leaves_of(tree: SumMinTree) -> int:
+    # Static: read from the shape, so it costs nothing at run time.
+    return tree.sums.shape[-1] // 2
+
+
+def _depth(tree: SumMinTree) -> int:
+    return _num_leaves_of(tree).bit_length() - 1
+
+
+def total(tree: SumMinTree) -> jax.Array:
+    """Sum of all leaves (the root)."""
+    return tree.sums[1]
+
+
+def _as_min_leaf(leaf: jax.Array) -> jax.Array:
+    # Empty slots (leaf 0) must never be the minimum.
+    return jnp.where(leaf > 0, leaf, jnp.inf)
+
+
+def min_leaf(tree: SumMinTree) -> jax.Array:
+    """Smallest positive leaf (``+inf`` when the tree is empty)."""
+    if _num_leaves_of(tree) == 1:  # static: the root is the only leaf
+        return _as_min_leaf(tree.sums[1])
+    return tree.mins[1]
+
+
+def get(tree: SumMinTree, positions: jax.Array) -> jax.Array:
+    """Leaf values at ``positions`` (slot indices in ``[0, capacity)``)."""
+    return tree.sums[positions + _num_leaves_of(tree)]
+
+
+def leaves(tree: SumMinTree, capacity: int) -> jax.Array:
+    """All ``capacity`` leaf values, in slot order."""
+    first = _num_leaves_of(tree)
+    return tree.sums[first : first + capacity]
+
+
+def set_leaves(tree: SumMinTree, positions: jax.Array, values: jax.Array) -> SumMinTree:
+    """Write ``values`` at leaf ``positions`` and recompute their ancestors.
+
+    With duplicate positions, which value lands is unspecified (as for any XLA
+    scatter), but the tree stays consistent: each parent is recomputed from
+    whatever its children hold once the write is done.
+    """
+    nodes = positions.astype(jnp.int32) + _num_leaves_of(tree)
+    sums = tree.sums.at[nodes].set(values.astype(jnp.float32))
+    mins = tree.mins
+    for level in range(_depth(tree)):  # static loop over levels, leaves to root
+        nodes = nodes // 2
+        left, right = 2 * nodes, 2 * nodes + 1
+        # Read all children before writing this level: then XLA can update
+        # both arrays in place instead of copying them.
+        left_sum, right_sum = sums[left], sums[right]
+        if level == 0:  # children are leaves: their min value comes from sums
+            left_min, right_min = _as_min_leaf(left_sum), _as_min_leaf(right_sum)
+        else:
+            left_min, right_min = mins[left], mins[right]
+        sums = sums.at[nodes].set(left_sum + right_sum)
+        mins = mins.at[nodes].set(jnp.minimum(left_min, right_min))
+    return SumMinTree(sums=sums, mins=mins)
+
+
+def find(tree: SumMinTree, targets: jax.Array) -> jax.Array:
+    """Slot index of the leaf holding prefix-sum mass ``targets`` (vectorised).
+
+    Descends from the root for all targets at once. A child whose sum is 0 is
+    never entered: since each parent is exactly ``left + right``, a positive
+    parent has a positive child, so the descent always ends on a positive leaf,
+    even when float32 rounding pushes a target past its subtree's mass.
+    """
+    nodes = jnp.ones(targets.shape, jnp.int32)
+    targets = targets.astype(jnp.float32)
+    for _ in range(_depth(tree)):
+        left = 2 * nodes
+        left_sum = tree.sums[left]
+        right_sum = tree.sums[left + 1]
+        go_right = ((targets >= left_sum) & (right_sum > 0)) | (left_sum <= 0)
+        targets = jnp.where(go_right, targets - left_sum, targets)
+        nodes = jnp.where(go_right, left + 1, left)
+    return nodes - _num_leaves_of(tree)

@@ -1,0 +1,149 @@
+"""The learner's math against hand computations in float64 NumPy."""
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+import pddpg_jax as pj
+from pddpg_jax import agent, normalization
+
+OBS, ACT, HIDDEN = 3, 2, 4
+
+
+@pytest.fixture(scope="module")
+def setup():
+    cfg = pj.Config(env="fast", noise="none",
+                    agent=pj.AgentConfig(actor_hidden=(HIDDEN,), critic_hidden=(HIDDEN,), critic_l2=0.01,
+                                         gamma=0.9, tau=0.1, normalize_observations=False))
+    hp = pj.hyperparams(cfg)
+    nets = agent.make_networks(cfg, ACT)
+    state = agent.init(jax.random.PRNGKey(3), cfg, hp, nets, OBS, ACT)
+    # Move the last layers away from their near-zero init so every term matters.
+    rng = np.random.default_rng(0)
+    bump = lambda p: jax.tree.map(lambda x: jnp.asarray(rng.normal(size=x.shape) * 0.5, jnp.float32), p)
+    state = state.replace(actor=bump(state.actor), critic=bump(state.critic),
+                          target_actor=bump(state.actor), target_critic=bump(state.critic))
+    batch = {"obs": rng.normal(size=(5, OBS)).astype(np.float32),
+             "action": rng.uniform(-1, 1, size=(5, ACT)).astype(np.float32),
+             "reward": rng.normal(size=5).astype(np.float32),
+             "next_obs": rng.normal(size=(5, OBS)).astype(np.float32),
+             "terminated": np.array([0, 1, 0, 0, 1], np.float32)}
+    weights = np.array([1.0, 0.5, 0.25, 1.0, 0.75], np.float32)
+    return cfg, hp, nets, state, batch, weights
+
+
+def np_params(p):
+    return jax.tree.map(lambda x: np.asarray(x, np.float64), p)["params"]
+
+
+def np_actor(p, obs):
+    h = np.maximum(obs @ p["MLP_0"]["Dense_0"]["kernel"] + p["MLP_0"]["Dense_0"]["bias"], 0)
+    return np.tanh(h @ p["Dense_0"]["kernel"] + p["Dense_0"]["bias"])
+
+
+def np_critic(p, obs, act):
+    x = np.concatenate([obs, act], -1)
+    h = np.maximum(x @ p["MLP_0"]["Dense_0"]["kernel"] + p["MLP_0"]["Dense_0"]["bias"], 0)
+    return (h @ p["Dense_0"]["kernel"] + p["Dense_0"]["bias"])[:, 0]
+
+
+def np_losses(state, batch, weights, gamma, l2):
+    a, c = np_params(state.actor), np_params(state.critic)
+    ta, tc = np_params(state.target_actor), np_params(state.target_critic)
+    b = {k: np.asarray(v, np.float64) for k, v in batch.items()}
+    y = b["reward"] + gamma * (1 - b["terminated"]) * np_critic(tc, b["next_obs"], np_actor(ta, b["next_obs"]))
+    td = y - np_critic(c, b["obs"], b["action"])
+    l2_term = l2 * (np.sum(c["MLP_0"]["Dense_0"]["kernel"] ** 2) + np.sum(c["Dense_0"]["kernel"] ** 2))
+    critic_loss = np.mean(weights * td ** 2) + l2_term
+    return critic_loss, td
+
+
+def test_critic_loss_and_td_match_hand_computation(setup):
+    cfg, hp, nets, state, batch, weights = setup
+    want_loss, want_td = np_losses(state, batch, weights, 0.9, 0.01)
+    target = agent.td_target(nets, state.target_actor, state.target_critic, batch["reward"], batch["next_obs"],
+                             batch["terminated"], hp.gamma)
+    loss, td = agent.critic_loss(state.critic, nets, batch["obs"], batch["action"], target, weights, hp.critic_l2)
+    np.testing.assert_allclose(loss, want_loss, rtol=1e-5)
+    np.testing.assert_allclose(td, want_td, rtol=1e-5, atol=1e-6)
+
+
+def test_terminated_transitions_do_not_bootstrap(setup):
+    cfg, hp, nets, state, batch, _ = setup
+    target = agent.td_target(nets, state.target_actor, state.target_critic, batch["reward"], batch["next_obs"],
+                             batch["terminated"], hp.gamma)
+    next_q = nets.critic.apply(state.target_critic, batch["next_obs"],
+                               nets.actor.apply(state.target_actor, batch["next_obs"]))
+    terminal = batch["terminated"] == 1
+    np.testing.assert_array_equal(target[terminal], batch["reward"][terminal])
+    np.testing.assert_allclose(target[~terminal], batch["reward"][~terminal] + 0.9 * next_q[~terminal], rtol=1e-6)
+    assert np.all(np.abs(next_q[terminal]) > 1e-3)  # the masked term was not zero by accident
+
+
+def _numeric_grad(f, params, h=1e-6):
+    """Central differences in float64 over every parameter."""
+    flat, unravel = jax.flatten_util.ravel_pytree(jax.tree.map(lambda x: np.asarray(x, np.float64), params))
+    flat = np.asarray(flat, np.float64)
+    grad = np.zeros_like(flat)
+    for i in range(flat.size):
+        e = np.zeros_like(flat)
+        e[i] = h
+        grad[i] = (f(unravel(flat + e)) - f(unravel(flat - e))) / (2 * h)
+    return grad
+
+
+def test_update_is_one_adam_step_on_the_hand_gradients(setup):
+    import jax.flatten_util  # noqa: F401
+    cfg, hp, nets, state, batch, weights = setup
+    new, td_abs, metrics = agent.update(state, batch, weights, normalization.init(OBS), cfg, hp, nets)
+
+    # Critic: gradient of the hand loss by finite differences; Adam's first step is -lr * g / (|g| + eps).
+    def critic_loss_of(p):
+        return np_losses(state.replace(critic=p), batch, weights, 0.9, 0.01)[0]
+    g_c = _numeric_grad(critic_loss_of, state.critic)
+    c0, _ = jax.flatten_util.ravel_pytree(state.critic)
+    c1, _ = jax.flatten_util.ravel_pytree(new.critic)
+    np.testing.assert_allclose(c1, np.asarray(c0) - 1e-3 * g_c / (np.abs(g_c) + 1e-8), atol=2e-6)
+
+    # Actor: -mean Q(s, mu(s)) under the *updated* critic.
+    c_new = np_params(new.critic)
+    def actor_loss_of(p):
+        obs = np.asarray(batch["obs"], np.float64)
+        return -np.mean(np_critic(c_new, obs, np_actor(p["params"], obs)))
+    g_a = _numeric_grad(actor_loss_of, state.actor)
+    a0, _ = jax.flatten_util.ravel_pytree(state.actor)
+    a1, _ = jax.flatten_util.ravel_pytree(new.actor)
+    np.testing.assert_allclose(a1, np.asarray(a0) - 1e-4 * g_a / (np.abs(g_a) + 1e-8), atol=2e-7)
+
+    np.testing.assert_allclose(td_abs, np.abs(np_losses(state, batch, weights, 0.9, 0.01)[1]), rtol=1e-5, atol=1e-6)
+    np.testing.assert_allclose(metrics["critic_loss"], np_losses(state, batch, weights, 0.9, 0.01)[0], rtol=1e-5)
+
+
+def test_soft_update_math(setup):
+    _, _, _, state, _, _ = setup
+    new = agent.soft_update(state.target_critic, state.critic, 0.1)
+    for t, o, n in zip(jax.tree.leaves(state.target_critic), jax.tree.leaves(state.critic), jax.tree.leaves(new)):
+        np.testing.assert_allclose(n, 0.9 * np.asarray(t) + 0.1 * np.asarray(o), rtol=1e-6, atol=1e-7)
+    same = agent.soft_update(state.target_critic, state.critic, 1.0)
+    for o, n in zip(jax.tree.leaves(state.critic), jax.tree.leaves(same)):
+        np.testing.assert_allclose(n, o, rtol=1e-6)
+
+
+def test_update_targets_move_by_tau_towards_new_online(setup):
+    cfg, hp, nets, state, batch, weights = setup
+    new, _, _ = agent.update(state, batch, weights, normalization.init(OBS), cfg, hp, nets)
+    for t, o, n in zip(jax.tree.leaves(state.target_actor), jax.tree.leaves(new.actor), jax.tree.leaves(new.target_actor)):
+        np.testing.assert_allclose(n, 0.9 * np.asarray(t) + 0.1 * np.asarray(o), rtol=1e-5, atol=1e-7)
+
+
+def test_running_observation_stats_match_numpy():
+    rng = np.random.default_rng(1)
+    data = rng.normal(3.0, 2.0, size=(300, 4)).astype(np.float32)
+    stats = normalization.init(4)
+    for chunk in np.split(data, [7, 100, 101, 250]):
+        stats = normalization.update(stats, jnp.asarray(chunk))
+    np.testing.assert_allclose(stats.mean, data.mean(0), rtol=1e-5)
+    np.testing.assert_allclose(stats.m2 / stats.count, data.var(0), rtol=1e-4)
+    z = normalization.normalize(stats, jnp.asarray(data), clip=100.0)
+    np.testing.assert_allclose(np.asarray(z).std(0), 1.0, rtol=1e-3)
+    assert float(jnp.max(normalization.normalize(stats, jnp.asarray(data) * 100, clip=5.0))) == 5.0

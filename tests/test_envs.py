@@ -1,0 +1,61 @@
+"""Vectorised envs: auto-reset keeps the real final observation; termination and truncation stay apart."""
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from pddpg_jax import envs
+
+
+def test_unknown_env_names_the_valid_ones():
+    with pytest.raises(ValueError, match=r"env='antt' is not a known environment; valid: ant, halfcheetah"):
+        envs.make_env("antt")
+
+
+def test_truncation_bootstraps_with_the_true_final_observation():
+    base = envs.make_env("fast")
+    env = envs.vectorize(base, num_envs=3, episode_length=4)
+    state = jax.jit(env.reset)(jax.random.PRNGKey(0))
+    step = jax.jit(env.step)
+    action = jnp.ones((3, 1))
+    for t in range(1, 5):
+        prev_obs = state.obs
+        state = step(state, action)
+        out = envs.step_outputs(state)
+        if t < 4:
+            np.testing.assert_array_equal(out["done"], 0)
+            np.testing.assert_array_equal(out["next_obs"], state.obs)
+    # Step 4 hits the time limit: done and truncated, but not terminated ...
+    np.testing.assert_array_equal(out["done"], 1)
+    np.testing.assert_array_equal(out["terminated"], 0)
+    # ... the stored next_obs is where the episode really ended, while the env has moved on to a reset.
+    assert not np.allclose(out["next_obs"], state.obs)
+    np.testing.assert_array_equal(state.obs, state.info["first_obs"])
+    assert np.all(np.asarray(out["next_obs"])[:, 0] > np.asarray(prev_obs)[:, 0])  # fast moves right on a > 0
+
+
+def test_termination_is_not_truncation():
+    base = envs.make_env("inverted_pendulum")
+    env = envs.vectorize(base, num_envs=2, episode_length=1000)
+    low, high = envs.action_bounds(base)
+    np.testing.assert_array_equal(low, [-3.0])
+    np.testing.assert_array_equal(high, [3.0])
+
+    @jax.jit
+    def rollout(state):
+        def step(state, _):
+            state = env.step(state, envs.to_env_action(jnp.ones((2, 1)), low, high))
+            return state, envs.step_outputs(state)
+        return jax.lax.scan(step, state, None, length=60)[1]
+    out = rollout(jax.jit(env.reset)(jax.random.PRNGKey(0)))
+    done, terminated = np.asarray(out["done"]), np.asarray(out["terminated"])
+    assert done.sum() >= 2, "pushing at full force must topple the pole within 60 steps"
+    np.testing.assert_array_equal(terminated, done)  # fell over long before the time limit
+    first = np.argmax(done[:, 0])
+    assert abs(float(out["next_obs"][first, 0, 1])) > 0.2  # the stored final obs is the fallen pole
+
+
+def test_action_scaling_maps_the_unit_box_onto_the_control_range():
+    low, high = np.array([-3.0, 0.0]), np.array([3.0, 1.0])
+    np.testing.assert_allclose(envs.to_env_action(jnp.array([[-1.0, -1.0], [0.0, 0.0], [1.0, 1.0]]), low, high),
+                               [[-3, 0], [0, 0.5], [3, 1]])

@@ -1,0 +1,100 @@
+"""Exploration noise: OU statistics, Gaussian independence, parameter perturbations and sigma adaptation."""
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from pddpg_jax import noise
+from pddpg_jax.networks import Actor
+
+
+def test_ou_matches_its_discrete_time_statistics():
+    theta, mu, sigma, dt, envs, steps = 0.15, 0.3, 0.2, 1e-2, 4096, 400
+    a = 1 - theta * dt
+    stationary_var = sigma ** 2 * dt / (1 - a ** 2)
+    key = jax.random.PRNGKey(0)
+    x0 = mu + jnp.sqrt(stationary_var) * jax.random.normal(key, (envs, 1))
+
+    def step(x, k):
+        x = noise.ou_step(k, x, theta, mu, sigma, dt)
+        return x, x[:, 0]
+    _, xs = jax.lax.scan(step, x0, jax.random.split(jax.random.PRNGKey(1), steps))
+    xs = np.asarray(xs, np.float64)
+    # Started in the stationary law, it stays there: mean mu, variance sigma^2 dt / (1 - a^2).
+    np.testing.assert_allclose(xs.mean(), mu, atol=0.01)
+    np.testing.assert_allclose(xs[-1].var(), stationary_var, rtol=0.08)
+    # Correlated in time: corr(x_t, x_{t+k}) = a^k, unlike Gaussian noise.
+    dev = xs - mu
+    for lag in (1, 100, 300):
+        corr = np.mean(dev[:-lag] * dev[lag:]) / np.mean(dev ** 2)
+        np.testing.assert_allclose(corr, a ** lag, atol=0.03)
+
+
+def test_ou_resets_only_finished_envs():
+    x = jnp.arange(6.0).reshape(3, 2)
+    out = noise.ou_reset_where(x, jnp.array([0.0, 1.0, 0.0]), 0.5)
+    np.testing.assert_array_equal(out, [[0, 1], [0.5, 0.5], [4, 5]])
+
+
+def test_gaussian_noise_is_independent_per_env_and_clipped():
+    action = jnp.zeros((20000, 2))
+    out = np.asarray(noise.gaussian(jax.random.PRNGKey(0), action, 0.3))
+    np.testing.assert_allclose(out.std(0), 0.3, rtol=0.03)
+    assert abs(np.corrcoef(out[:, 0], out[:, 1])[0, 1]) < 0.03
+    assert abs(np.corrcoef(out[:-1, 0], out[1:, 0])[0, 1]) < 0.03
+    assert np.all(np.abs(noise.gaussian(jax.random.PRNGKey(1), action, 10.0)) <= 1.0)
+
+
+@pytest.fixture(scope="module")
+def actor_and_params():
+    actor = Actor(action_size=2, hidden=(16, 16), layer_norm=True)
+    return actor, actor.init(jax.random.PRNGKey(0), jnp.zeros((1, 5)))
+
+
+def _layer_norm_leaves(tree):
+    return [x for p, x in jax.tree_util.tree_leaves_with_path(tree) if "LayerNorm" in jax.tree_util.keystr(p)]
+
+
+def test_perturbation_leaves_layer_norm_untouched(actor_and_params):
+    _, params = actor_and_params
+    eps = noise.sample_perturbation(jax.random.PRNGKey(1), params)
+    perturbed = noise.perturb(params, eps, 0.5)
+    assert len(_layer_norm_leaves(params)) == 4  # two LayerNorms, scale and bias each
+    for before, after in zip(_layer_norm_leaves(params), _layer_norm_leaves(perturbed)):
+        np.testing.assert_array_equal(before, after)
+    for p, x in jax.tree_util.tree_leaves_with_path(eps):
+        if "LayerNorm" not in jax.tree_util.keystr(p):
+            assert float(jnp.std(x)) > 0.5  # Dense kernels and biases do get N(0, 1) noise
+
+
+def test_perturbations_differ_per_env_and_resample_only_at_episode_start(actor_and_params):
+    _, params = actor_and_params
+    eps = noise.sample_perturbations(jax.random.PRNGKey(2), params, 4)
+    kernel = lambda t: np.asarray(t["params"]["MLP_0"]["Dense_0"]["kernel"])
+    k = kernel(eps)
+    assert all(not np.allclose(k[i], k[j]) for i in range(4) for j in range(i + 1, 4))
+    done = jnp.array([0.0, 1.0, 0.0, 1.0])
+    new = noise.resample_where(jax.random.PRNGKey(3), eps, params, done)
+    k2 = kernel(new)
+    np.testing.assert_array_equal(k2[[0, 2]], k[[0, 2]])
+    assert not np.allclose(k2[1], k[1]) and not np.allclose(k2[3], k[3])
+    unchanged = noise.resample_where(jax.random.PRNGKey(3), eps, params, jnp.zeros(4))
+    np.testing.assert_array_equal(kernel(unchanged), k)
+
+
+def test_sigma_adapts_towards_the_desired_distance(actor_and_params):
+    actor, params = actor_and_params
+    obs = jax.random.normal(jax.random.PRNGKey(4), (256, 5))
+    eps = noise.sample_perturbation(jax.random.PRNGKey(5), params)
+    small = noise.action_distance(actor.apply, params, eps, 1e-4, obs)
+    large = noise.action_distance(actor.apply, params, eps, 5.0, obs)
+    assert 0 < float(small) < 0.01 < 0.2 < float(large)
+    assert float(noise.adapt_sigma(1e-4, small, 0.2, 1.01)) == pytest.approx(1e-4 * 1.01)
+    assert float(noise.adapt_sigma(5.0, large, 0.2, 1.01)) == pytest.approx(5.0 / 1.01)
+    # Iterating the rule drives the distance to delta.
+    def adapt(sigma, key):
+        d = noise.action_distance(actor.apply, params, noise.sample_perturbation(key, params), sigma, obs)
+        return noise.adapt_sigma(sigma, d, 0.2, 1.01), d
+    _, distances = jax.jit(lambda: jax.lax.scan(adapt, jnp.float32(1e-3), jax.random.split(jax.random.PRNGKey(6), 1500)))()
+    assert float(distances[0]) < 0.01
+    assert 0.15 < float(jnp.mean(distances[-200:])) < 0.25

@@ -1,0 +1,444 @@
+"""Tests for pddpg_jax.replay and pddpg_jax.sum_tree (CPU, small capacities)."""
+
+import warnings
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+import scipy.stats
+
+from pddpg_jax import replay, sum_tree
+
+METHODS = ["tree", "cumsum"]
+EXAMPLE = {"obs": jnp.zeros((3,), jnp.float32), "reward": jnp.zeros((), jnp.float32)}
+
+
+def make_items(start, count):
+    """`count` transitions whose reward is their serial number (to find them later)."""
+    serial = jnp.arange(start, start + count, dtype=jnp.float32)
+    return {"obs": jnp.stack([serial, -serial, 2 * serial], axis=1), "reward": serial}
+
+
+def raw_leaves(state):
+    """Leaf values p ** alpha of every slot, whichever backend holds them."""
+    capacity = state.storage["reward"].shape[0]
+    if isinstance(state.priorities, sum_tree.SumMinTree):
+        return np.asarray(sum_tree.leaves(state.priorities, capacity))
+    return np.asarray(state.priorities)
+
+
+def filled_state(buf, count, seed=0, td_scale=3.0):
+    """A buffer holding `count` items whose priorities come from random TD errors."""
+    state = buf.add(buf.init(EXAMPLE), make_items(0, count))
+    td = td_scale * jax.random.normal(jax.random.key(seed), (count,))
+    return buf.update(state, jnp.arange(count), td), np.asarray(td, np.float64)
+
+
+def reference_probabilities(td, alpha, eps, capacity):
+    leaves = (np.abs(td) + eps) ** alpha
+    probs = np.zeros(capacity)
+    probs[: len(td)] = leaves / leaves.sum()
+    return probs
+
+
+def draw_many(buf, state, num_batches, batch_size, beta=0.4, seed=1):
+    keys = jax.random.split(jax.random.key(seed), num_batches)
+    draw = jax.jit(jax.vmap(lambda k: buf.sample(state, k, batch_size, beta)))
+    return draw(keys)
+
+
+def assert_tree_consistent(tree):
+    """Every parent is exactly left + right (sums) and the min positive leaf below (mins)."""
+    sums, mins = np.asarray(tree.sums), np.asarray(tree.mins)
+    leaf_count = sums.shape[0] // 2
+    parents = np.arange(1, leaf_count)
+    np.testing.assert_array_equal(sums[parents], sums[2 * parents] + sums[2 * parents + 1])
+    leaf_mins = np.where(sums[leaf_count:] > 0, sums[leaf_count:], np.inf)
+    node_mins = np.concatenate([mins, leaf_mins])  # node k's min at index k
+    np.testing.assert_array_equal(
+        node_mins[parents], np.minimum(node_mins[2 * parents], node_mins[2 * parents + 1])
+    )
+
+
+# ----------------------------------------------------------------------------
+# Sampling distribution and weights
+
+
+@pytest.mark.parametrize("method", METHODS)
+def test_sampling_matches_probabilities_chi_square(method):
+    capacity, stored, alpha, eps = 64, 50, 0.6, 1e-6
+    buf = replay.prioritized(capacity, alpha=alpha, eps=eps, method=method)
+    state, td = filled_state(buf, stored)
+    _, indices, _ = draw_many(buf, state, num_batches=1600, batch_size=64)  # 102_400 draws
+    counts = np.bincount(np.asarray(indices).ravel(), minlength=capacity)
+    assert counts[stored:].sum() == 0, "drew an empty slot"
+
+    expected_p = reference_probabilities(td, alpha, eps, capacity)[:stored]
+    expected = expected_p * counts.sum()
+    assert expected.min() > 5  # chi-square is valid
+    assert scipy.stats.chisquare(counts[:stored], expected).pvalue > 1e-3
+    # The test has power: the same counts clearly reject uniform sampling.
+    uniform_expected = np.full(stored, counts.sum() / stored)
+    assert scipy.stats.chisquare(counts[:stored], uniform_expected).pvalue < 1e-3
+
+
+def test_uniform_sampling_chi_square():
+    capacity, stored = 64, 40
+    buf = replay.uniform(capacity)
+    state = buf.add(buf.init(EXAMPLE), make_items(0, stored))
+    batch, indices, weights = draw_many(buf, state, num_batches=1600, batch_size=64)
+    counts = np.bincount(np.asarray(indices).ravel(), minlength=capacity)
+    assert counts[stored:].sum() == 0
+    assert scipy.stats.chisquare(counts[:stored]).pvalue > 1e-3
+    assert np.all(np.asarray(weights) == 1.0)
+    np.testing.assert_array_equal(batch["reward"], indices.astype(np.float32))
+
+
+@pytest.mark.parametrize("method", METHODS)
+def test_probabilities_and_weights_match_float64_reference(method):
+    capacity, stored, alpha, eps, beta = 32, 20, 0.7, 1e-3, 0.45
+    buf = replay.prioritized(capacity, alpha=alpha, eps=eps, method=method)
+    state, td = filled_state(buf, stored, seed=3)
+
+    probs = reference_probabilities(td, alpha, eps, capacity)
+    np.testing.assert_allclose(buf.probabilities(state), probs, rtol=2e-6, atol=0)
+
+    # beta traced: passed through jit as an argument.
+    sample = jax.jit(buf.sample, static_argnums=2)
+    batch, indices, weights = sample(state, jax.random.key(7), 16, jnp.float32(beta))
+    indices = np.asarray(indices)
+    n = stored
+    w_all = (n * probs[:stored]) ** (-beta)
+    expected = w_all[indices] / w_all.max()  # max over stored = (N * P_min) ** -beta
+    np.testing.assert_allclose(weights, expected, rtol=2e-6)
+    np.testing.assert_array_equal(batch["reward"], indices.astype(np.float32))
+    np.testing.assert_array_equal(batch["obs"][:, 1], -indices.astype(np.float32))
+
+
+@pytest.mark.parametrize("method", METHODS)
+def test_weight_is_one_for_min_priority_item(method):
+    # Every slot sampled: the weight of the smallest-priority slot must be exactly 1.
+    buf = replay.prioritized(8, alpha=1.0, eps=1e-6, method=method)
+    state = buf.add(buf.init(EXAMPLE), make_items(0, 8))
+    state = buf.update(state, jnp.arange(8), jnp.array([3.0, 1, 4, 1, 5, 9, 2, 6]) * 1e-3)
+    _, indices, weights = draw_many(buf, state, num_batches=50, batch_size=8, beta=1.0)
+    indices, weights = np.asarray(indices).ravel(), np.asarray(weights).ravel()
+    assert set(indices) == set(range(8))
+    assert np.all(weights[(indices == 1) | (indices == 3)] == 1.0)
+    assert np.all(weights <= 1.0)
+
+
+# ----------------------------------------------------------------------------
+# Max priority for new items
+
+
+@pytest.mark.parametrize("method", METHODS)
+def test_new_items_get_exact_running_max_priority(method):
+    buf = replay.prioritized(16, alpha=0.6, eps=1e-6, method=method)
+    state = buf.add(buf.init(EXAMPLE), make_items(0, 4))
+    assert np.all(raw_leaves(state)[:4] == 1.0)  # initial max priority is 1
+
+    update = jax.jit(buf.update)
+    td = jnp.array([0.3, 7.77, 2.5, 0.01], jnp.float32)
+    state = update(state, jnp.arange(4), td)
+    max_written = raw_leaves(state)[:4].max()
+    assert max_written > 1.0
+    # The running max is kept in leaf (p ** alpha) space, bit for bit.
+    assert np.asarray(state.max_priority).view(np.uint32) == max_written.view(np.uint32)
+
+    # Lower priorities later do not lower the max.
+    state = update(state, jnp.arange(4), jnp.full((4,), 1e-3))
+    state = jax.jit(buf.add)(state, make_items(4, 3))
+    new = raw_leaves(state)[4:7]
+    np.testing.assert_array_equal(new.view(np.uint32), np.full(3, max_written).view(np.uint32))
+
+
+# ----------------------------------------------------------------------------
+# Ring storage
+
+
+@pytest.mark.parametrize("kind", METHODS + ["uniform"])
+def test_ring_overwrites_oldest_in_order(kind):
+    buf = replay.uniform(8) if kind == "uniform" else replay.prioritized(8, method=kind)
+    add = jax.jit(buf.add)
+    state = add(buf.init(EXAMPLE), make_items(0, 5))
+    assert int(state.size) == 5 and int(state.insert_pos) == 5
+    state = add(state, make_items(5, 6))  # wraps: slots 5, 6, 7, 0, 1, 2
+    expected = np.array([8, 9, 10, 3, 4, 5, 6, 7], np.float32)
+    np.testing.assert_array_equal(state.storage["reward"], expected)
+    np.testing.assert_array_equal(state.storage["obs"][:, 2], 2 * expected)
+    assert int(state.size) == 8 and int(state.insert_pos) == 3
+    state = add(state, make_items(11, 8))  # a full capacity at once, from slot 3
+    np.testing.assert_array_equal(
+        state.storage["reward"], np.array([16, 17, 18, 11, 12, 13, 14, 15], np.float32)
+    )
+    assert int(replay.stored_count(state)) == 8 and int(state.insert_pos) == 3
+    np.testing.assert_allclose(buf.probabilities(state), np.full(8, 1 / 8))
+
+
+@pytest.mark.parametrize("method", METHODS)
+def test_overwritten_slot_gets_max_priority_not_its_old_one(method):
+    buf = replay.prioritized(4, alpha=1.0, method=method)
+    state = buf.add(buf.init(EXAMPLE), make_items(0, 4))
+    state = buf.update(state, jnp.arange(4), jnp.array([0.1, 5.0, 0.2, 0.3]))
+    state = buf.add(state, make_items(4, 1))  # overwrites slot 0
+    leaves = raw_leaves(state)
+    assert leaves[0] == leaves[1] == np.asarray(state.max_priority)
+
+
+# ----------------------------------------------------------------------------
+# Tree consistency
+
+
+@pytest.mark.parametrize("method", METHODS)
+def test_duplicate_indices_in_one_update_are_harmless(method):
+    buf = replay.prioritized(8, alpha=1.0, eps=1e-6, method=method)
+    state = buf.add(buf.init(EXAMPLE), make_items(0, 6))
+    indices = jnp.array([3, 3, 3, 5, 5, 0])
+    td = jnp.array([1.0, 2.0, 3.0, 4.0, 5.0, 6.0])
+    state = jax.jit(buf.update)(state, indices, td)
+    leaves = raw_leaves(state)
+    assert leaves[3] in np.float32([1.0, 2.0, 3.0]) + np.float32(1e-6)
+    assert leaves[5] in np.float32([4.0, 5.0]) + np.float32(1e-6)
+    np.testing.assert_allclose(buf.probabilities(state).sum(), 1.0, rtol=1e-6)
+    if method == "tree":
+        assert_tree_consistent(state.priorities)
+        assert float(sum_tree.min_leaf(state.priorities)) == leaves[:6].min()
+
+
+def test_root_equals_sum_of_leaves_after_10k_random_updates():
+    capacity, batch, steps = 1000, 32, 10_000
+    buf = replay.prioritized(capacity, alpha=0.6, eps=1e-6, method="tree")
+    state = buf.add(buf.init(EXAMPLE), make_items(0, capacity))
+
+    @jax.jit
+    def many_updates(state, key):
+        def step(i, state):
+            k_idx, k_td = jax.random.split(jax.random.fold_in(key, i))
+            indices = jax.random.randint(k_idx, (batch,), 0, capacity)  # duplicates likely
+            td = jnp.exp(4.0 * jax.random.normal(k_td, (batch,)))  # wide dynamic range
+            return buf.update(state, indices, td)
+
+        return jax.lax.fori_loop(0, steps, step, state)
+
+    state = many_updates(state, jax.random.key(0))
+    tree = state.priorities
+    leaves = raw_leaves(state).astype(np.float64)
+    root = float(sum_tree.total(tree))
+    # The root is a float32 tree sum of the leaves: equal up to float32 rounding.
+    np.testing.assert_allclose(root, leaves.sum(), rtol=1e-6)
+    assert_tree_consistent(tree)  # no drift anywhere: each parent is exact
+    assert float(sum_tree.min_leaf(tree)) == leaves.min()
+    assert np.all(np.asarray(tree.sums)[sum_tree.num_leaves(capacity) + capacity :] == 0)
+
+
+def test_sum_tree_find_never_lands_on_zero_leaf_at_boundaries():
+    capacity = 37
+    rng = np.random.default_rng(0)
+    values = np.where(rng.random(capacity) < 0.5, 0.0, 10.0 ** rng.uniform(-30, 10, capacity))
+    values = values.astype(np.float32)
+    tree = sum_tree.set_leaves(sum_tree.init(capacity), jnp.arange(capacity), jnp.asarray(values))
+    total = np.float32(sum_tree.total(tree))
+    prefix = np.cumsum(values, dtype=np.float32)
+    targets = np.concatenate(
+        [
+            prefix,  # exact boundaries between leaves
+            np.nextafter(prefix, np.float32(0)),
+            np.nextafter(prefix, np.float32(np.inf)),
+            [0.0, total, np.nextafter(total, np.float32(0)), 2 * total],
+            rng.uniform(0, total, 1000),
+        ]
+    ).astype(np.float32)
+    found = np.asarray(sum_tree.find(tree, jnp.asarray(targets)))
+    assert found.min() >= 0 and found.max() < capacity
+    assert np.all(values[found] > 0)
+
+
+@pytest.mark.parametrize("method", METHODS)
+def test_zero_priority_and_empty_slots_never_sampled(method):
+    capacity = 256
+    buf = replay.prioritized(capacity, alpha=1.0, method=method)
+    # Partially filled: only the first 3 slots may come out.
+    state = buf.add(buf.init(EXAMPLE), make_items(0, 3))
+    _, indices, _ = draw_many(buf, state, num_batches=64, batch_size=256)
+    assert np.asarray(indices).max() < 3
+
+    # Stored slots whose leaf is exactly 0 (not reachable through update, since
+    # eps > 0, so planted by hand), mixed with huge and tiny leaves so that
+    # float32 rounding is at its worst.
+    rng = np.random.default_rng(1)
+    values = np.where(rng.random(capacity) < 0.6, 0.0, 10.0 ** rng.uniform(-30, 12, capacity))
+    values[-1] = 0.0  # the last segment's draw must not run past the end
+    values = jnp.asarray(values, jnp.float32)
+    state = buf.add(buf.init(EXAMPLE), make_items(0, capacity))
+    if method == "tree":
+        priorities = sum_tree.set_leaves(state.priorities, jnp.arange(capacity), values)
+    else:
+        priorities = values
+    state = state.replace(priorities=priorities)
+    _, indices, weights = draw_many(buf, state, num_batches=64, batch_size=256)
+    assert np.all(np.asarray(values)[np.asarray(indices)] > 0)
+    assert np.all(np.isfinite(weights))
+
+
+# ----------------------------------------------------------------------------
+# alpha = 0, vmap, retracing
+
+
+@pytest.mark.parametrize("method", METHODS)
+def test_alpha_zero_is_exactly_uniform(method):
+    capacity, stored = 32, 21
+    buf = replay.prioritized(capacity, alpha=0.0, method=method)
+    uni = replay.uniform(capacity)
+    state, _ = filled_state(buf, stored, td_scale=10.0)
+    uni_state = uni.add(uni.init(EXAMPLE), make_items(0, stored))
+    np.testing.assert_array_equal(buf.probabilities(state), uni.probabilities(uni_state))
+    _, indices, weights = draw_many(buf, state, num_batches=20, batch_size=32, beta=0.7)
+    assert np.all(np.asarray(weights) == 1.0)
+    assert np.asarray(indices).max() < stored
+
+
+@pytest.mark.parametrize("method", METHODS)
+def test_vmap_over_three_buffers_equals_separate_buffers(method):
+    buf = replay.prioritized(16, alpha=0.6, method=method)
+
+    def run(state, items, key):
+        state = buf.add(state, items)
+        _, idx, _ = buf.sample(state, key, 8, 0.5)
+        state = buf.update(state, idx, jnp.arange(8.0) + jax.random.uniform(key, (8,)))
+        state = buf.add(state, jax.tree.map(lambda x: x[:5], items))
+        batch, idx, w = buf.sample(state, jax.random.fold_in(key, 1), 8, 0.5)
+        return state, batch, idx, w, buf.probabilities(state)
+
+    inits = jax.vmap(lambda _: buf.init(EXAMPLE))(jnp.arange(3))
+    items = [make_items(100 * b, 10 + b * 0) for b in range(3)]
+    keys = jax.random.split(jax.random.key(4), 3)
+    stacked = jax.tree.map(lambda *x: jnp.stack(x), *items)
+    together = jax.jit(jax.vmap(run))(inits, stacked, keys)
+    for b in range(3):
+        alone = jax.jit(run)(buf.init(EXAMPLE), items[b], keys[b])
+        jax.tree.map(
+            lambda v, a: np.testing.assert_allclose(v[b], a, rtol=1e-6),
+            together,
+            alone,
+        )
+
+
+def test_vmap_over_traced_alpha():
+    capacity = 16
+
+    def run(alpha):
+        buf = replay.prioritized(capacity, alpha=alpha)
+        state = buf.add(buf.init(EXAMPLE), make_items(0, 12))
+        state = buf.update(state, jnp.arange(12), jax.random.normal(jax.random.key(5), (12,)))
+        _, _, weights = buf.sample(state, jax.random.key(0), 8, 0.9)
+        return buf.probabilities(state), weights
+
+    probs, weights = jax.jit(jax.vmap(run))(jnp.array([0.0, 0.6]))
+    assert np.all(np.asarray(weights[0]) == 1.0)
+    np.testing.assert_array_equal(probs[0][:12], np.full(12, 1 / 12, np.float32))
+    probs_06, weights_06 = jax.jit(lambda: run(0.6))()
+    np.testing.assert_allclose(probs[1], probs_06, rtol=1e-6)
+    np.testing.assert_allclose(weights[1], weights_06, rtol=1e-6)
+
+
+@pytest.mark.parametrize("kind", METHODS + ["uniform"])
+def test_no_retracing_and_stable_state_types(kind):
+    buf = replay.uniform(64) if kind == "uniform" else replay.prioritized(64, method=kind)
+    traces = {"add": 0, "sample": 0, "update": 0}
+
+    def counted(name, fn):
+        def wrapper(*args):
+            traces[name] += 1
+            return fn(*args)
+
+        return wrapper
+
+    add = jax.jit(counted("add", buf.add), donate_argnums=0)
+    sample = jax.jit(counted("sample", lambda s, k, b: buf.sample(s, k, 16, b)))
+    update = jax.jit(counted("update", buf.update), donate_argnums=0)
+
+    def signature(state):
+        return jax.tree.map(lambda x: (x.shape, x.dtype, x.weak_type), state)
+
+    state = buf.init(EXAMPLE)
+    first = signature(state)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # e.g. "donated buffers were not usable"
+        for step in range(5):
+            state = add(state, make_items(10 * step, 10))
+            _, indices, _ = sample(state, jax.random.key(step), 0.4 + 0.1 * step)
+            state = update(state, indices, jnp.linspace(0.0, step, 16))
+            assert signature(state) == first
+    assert traces == {"add": 1, "sample": 1, "update": 1}
+    assert add._cache_size() == sample._cache_size() == update._cache_size() == 1
+
+
+# ----------------------------------------------------------------------------
+# Errors
+
+
+def _bad_add(kind, transitions, capacity=8):
+    buf = replay.uniform(capacity) if kind == "uniform" else replay.prioritized(capacity, method=kind)
+    return lambda: buf.add(buf.init(EXAMPLE), transitions)
+
+
+@pytest.mark.parametrize(
+    "make, match",
+    [
+        (lambda: replay.prioritized(0), r"capacity must be an int in \[1, \d+\], got 0"),
+        (lambda: replay.prioritized(-3), r"capacity .* got -3"),
+        (lambda: replay.prioritized(8.0), r"capacity .* got 8\.0"),
+        (lambda: replay.prioritized(True), r"capacity .* got True"),
+        (lambda: replay.uniform(0), r"capacity must be an int in \[1, \d+\], got 0"),
+        (lambda: replay.prioritized(8, alpha=1.5), r"alpha must be in \[0, 1\], got 1\.5"),
+        (lambda: replay.prioritized(8, alpha=-0.1), r"alpha must be in \[0, 1\], got -0\.1"),
+        (lambda: replay.prioritized(8, alpha=np.float32(2)), r"alpha must be in \[0, 1\]"),
+        (lambda: replay.prioritized(8, eps=0.0), r"eps must be in \(0, inf\), got 0\.0"),
+        (lambda: replay.prioritized(8, eps=-1e-6), r"eps must be in \(0, inf\), got -1e-06"),
+        (lambda: replay.prioritized(8, method="heap"), r"method must be one of \('tree', 'cumsum'\), got 'heap'"),
+    ],
+)
+def test_constructor_errors(make, match):
+    with pytest.raises(ValueError, match=match):
+        make()
+
+
+@pytest.mark.parametrize("kind", METHODS + ["uniform"])
+@pytest.mark.parametrize(
+    "transitions, match",
+    [
+        ({"obs": jnp.zeros((2, 3))}, r"pytree structure"),
+        ({"obs": jnp.zeros((2, 4)), "reward": jnp.zeros((2,))}, r"transitions\['obs'\] must have shape \(n, \*\(3,\)\).*got shape \(2, 4\)"),
+        ({"obs": jnp.zeros((3,)), "reward": jnp.zeros(())}, r"transitions\['obs'\] must have shape"),
+        ({"obs": jnp.zeros((2, 3), jnp.int32), "reward": jnp.zeros((2,))}, r"transitions\['obs'\] must have dtype float32, got int32"),
+        ({"obs": jnp.zeros((2, 3)), "reward": jnp.zeros((3,))}, r"same leading axis .* got lengths \[2, 3\]"),
+        ({"obs": jnp.zeros((9, 3)), "reward": jnp.zeros((9,))}, r"transitions added at once must be in \[0, capacity=8\], got 9"),
+    ],
+)
+def test_add_errors(kind, transitions, match):
+    bad = _bad_add(kind, transitions)
+    with pytest.raises(ValueError, match=match):
+        bad()
+    with pytest.raises(ValueError, match=match):  # found at trace time under jit too
+        jax.jit(lambda: bad())()
+
+
+@pytest.mark.parametrize("kind", METHODS + ["uniform"])
+def test_sample_and_update_errors(kind):
+    buf = replay.uniform(8) if kind == "uniform" else replay.prioritized(8, method=kind)
+    state = buf.add(buf.init(EXAMPLE), make_items(0, 8))
+    key = jax.random.key(0)
+    for bad in [0, 9, -1, 4.0]:
+        with pytest.raises(ValueError, match=rf"batch_size must be a static int in \[1, capacity=8\], got {bad}"):
+            buf.sample(state, key, bad, 0.5)
+    with pytest.raises(ValueError, match=r"beta must be in \[0, 1\], got 1\.5"):
+        buf.sample(state, key, 4, 1.5)
+    with pytest.raises(ValueError, match=r"indices and td_errors must both have shape \(batch,\), got \(4,\) and \(3,\)"):
+        buf.update(state, jnp.arange(4), jnp.zeros(3))
+
+
+def test_init_error_on_empty_example():
+    with pytest.raises(ValueError, match="example_transition must contain at least one array"):
+        replay.prioritized(8).init({})

@@ -1,0 +1,143 @@
+"""The fused loop on Brax's tiny `fast` env: vmap, hyperparameter variants, chunking, exploration wiring."""
+import dataclasses
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+import pddpg_jax as pj
+from pddpg_jax import replay
+
+
+def small_config(noise="adaptive", prioritized=True, **train):
+    t = dict(total_steps=640, num_envs=8, updates_per_iteration=2, batch_size=16, learning_starts=64,
+             iterations_per_chunk=20, num_eval_envs=2, eval_every_chunks=2)
+    t.update(train)
+    return pj.Config(env=pj.EnvConfig(name="fast", episode_length=12), noise=pj.NoiseConfig(kind=noise),
+                     replay=pj.ReplayConfig(capacity=512, prioritized=prioritized),
+                     agent=pj.AgentConfig(actor_hidden=(16,), critic_hidden=(16,)),
+                     train=pj.TrainConfig(**t))
+
+
+@pytest.fixture(scope="module")
+def adaptive_trainer():
+    return pj.make_trainer(small_config("adaptive"))
+
+
+def leaves_close(a, b, **kw):
+    for x, y in zip(jax.tree.leaves(a), jax.tree.leaves(b)):
+        np.testing.assert_allclose(x, y, **kw)
+
+
+def test_vmap_over_two_seeds_equals_two_single_runs():
+    # Short on purpose: RL amplifies float rounding (batched vs. unbatched matmuls sum in another
+    # order; one flipped stratum boundary changes a batch), so long runs drift apart by ~1e-3.
+    trainer = pj.make_trainer(small_config("adaptive", total_steps=160, iterations_per_chunk=10))
+    keys = jax.random.split(jax.random.PRNGKey(0), 2)
+    both_state, both_metrics = jax.jit(jax.vmap(trainer.train))(keys)
+    single = jax.jit(trainer.train)
+    for i in range(2):
+        state, metrics = single(keys[i])
+        assert int(state.updates) > 0
+        leaves_close(jax.tree.map(lambda x: x[i], both_state.agent), state.agent, rtol=1e-5, atol=1e-7)
+        leaves_close(jax.tree.map(lambda x: x[i], both_state.replay), state.replay, rtol=1e-5, atol=1e-7)
+        for k in ("critic_loss", "actor_loss", "eval_return", "param_noise_sigma"):
+            np.testing.assert_allclose(both_metrics[k][i], metrics[k], rtol=1e-5, atol=1e-7)
+    # Different seeds really are different runs.
+    assert not np.allclose(both_state.agent.actor["params"]["Dense_0"]["kernel"][0],
+                           both_state.agent.actor["params"]["Dense_0"]["kernel"][1])
+
+
+def test_the_loop_counts_steps_updates_and_learns_something(adaptive_trainer):
+    cfg = adaptive_trainer.config
+    state, m = jax.jit(adaptive_trainer.train)(jax.random.PRNGKey(1))
+    assert int(state.env_steps) == cfg.num_iterations * cfg.train.num_envs == 640
+    # Updates run in every iteration that ends with >= learning_starts transitions stored (the 8th on).
+    learning_iterations = cfg.num_iterations - cfg.train.learning_starts // cfg.train.num_envs + 1
+    assert int(state.updates) == learning_iterations * cfg.train.updates_per_iteration
+    assert int(replay.stored_count(state.replay)) == 512  # full: 640 steps into a ring of 512
+    np.testing.assert_array_equal(m["env_steps"], np.arange(1, 5) * 160)
+    assert np.isnan(m["eval_return"][0]) and np.isfinite(m["eval_return"][1])  # evaluated every 2nd chunk
+    assert np.all(np.isfinite(m["critic_loss"])) and np.all(m["beta"][1:] > m["beta"][:-1])
+    # Parameter noise adapted away from its initial sigma and measured a distance.
+    assert float(state.noise.param_sigma) != pytest.approx(0.2)
+    assert float(state.noise.param_distance) > 0
+
+
+def test_scalar_hyperparameters_vmap_in_one_program():
+    """PDDPG (alpha=0.6) and DDPG-by-alpha=0 as two rows of one compiled program."""
+    trainer = pj.make_trainer(small_config("gaussian"))
+    hp = pj.hyperparams(trainer.config)
+    alphas = jnp.array([0.0, 0.6])
+    stacked = jax.tree.map(lambda x: jnp.stack([x, x]), hp).replace(alpha=alphas, actor_lr=jnp.array([1e-4, 3e-4]))
+    keys = jnp.stack([jax.random.PRNGKey(2)] * 2)
+    state, _ = jax.jit(jax.vmap(trainer.train))(keys, stacked)
+    probs = jax.vmap(lambda s, a: pj.replay.prioritized(512, alpha=a).probabilities(s))(state.replay, alphas)
+    np.testing.assert_allclose(probs[0], 1 / 512, rtol=1e-5)  # alpha = 0: uniform
+    assert float(jnp.std(probs[1])) > 1e-5                   # alpha = 0.6: prioritized
+    np.testing.assert_allclose(state.hparams.actor_lr, [1e-4, 3e-4])
+
+
+def test_ddpg_switch_uses_uniform_replay_with_the_same_program_shape():
+    ddpg = pj.make_trainer(small_config("none", prioritized=False))
+    pddpg = pj.make_trainer(small_config("none", prioritized=True))
+    s_d, m_d = jax.jit(ddpg.train)(jax.random.PRNGKey(3))
+    s_p, m_p = jax.jit(pddpg.train)(jax.random.PRNGKey(3))
+    assert isinstance(s_d.replay, replay.UniformState) and isinstance(s_p.replay, replay.PrioritizedState)
+    # Same data collected up to the first update; prioritized sampling then changes the learning.
+    assert not np.allclose(s_d.agent.critic["params"]["Dense_0"]["kernel"], s_p.agent.critic["params"]["Dense_0"]["kernel"])
+    assert np.all(np.isfinite(m_d["critic_loss"])) and np.all(np.isfinite(m_p["critic_loss"]))
+
+
+def test_chunks_do_not_retrace(adaptive_trainer):
+    traces = []
+
+    def run(state):
+        traces.append(1)
+        return adaptive_trainer.run_chunk(state)
+    run = jax.jit(run, donate_argnums=0)
+    state = jax.jit(adaptive_trainer.init)(jax.random.PRNGKey(4))
+    for _ in range(3):
+        state, metrics = run(state)
+    assert len(traces) == 1
+    assert int(metrics["env_steps"]) == 3 * 20 * 8
+
+
+@pytest.mark.parametrize("kind", ["none", "gaussian", "ou"])
+def test_every_exploration_mode_runs_and_action_noise_is_off_in_evaluation(kind):
+    trainer = pj.make_trainer(small_config(kind, total_steps=320))
+    state, m = jax.jit(trainer.train)(jax.random.PRNGKey(5))
+    assert np.all(np.isfinite(m["critic_loss"]))
+    if kind == "ou":
+        assert state.noise.ou.shape == (8, 1) and float(jnp.abs(state.noise.ou).max()) > 0
+    # Evaluation is deterministic: the same key gives the same return twice, whatever the exploration.
+    ev = jax.jit(trainer.evaluate)
+    a, b = ev(state, jax.random.PRNGKey(0)), ev(state, jax.random.PRNGKey(0))
+    assert float(a["eval_return"]) == float(b["eval_return"])
+
+
+def test_paper_epoch_curves():
+    from pddpg_jax import epochs
+    s = epochs.init()
+    # 3 epochs of 2000 steps: returns 10 (2 episodes: 5 and 15), none, 40.
+    s = epochs.update(s, 20.0, 2.0, 1000, 2000)
+    s = epochs.update(s, 0.0, 0.0, 1000, 2000)
+    s = epochs.update(s, 0.0, 0.0, 2000, 2000)  # an epoch without episodes is not counted
+    s = epochs.update(s, 40.0, 1.0, 2000, 2000)
+    assert int(s.num_epochs) == 2
+    assert float(epochs.overall_reward(s)) == pytest.approx(25.0)
+    assert float(epochs.reward_history(s)) == pytest.approx(25.0)
+    for i in range(150):
+        s = epochs.update(s, float(i), 1.0, 2000, 2000)
+    assert float(epochs.reward_history(s)) == pytest.approx(np.mean(np.arange(50, 150)))
+    assert float(epochs.overall_reward(s)) == pytest.approx((10 + 40 + np.arange(150).sum()) / 152)
+
+
+def test_bring_your_own_env():
+    from pddpg_jax import envs
+    custom = envs.make_env("fast")
+    cfg = dataclasses.replace(small_config("none", total_steps=160), env=pj.EnvConfig(name=custom, episode_length=12))
+    state, m = jax.jit(pj.make_train(cfg))(jax.random.PRNGKey(6))
+    assert int(state.env_steps) == 160
+    assert pj.Config(env=custom).env.name is custom
