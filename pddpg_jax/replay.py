@@ -250,7 +250,7 @@ class _PriorityIndex(NamedTuple):
     write: Callable[[Any, jax.Array, jax.Array], Any]  # (prio, slots, leaves)
     get: Callable[[Any, jax.Array], jax.Array]  # leaves at slots
     all_leaves: Callable[[Any], jax.Array]  # (capacity,)
-    min_stored: Callable[[Any, jax.Array], jax.Array]  # (prio, size) -> min leaf
+    min_leaf: Callable[[Any], jax.Array]  # smallest positive leaf (+inf if none)
     sample_slots: Callable[[Any, jax.Array, int], jax.Array]  # (prio, key, n)
 
 
@@ -272,7 +272,7 @@ def _tree_index(capacity: int) -> _PriorityIndex:
         write=sum_tree.set_leaves,
         get=sum_tree.get,
         all_leaves=lambda tree: sum_tree.leaves(tree, capacity),
-        min_stored=lambda tree, size: sum_tree.min_leaf(tree),
+        min_leaf=sum_tree.min_leaf,
         sample_slots=sample_slots,
     )
 
@@ -290,19 +290,20 @@ def _cumsum_index(capacity: int) -> _PriorityIndex:
     def sample_slots(leaves, key, batch_size):
         prefix = prefix_sums_at_positive_leaves(leaves)
         targets = _stratified_targets(key, batch_size, prefix[-1])
-        # side="right": first slot whose prefix exceeds the target. The unrolled
-        # search is straight-line code, with no device-side loop.
-        return jnp.searchsorted(prefix, targets, side="right", method="scan_unrolled")
+        # side="right": first slot whose prefix exceeds the target. Unrolled off
+        # CPU: a device-side loop was ~15x slower on an H100 (see sum_tree).
+        search = "scan" if sum_tree.rolled_loops() else "scan_unrolled"
+        return jnp.searchsorted(prefix, targets, side="right", method=search)
 
-    def min_stored(leaves, size):
-        return jnp.min(jnp.where(_stored_mask(size, capacity), leaves, jnp.inf))
+    def min_leaf(leaves):  # masked like the min tree: empty slots (0) never count
+        return jnp.min(jnp.where(leaves > 0, leaves, jnp.inf))
 
     return _PriorityIndex(
         init=lambda: jnp.zeros((capacity,), jnp.float32),
         write=lambda leaves, slots, values: leaves.at[slots].set(values),
         get=lambda leaves, slots: leaves[slots],
         all_leaves=lambda leaves: leaves,
-        min_stored=min_stored,
+        min_leaf=min_leaf,
         sample_slots=sample_slots,
     )
 
@@ -355,7 +356,8 @@ def prioritized(
         # it keeps the gathers in range.
         slots = jnp.clip(index.sample_slots(state.priorities, key, batch_size), 0, capacity - 1)
         leaves = index.get(state.priorities, slots)
-        min_leaf = index.min_stored(state.priorities, state.size)
+        # Stored items are exactly the positive leaves, since eps > 0.
+        min_leaf = index.min_leaf(state.priorities)
         # (N P_i)^-beta / (N P_min)^-beta == (leaf_i / leaf_min)^-beta: N and the
         # total cancel, and the ratio is exactly 1 when all leaves are equal.
         weights = (leaves / min_leaf) ** (-jnp.asarray(beta, jnp.float32))

@@ -84,6 +84,27 @@ def leaves(tree: SumMinTree, capacity: int) -> jax.Array:
     return tree.sums[first : first + capacity]
 
 
+def rolled_loops() -> bool:
+    """Whether per-level loops should be rolled (``fori_loop``) rather than unrolled.
+
+    Unrolled on accelerators, where each iteration of a device loop costs a
+    round trip to the host (measured on an H100: a rolled 22-level descent was
+    ~10x slower). Rolled on CPU, where the loop runs as fast or faster and
+    compiles several times faster. Decided at trace time; both forms run the
+    same loop body, so they compute the same bits.
+    """
+    return jax.default_backend() == "cpu"
+
+
+def _repeat(body, carry, count: int):
+    """``carry = body(carry)``, ``count`` (static) times: one step per tree level."""
+    if rolled_loops():
+        return jax.lax.fori_loop(0, count, lambda _, c: body(c), carry)
+    for _ in range(count):
+        carry = body(carry)
+    return carry
+
+
 def set_leaves(tree: SumMinTree, positions: jax.Array, values: jax.Array) -> SumMinTree:
     """Write ``values`` at leaf ``positions`` and recompute their ancestors.
 
@@ -93,19 +114,29 @@ def set_leaves(tree: SumMinTree, positions: jax.Array, values: jax.Array) -> Sum
     """
     nodes = positions.astype(jnp.int32) + _num_leaves_of(tree)
     sums = tree.sums.at[nodes].set(values.astype(jnp.float32))
-    mins = tree.mins
-    for level in range(_depth(tree)):  # static loop over levels, leaves to root
-        nodes = nodes // 2
-        left, right = 2 * nodes, 2 * nodes + 1
+    if _depth(tree) == 0:  # a single leaf is its own root
+        return SumMinTree(sums=sums, mins=tree.mins)
+
+    def write_parents(nodes, sums, mins, children_mins):
+        parents = nodes // 2
+        left, right = 2 * parents, 2 * parents + 1
         # Read all children before writing this level: then XLA can update
         # both arrays in place instead of copying them.
         left_sum, right_sum = sums[left], sums[right]
-        if level == 0:  # children are leaves: their min value comes from sums
-            left_min, right_min = _as_min_leaf(left_sum), _as_min_leaf(right_sum)
-        else:
-            left_min, right_min = mins[left], mins[right]
-        sums = sums.at[nodes].set(left_sum + right_sum)
-        mins = mins.at[nodes].set(jnp.minimum(left_min, right_min))
+        left_min, right_min = children_mins(sums, mins, left, right)
+        sums = sums.at[parents].set(left_sum + right_sum)
+        mins = mins.at[parents].set(jnp.minimum(left_min, right_min))
+        return parents, sums, mins
+
+    def leaf_mins(sums, mins, left, right):  # children are leaves: read them from sums
+        return _as_min_leaf(sums[left]), _as_min_leaf(sums[right])
+
+    def node_mins(sums, mins, left, right):
+        return mins[left], mins[right]
+
+    carry = write_parents(nodes, sums, tree.mins, leaf_mins)
+    carry = _repeat(lambda c: write_parents(*c, node_mins), carry, _depth(tree) - 1)
+    _, sums, mins = carry
     return SumMinTree(sums=sums, mins=mins)
 
 
@@ -117,13 +148,17 @@ def find(tree: SumMinTree, targets: jax.Array) -> jax.Array:
     parent has a positive child, so the descent always ends on a positive leaf,
     even when float32 rounding pushes a target past its subtree's mass.
     """
-    nodes = jnp.ones(targets.shape, jnp.int32)
-    targets = targets.astype(jnp.float32)
-    for _ in range(_depth(tree)):
+
+    def descend(carry):
+        nodes, targets = carry
         left = 2 * nodes
-        left_sum = tree.sums[left]
-        right_sum = tree.sums[left + 1]
+        left_sum, right_sum = tree.sums[left], tree.sums[left + 1]
         go_right = ((targets >= left_sum) & (right_sum > 0)) | (left_sum <= 0)
-        targets = jnp.where(go_right, targets - left_sum, targets)
-        nodes = jnp.where(go_right, left + 1, left)
+        return (
+            jnp.where(go_right, left + 1, left),
+            jnp.where(go_right, targets - left_sum, targets),
+        )
+
+    start = (jnp.ones(targets.shape, jnp.int32), targets.astype(jnp.float32))
+    nodes, _ = _repeat(descend, start, _depth(tree))
     return nodes - _num_leaves_of(tree)

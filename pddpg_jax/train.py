@@ -195,7 +195,8 @@ def make_trainer(cfg: Config, env=None) -> Trainer:
             train_return=jnp.where(episodes > 0, m["episode_return_sum"].sum() / jnp.maximum(episodes, 1), jnp.nan),
             overall_reward=epochs.overall_reward(state.epochs),
             reward_history=epochs.reward_history(state.epochs),
-            param_noise_sigma=state.noise.param_sigma, param_noise_distance=state.noise.param_distance)
+            param_noise_sigma=state.noise.param_sigma, param_noise_distance=state.noise.param_distance,
+            finite=jnp.all(jnp.stack([jnp.all(jnp.isfinite(x)) for x in jax.tree.leaves(state.agent)])))
         return state, metrics
 
     def evaluate(state: TrainState, key):

@@ -1,5 +1,6 @@
 """Tests for pddpg_jax.replay and pddpg_jax.sum_tree (CPU, small capacities)."""
 
+import functools
 import warnings
 
 import jax
@@ -11,28 +12,49 @@ import scipy.stats
 from pddpg_jax import replay, sum_tree
 
 METHODS = ["tree", "cumsum"]
-EXAMPLE = {"obs": jnp.zeros((3,), jnp.float32), "reward": jnp.zeros((), jnp.float32)}
+# Test inputs are NumPy arrays: each eager jnp op would compile a small program
+# of its own, which is most of the time a CPU test spends.
+EXAMPLE = {"obs": np.zeros((3,), np.float32), "reward": np.zeros((), np.float32)}
+
+
+@functools.cache
+def jitted_buffer(kind, capacity=64, alpha=0.6, eps=1e-6):
+    """A buffer whose functions are jitted, shared by the tests that use the same
+    settings, so that each program compiles once per session, not once per test."""
+    if kind == "uniform":
+        buf = replay.uniform(capacity)
+    else:
+        buf = replay.prioritized(capacity, alpha=alpha, eps=eps, method=kind)
+    return buf._replace(
+        init=jax.jit(buf.init),
+        add=jax.jit(buf.add),
+        sample=jax.jit(buf.sample, static_argnums=2),
+        update=jax.jit(buf.update),
+        probabilities=jax.jit(buf.probabilities),
+    )
 
 
 def make_items(start, count):
     """`count` transitions whose reward is their serial number (to find them later)."""
-    serial = jnp.arange(start, start + count, dtype=jnp.float32)
-    return {"obs": jnp.stack([serial, -serial, 2 * serial], axis=1), "reward": serial}
+    serial = np.arange(start, start + count, dtype=np.float32)
+    return {"obs": np.stack([serial, -serial, 2 * serial], axis=1), "reward": serial}
 
 
 def raw_leaves(state):
     """Leaf values p ** alpha of every slot, whichever backend holds them."""
     capacity = state.storage["reward"].shape[0]
     if isinstance(state.priorities, sum_tree.SumMinTree):
-        return np.asarray(sum_tree.leaves(state.priorities, capacity))
+        sums = np.asarray(state.priorities.sums)
+        first = sums.shape[0] // 2
+        return sums[first : first + capacity]
     return np.asarray(state.priorities)
 
 
 def filled_state(buf, count, seed=0, td_scale=3.0):
     """A buffer holding `count` items whose priorities come from random TD errors."""
     state = buf.add(buf.init(EXAMPLE), make_items(0, count))
-    td = td_scale * jax.random.normal(jax.random.key(seed), (count,))
-    return buf.update(state, jnp.arange(count), td), np.asarray(td, np.float64)
+    td = (td_scale * np.random.default_rng(seed).standard_normal(count)).astype(np.float32)
+    return buf.update(state, np.arange(count), td), td.astype(np.float64)
 
 
 def reference_probabilities(td, alpha, eps, capacity):
@@ -42,10 +64,18 @@ def reference_probabilities(td, alpha, eps, capacity):
     return probs
 
 
+@functools.cache
+def _drawer(buf, num_batches, batch_size):
+    def draw(state, seed, beta):
+        keys = jax.random.split(jax.random.key(seed), num_batches)
+        return jax.vmap(lambda k: buf.sample(state, k, batch_size, beta))(keys)
+
+    return jax.jit(draw)
+
+
 def draw_many(buf, state, num_batches, batch_size, beta=0.4, seed=1):
-    keys = jax.random.split(jax.random.key(seed), num_batches)
-    draw = jax.jit(jax.vmap(lambda k: buf.sample(state, k, batch_size, beta)))
-    return draw(keys)
+    """`num_batches` independent sample calls on the same state, in one program."""
+    return _drawer(buf, num_batches, batch_size)(state, seed, np.float32(beta))
 
 
 def assert_tree_consistent(tree):
@@ -68,7 +98,7 @@ def assert_tree_consistent(tree):
 @pytest.mark.parametrize("method", METHODS)
 def test_sampling_matches_probabilities_chi_square(method):
     capacity, stored, alpha, eps = 64, 50, 0.6, 1e-6
-    buf = replay.prioritized(capacity, alpha=alpha, eps=eps, method=method)
+    buf = jitted_buffer(method, capacity, alpha, eps)
     state, td = filled_state(buf, stored)
     _, indices, _ = draw_many(buf, state, num_batches=1600, batch_size=64)  # 102_400 draws
     counts = np.bincount(np.asarray(indices).ravel(), minlength=capacity)
@@ -85,7 +115,7 @@ def test_sampling_matches_probabilities_chi_square(method):
 
 def test_uniform_sampling_chi_square():
     capacity, stored = 64, 40
-    buf = replay.uniform(capacity)
+    buf = jitted_buffer("uniform", capacity)
     state = buf.add(buf.init(EXAMPLE), make_items(0, stored))
     batch, indices, weights = draw_many(buf, state, num_batches=1600, batch_size=64)
     counts = np.bincount(np.asarray(indices).ravel(), minlength=capacity)
@@ -97,16 +127,15 @@ def test_uniform_sampling_chi_square():
 
 @pytest.mark.parametrize("method", METHODS)
 def test_probabilities_and_weights_match_float64_reference(method):
-    capacity, stored, alpha, eps, beta = 32, 20, 0.7, 1e-3, 0.45
-    buf = replay.prioritized(capacity, alpha=alpha, eps=eps, method=method)
+    capacity, stored, alpha, eps, beta = 64, 20, 0.6, 1e-6, 0.45
+    buf = jitted_buffer(method, capacity, alpha, eps)
     state, td = filled_state(buf, stored, seed=3)
 
     probs = reference_probabilities(td, alpha, eps, capacity)
     np.testing.assert_allclose(buf.probabilities(state), probs, rtol=2e-6, atol=0)
 
     # beta traced: passed through jit as an argument.
-    sample = jax.jit(buf.sample, static_argnums=2)
-    batch, indices, weights = sample(state, jax.random.key(7), 16, jnp.float32(beta))
+    batch, indices, weights = buf.sample(state, jax.random.key(7), 16, np.float32(beta))
     indices = np.asarray(indices)
     n = stored
     w_all = (n * probs[:stored]) ** (-beta)
@@ -119,9 +148,9 @@ def test_probabilities_and_weights_match_float64_reference(method):
 @pytest.mark.parametrize("method", METHODS)
 def test_weight_is_one_for_min_priority_item(method):
     # Every slot sampled: the weight of the smallest-priority slot must be exactly 1.
-    buf = replay.prioritized(8, alpha=1.0, eps=1e-6, method=method)
+    buf = jitted_buffer(method, 8)
     state = buf.add(buf.init(EXAMPLE), make_items(0, 8))
-    state = buf.update(state, jnp.arange(8), jnp.array([3.0, 1, 4, 1, 5, 9, 2, 6]) * 1e-3)
+    state = buf.update(state, np.arange(8), np.array([3.0, 1, 4, 1, 5, 9, 2, 6]) * 1e-3)
     _, indices, weights = draw_many(buf, state, num_batches=50, batch_size=8, beta=1.0)
     indices, weights = np.asarray(indices).ravel(), np.asarray(weights).ravel()
     assert set(indices) == set(range(8))
@@ -135,21 +164,21 @@ def test_weight_is_one_for_min_priority_item(method):
 
 @pytest.mark.parametrize("method", METHODS)
 def test_new_items_get_exact_running_max_priority(method):
-    buf = replay.prioritized(16, alpha=0.6, eps=1e-6, method=method)
+    buf = jitted_buffer(method)
     state = buf.add(buf.init(EXAMPLE), make_items(0, 4))
     assert np.all(raw_leaves(state)[:4] == 1.0)  # initial max priority is 1
 
-    update = jax.jit(buf.update)
-    td = jnp.array([0.3, 7.77, 2.5, 0.01], jnp.float32)
-    state = update(state, jnp.arange(4), td)
+    update = buf.update
+    td = np.array([0.3, 7.77, 2.5, 0.01], np.float32)
+    state = update(state, np.arange(4), td)
     max_written = raw_leaves(state)[:4].max()
     assert max_written > 1.0
     # The running max is kept in leaf (p ** alpha) space, bit for bit.
     assert np.asarray(state.max_priority).view(np.uint32) == max_written.view(np.uint32)
 
     # Lower priorities later do not lower the max.
-    state = update(state, jnp.arange(4), jnp.full((4,), 1e-3))
-    state = jax.jit(buf.add)(state, make_items(4, 3))
+    state = update(state, np.arange(4), np.full((4,), 1e-3))
+    state = buf.add(state, make_items(4, 3))
     new = raw_leaves(state)[4:7]
     np.testing.assert_array_equal(new.view(np.uint32), np.full(3, max_written).view(np.uint32))
 
@@ -160,8 +189,8 @@ def test_new_items_get_exact_running_max_priority(method):
 
 @pytest.mark.parametrize("kind", METHODS + ["uniform"])
 def test_ring_overwrites_oldest_in_order(kind):
-    buf = replay.uniform(8) if kind == "uniform" else replay.prioritized(8, method=kind)
-    add = jax.jit(buf.add)
+    buf = jitted_buffer(kind, 8)
+    add = buf.add
     state = add(buf.init(EXAMPLE), make_items(0, 5))
     assert int(state.size) == 5 and int(state.insert_pos) == 5
     state = add(state, make_items(5, 6))  # wraps: slots 5, 6, 7, 0, 1, 2
@@ -179,10 +208,10 @@ def test_ring_overwrites_oldest_in_order(kind):
 
 @pytest.mark.parametrize("method", METHODS)
 def test_overwritten_slot_gets_max_priority_not_its_old_one(method):
-    buf = replay.prioritized(4, alpha=1.0, method=method)
-    state = buf.add(buf.init(EXAMPLE), make_items(0, 4))
-    state = buf.update(state, jnp.arange(4), jnp.array([0.1, 5.0, 0.2, 0.3]))
-    state = buf.add(state, make_items(4, 1))  # overwrites slot 0
+    buf = jitted_buffer(method, 8)
+    state = buf.add(buf.init(EXAMPLE), make_items(0, 8))
+    state = buf.update(state, np.arange(8), np.array([0.1, 5.0, 0.2, 0.3, 1, 1, 1, 1]))
+    state = buf.add(state, make_items(8, 1))  # overwrites slot 0
     leaves = raw_leaves(state)
     assert leaves[0] == leaves[1] == np.asarray(state.max_priority)
 
@@ -193,11 +222,11 @@ def test_overwritten_slot_gets_max_priority_not_its_old_one(method):
 
 @pytest.mark.parametrize("method", METHODS)
 def test_duplicate_indices_in_one_update_are_harmless(method):
-    buf = replay.prioritized(8, alpha=1.0, eps=1e-6, method=method)
+    buf = jitted_buffer(method, 8, alpha=1.0)
     state = buf.add(buf.init(EXAMPLE), make_items(0, 6))
-    indices = jnp.array([3, 3, 3, 5, 5, 0])
-    td = jnp.array([1.0, 2.0, 3.0, 4.0, 5.0, 6.0])
-    state = jax.jit(buf.update)(state, indices, td)
+    indices = np.array([3, 3, 3, 5, 5, 0])
+    td = np.array([1.0, 2.0, 3.0, 4.0, 5.0, 6.0])
+    state = buf.update(state, indices, td)
     leaves = raw_leaves(state)
     assert leaves[3] in np.float32([1.0, 2.0, 3.0]) + np.float32(1e-6)
     assert leaves[5] in np.float32([4.0, 5.0]) + np.float32(1e-6)
@@ -238,7 +267,7 @@ def test_sum_tree_find_never_lands_on_zero_leaf_at_boundaries():
     rng = np.random.default_rng(0)
     values = np.where(rng.random(capacity) < 0.5, 0.0, 10.0 ** rng.uniform(-30, 10, capacity))
     values = values.astype(np.float32)
-    tree = sum_tree.set_leaves(sum_tree.init(capacity), jnp.arange(capacity), jnp.asarray(values))
+    tree = sum_tree.set_leaves(sum_tree.init(capacity), np.arange(capacity), values)
     total = np.float32(sum_tree.total(tree))
     prefix = np.cumsum(values, dtype=np.float32)
     targets = np.concatenate(
@@ -250,18 +279,18 @@ def test_sum_tree_find_never_lands_on_zero_leaf_at_boundaries():
             rng.uniform(0, total, 1000),
         ]
     ).astype(np.float32)
-    found = np.asarray(sum_tree.find(tree, jnp.asarray(targets)))
+    found = np.asarray(sum_tree.find(tree, targets))
     assert found.min() >= 0 and found.max() < capacity
     assert np.all(values[found] > 0)
 
 
 @pytest.mark.parametrize("method", METHODS)
 def test_zero_priority_and_empty_slots_never_sampled(method):
-    capacity = 256
-    buf = replay.prioritized(capacity, alpha=1.0, method=method)
+    capacity = 64
+    buf = jitted_buffer(method, capacity)
     # Partially filled: only the first 3 slots may come out.
     state = buf.add(buf.init(EXAMPLE), make_items(0, 3))
-    _, indices, _ = draw_many(buf, state, num_batches=64, batch_size=256)
+    _, indices, _ = draw_many(buf, state, num_batches=256, batch_size=64)
     assert np.asarray(indices).max() < 3
 
     # Stored slots whose leaf is exactly 0 (not reachable through update, since
@@ -270,16 +299,35 @@ def test_zero_priority_and_empty_slots_never_sampled(method):
     rng = np.random.default_rng(1)
     values = np.where(rng.random(capacity) < 0.6, 0.0, 10.0 ** rng.uniform(-30, 12, capacity))
     values[-1] = 0.0  # the last segment's draw must not run past the end
-    values = jnp.asarray(values, jnp.float32)
+    values = np.asarray(values, np.float32)
     state = buf.add(buf.init(EXAMPLE), make_items(0, capacity))
     if method == "tree":
-        priorities = sum_tree.set_leaves(state.priorities, jnp.arange(capacity), values)
+        priorities = sum_tree.set_leaves(state.priorities, np.arange(capacity), values)
     else:
         priorities = values
     state = state.replace(priorities=priorities)
-    _, indices, weights = draw_many(buf, state, num_batches=64, batch_size=256)
+    _, indices, weights = draw_many(buf, state, num_batches=256, batch_size=64)
     assert np.all(np.asarray(values)[np.asarray(indices)] > 0)
     assert np.all(np.isfinite(weights))
+
+
+@pytest.mark.parametrize("method", METHODS)
+def test_unrolled_levels_compute_the_same_bits_as_rolled(method, monkeypatch):
+    # CPU runs the per-level loops rolled, accelerators unrolled (sum_tree.rolled_loops):
+    # check here that the accelerator form gives the same state and samples.
+    def workload():
+        buf = replay.prioritized(100, alpha=0.6, method=method)
+        state = buf.add(buf.init(EXAMPLE), make_items(0, 70))
+        td = jnp.exp(3.0 * jax.random.normal(jax.random.key(2), (70,)))
+        state = buf.update(state, np.arange(70), td)
+        batch, indices, weights = buf.sample(state, jax.random.key(3), 64, 0.5)
+        state = buf.update(state, indices, np.linspace(0.0, 5.0, 64))
+        return state, batch, indices, weights
+
+    rolled = jax.jit(workload)()
+    monkeypatch.setattr(sum_tree, "rolled_loops", lambda: False)
+    unrolled = jax.jit(workload)()
+    jax.tree.map(np.testing.assert_array_equal, rolled, unrolled)
 
 
 # ----------------------------------------------------------------------------
@@ -288,13 +336,13 @@ def test_zero_priority_and_empty_slots_never_sampled(method):
 
 @pytest.mark.parametrize("method", METHODS)
 def test_alpha_zero_is_exactly_uniform(method):
-    capacity, stored = 32, 21
-    buf = replay.prioritized(capacity, alpha=0.0, method=method)
-    uni = replay.uniform(capacity)
+    capacity, stored = 64, 21
+    buf = jitted_buffer(method, capacity, alpha=0.0)
+    uni = jitted_buffer("uniform", capacity)
     state, _ = filled_state(buf, stored, td_scale=10.0)
     uni_state = uni.add(uni.init(EXAMPLE), make_items(0, stored))
     np.testing.assert_array_equal(buf.probabilities(state), uni.probabilities(uni_state))
-    _, indices, weights = draw_many(buf, state, num_batches=20, batch_size=32, beta=0.7)
+    _, indices, weights = draw_many(buf, state, num_batches=20, batch_size=64, beta=0.7)
     assert np.all(np.asarray(weights) == 1.0)
     assert np.asarray(indices).max() < stored
 
@@ -306,15 +354,15 @@ def test_vmap_over_three_buffers_equals_separate_buffers(method):
     def run(state, items, key):
         state = buf.add(state, items)
         _, idx, _ = buf.sample(state, key, 8, 0.5)
-        state = buf.update(state, idx, jnp.arange(8.0) + jax.random.uniform(key, (8,)))
+        state = buf.update(state, idx, np.arange(8.0) + jax.random.uniform(key, (8,)))
         state = buf.add(state, jax.tree.map(lambda x: x[:5], items))
         batch, idx, w = buf.sample(state, jax.random.fold_in(key, 1), 8, 0.5)
         return state, batch, idx, w, buf.probabilities(state)
 
-    inits = jax.vmap(lambda _: buf.init(EXAMPLE))(jnp.arange(3))
+    inits = jax.vmap(lambda _: buf.init(EXAMPLE))(np.arange(3))
     items = [make_items(100 * b, 10 + b * 0) for b in range(3)]
     keys = jax.random.split(jax.random.key(4), 3)
-    stacked = jax.tree.map(lambda *x: jnp.stack(x), *items)
+    stacked = jax.tree.map(lambda *x: np.stack(x), *items)
     together = jax.jit(jax.vmap(run))(inits, stacked, keys)
     for b in range(3):
         alone = jax.jit(run)(buf.init(EXAMPLE), items[b], keys[b])
@@ -331,11 +379,11 @@ def test_vmap_over_traced_alpha():
     def run(alpha):
         buf = replay.prioritized(capacity, alpha=alpha)
         state = buf.add(buf.init(EXAMPLE), make_items(0, 12))
-        state = buf.update(state, jnp.arange(12), jax.random.normal(jax.random.key(5), (12,)))
+        state = buf.update(state, np.arange(12), jax.random.normal(jax.random.key(5), (12,)))
         _, _, weights = buf.sample(state, jax.random.key(0), 8, 0.9)
         return buf.probabilities(state), weights
 
-    probs, weights = jax.jit(jax.vmap(run))(jnp.array([0.0, 0.6]))
+    probs, weights = jax.jit(jax.vmap(run))(np.array([0.0, 0.6]))
     assert np.all(np.asarray(weights[0]) == 1.0)
     np.testing.assert_array_equal(probs[0][:12], np.full(12, 1 / 12, np.float32))
     probs_06, weights_06 = jax.jit(lambda: run(0.6))()
@@ -409,12 +457,12 @@ def test_constructor_errors(make, match):
 @pytest.mark.parametrize(
     "transitions, match",
     [
-        ({"obs": jnp.zeros((2, 3))}, r"pytree structure"),
-        ({"obs": jnp.zeros((2, 4)), "reward": jnp.zeros((2,))}, r"transitions\['obs'\] must have shape \(n, \*\(3,\)\).*got shape \(2, 4\)"),
-        ({"obs": jnp.zeros((3,)), "reward": jnp.zeros(())}, r"transitions\['obs'\] must have shape"),
-        ({"obs": jnp.zeros((2, 3), jnp.int32), "reward": jnp.zeros((2,))}, r"transitions\['obs'\] must have dtype float32, got int32"),
-        ({"obs": jnp.zeros((2, 3)), "reward": jnp.zeros((3,))}, r"same leading axis .* got lengths \[2, 3\]"),
-        ({"obs": jnp.zeros((9, 3)), "reward": jnp.zeros((9,))}, r"transitions added at once must be in \[0, capacity=8\], got 9"),
+        ({"obs": np.zeros((2, 3))}, r"pytree structure"),
+        ({"obs": np.zeros((2, 4)), "reward": np.zeros((2,))}, r"transitions\['obs'\] must have shape \(n, \*\(3,\)\).*got shape \(2, 4\)"),
+        ({"obs": np.zeros((3,)), "reward": np.zeros(())}, r"transitions\['obs'\] must have shape"),
+        ({"obs": np.zeros((2, 3), jnp.int32), "reward": np.zeros((2,))}, r"transitions\['obs'\] must have dtype float32, got int32"),
+        ({"obs": np.zeros((2, 3)), "reward": np.zeros((3,))}, r"same leading axis .* got lengths \[2, 3\]"),
+        ({"obs": np.zeros((9, 3)), "reward": np.zeros((9,))}, r"transitions added at once must be in \[0, capacity=8\], got 9"),
     ],
 )
 def test_add_errors(kind, transitions, match):
@@ -427,16 +475,17 @@ def test_add_errors(kind, transitions, match):
 
 @pytest.mark.parametrize("kind", METHODS + ["uniform"])
 def test_sample_and_update_errors(kind):
-    buf = replay.uniform(8) if kind == "uniform" else replay.prioritized(8, method=kind)
+    buf = jitted_buffer(kind, 8)  # the checks run at trace time, under jit too
     state = buf.add(buf.init(EXAMPLE), make_items(0, 8))
     key = jax.random.key(0)
     for bad in [0, 9, -1, 4.0]:
         with pytest.raises(ValueError, match=rf"batch_size must be a static int in \[1, capacity=8\], got {bad}"):
             buf.sample(state, key, bad, 0.5)
     with pytest.raises(ValueError, match=r"beta must be in \[0, 1\], got 1\.5"):
-        buf.sample(state, key, 4, 1.5)
+        raw = replay.uniform(8) if kind == "uniform" else replay.prioritized(8, method=kind)
+        raw.sample(state, key, 4, 1.5)  # checked when concrete (under jit, beta is traced)
     with pytest.raises(ValueError, match=r"indices and td_errors must both have shape \(batch,\), got \(4,\) and \(3,\)"):
-        buf.update(state, jnp.arange(4), jnp.zeros(3))
+        buf.update(state, np.arange(4), np.zeros(3))
 
 
 def test_init_error_on_empty_example():

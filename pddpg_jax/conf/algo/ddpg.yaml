@@ -1,0 +1,4 @@
+# @package _global_
+# Plain DDPG: uniform replay (the same program otherwise).
+replay:
+  prioritized: false

@@ -1,0 +1,51 @@
+# Resolved by `python -m pddpg_jax.run`; every field can be overridden as section.field=value.
+defaults:
+  - env: ant
+  - noise: adaptive
+  - algo: pddpg
+  - _self_
+
+seed: 0
+resume: null            # a run directory to continue
+
+train:
+  total_steps: 5000000
+  num_envs: 1024
+  updates_per_iteration: 4
+  batch_size: 1024
+  learning_starts: 10000
+  iterations_per_chunk: 100
+  num_eval_envs: 16
+  eval_every_chunks: 5
+  epoch_steps: 2000
+
+replay:
+  capacity: 1000000
+  alpha: 0.6
+  beta0: 0.4
+  eps: 1.0e-06
+  method: tree
+
+agent:
+  actor_hidden: [256, 256]
+  critic_hidden: [256, 256]
+  activation: relu
+  layer_norm: null      # null: on exactly when noise=adaptive
+  gamma: 0.99
+  tau: 0.005
+  actor_lr: 0.0001
+  critic_lr: 0.001
+  critic_l2: 0.0
+  reward_scale: 1.0
+  normalize_observations: true
+  obs_clip: 5.0
+  max_grad_norm: 0.0
+
+run:
+  dir: null             # default: runs/<env>-<algo>-<noise>-<timestamp>
+  quiet: false          # no progress bar; one log line per evaluation
+  checkpoint_every: 1000000   # env steps between checkpoints (0: only at the end)
+  keep_checkpoints: 3
+  save_buffer: true     # include the replay buffer in checkpoints (exact resume)
+  tensorboard: true
+  plot: true

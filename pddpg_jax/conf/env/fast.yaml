@@ -1,0 +1,7 @@
+# @package _global_
+# Brax's physics-free toy env, for tests and smoke runs.
+env:
+  name: fast
+  episode_length: 100
+  action_repeat: 1
+  backend: mjx

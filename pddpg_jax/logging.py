@@ -1,0 +1,67 @@
+"""Metric sinks for a run directory: JSON Lines (the source of truth), CSV and TensorBoard."""
+from __future__ import annotations
+
+import csv
+import json
+import math
+import os
+
+COLUMNS = ("env_steps", "wall_time", "env_steps_per_s", "train_return", "overall_reward", "reward_history",
+           "eval_return", "eval_return_std", "critic_loss", "actor_loss", "td_abs", "q", "beta",
+           "param_noise_sigma", "param_noise_distance", "updates", "episodes")
+
+
+def _clean(value):
+    value = float(value)
+    return None if math.isnan(value) else value
+
+
+class MetricsLog:
+    """Appends one row per chunk to metrics.jsonl and metrics.csv, and scalars to TensorBoard."""
+
+    def __init__(self, run_dir: str, tensorboard: bool = True, resume_from_step: int | None = None):
+        self.jsonl = os.path.join(run_dir, "metrics.jsonl")
+        self.csv = os.path.join(run_dir, "metrics.csv")
+        if resume_from_step is not None:
+            # Rows written after the checkpoint we resume from are recomputed: drop them.
+            rows = [r for r in read_jsonl(self.jsonl) if r["env_steps"] <= resume_from_step]
+            with open(self.jsonl, "w") as f:
+                f.writelines(json.dumps(r) + "\n" for r in rows)
+            self._rewrite_csv(rows)
+        elif not os.path.exists(self.csv):
+            self._rewrite_csv([])
+        self.writer = None
+        if tensorboard:
+            from tensorboardX import SummaryWriter
+            self.writer = SummaryWriter(os.path.join(run_dir, "tensorboard"), purge_step=resume_from_step)
+
+    def _rewrite_csv(self, rows):
+        with open(self.csv, "w", newline="") as f:
+            w = csv.DictWriter(f, COLUMNS, extrasaction="ignore")
+            w.writeheader()
+            w.writerows(rows)
+
+    def write(self, metrics: dict) -> dict:
+        row = {k: _clean(v) for k, v in metrics.items() if k in COLUMNS}
+        row["env_steps"] = int(metrics["env_steps"])
+        with open(self.jsonl, "a") as f:
+            f.write(json.dumps(row) + "\n")
+        with open(self.csv, "a", newline="") as f:
+            csv.DictWriter(f, COLUMNS, extrasaction="ignore").writerow(row)
+        if self.writer is not None:
+            for k, v in row.items():
+                if v is not None and k != "env_steps":
+                    self.writer.add_scalar(k, v, row["env_steps"])
+            self.writer.flush()
+        return row
+
+    def close(self):
+        if self.writer is not None:
+            self.writer.close()
+
+
+def read_jsonl(path: str) -> list[dict]:
+    if not os.path.exists(path):
+        return []
+    with open(path) as f:
+        return [json.loads(line) for line in f if line.strip()]

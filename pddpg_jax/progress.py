@@ -1,0 +1,53 @@
+"""Live progress for a run (rich), or one plain line per evaluation in quiet mode."""
+from __future__ import annotations
+
+import sys
+import time
+
+from rich.progress import BarColumn, MofNCompleteColumn, Progress as RichProgress, TextColumn, TimeRemainingColumn
+
+
+class Progress:
+    def __init__(self, total_steps: int, start_steps: int = 0, quiet: bool = False):
+        self.total, self.start, self.quiet = total_steps, start_steps, quiet
+        self.t0 = time.perf_counter()
+        self.bar = None
+        if not quiet:
+            self.bar = RichProgress(
+                TextColumn("[bold]env steps"), BarColumn(), MofNCompleteColumn(),
+                TextColumn("{task.fields[rate]}"), TextColumn("ETA"), TimeRemainingColumn(),
+                TextColumn("{task.fields[info]}"), transient=False)
+            self.task = self.bar.add_task("train", total=total_steps, completed=start_steps,
+                                          rate="compiling the first chunk...", info="")
+
+    def __enter__(self):
+        if self.bar is not None:
+            self.bar.start()
+        return self
+
+    def __exit__(self, *exc):
+        self.stop()
+
+    def stop(self):
+        if self.bar is not None:
+            self.bar.stop()
+
+    def update(self, steps: int, row: dict):
+        rate = row.get("env_steps_per_s") or 0.0
+        info = f"eval {row['eval_return']:.1f}" if row.get("eval_return") is not None else ""
+        if row.get("train_return") is not None:
+            info += f"  train {row['train_return']:.1f}"
+        if self.bar is not None:
+            self.bar.update(self.task, completed=steps, rate=f"{rate:,.0f} steps/s", info=info.strip())
+            return
+        if row.get("eval_return") is not None or steps >= self.total:
+            remaining = (self.total - steps) / rate if rate > 0 else float("nan")
+            print(f"step {steps:,}/{self.total:,}  {rate:,.0f} steps/s  ETA {_hms(remaining)}  {info.strip()}",
+                  file=sys.stdout, flush=True)
+
+
+def _hms(seconds: float) -> str:
+    if seconds != seconds:
+        return "?"
+    seconds = int(seconds)
+    return f"{seconds // 3600}:{seconds % 3600 // 60:02d}:{seconds % 60:02d}"
