@@ -8,6 +8,7 @@ from __future__ import annotations
 import os
 
 import jax
+import jax.numpy as jnp
 import numpy as np
 import orbax.checkpoint as ocp
 
@@ -22,8 +23,19 @@ def _split(state, with_buffer: bool):
     return {"state": state.replace(replay=None), **({"replay": state.replay} if with_buffer else {})}
 
 
+def _to_arrays(tree) -> dict:
+    """Leaves by position, without the zero-size ones (MJX data has some; orbax refuses them)."""
+    return {f"{i:05d}": x for i, x in enumerate(jax.tree.leaves(tree)) if x.size}
+
+
+def _from_arrays(abstract, arrays: dict):
+    leaves, treedef = jax.tree.flatten(abstract)
+    return jax.tree.unflatten(treedef, [arrays[f"{i:05d}"] if a.size else jnp.zeros(a.shape, a.dtype)
+                                        for i, a in enumerate(leaves)])
+
+
 def save(mgr: ocp.CheckpointManager, step: int, state, with_buffer: bool) -> None:
-    items = _split(state, with_buffer)
+    items = {k: _to_arrays(v) for k, v in _split(state, with_buffer).items()}
     mgr.save(step, args=ocp.args.Composite(**{k: ocp.args.StandardSave(v) for k, v in items.items()}))
     mgr.wait_until_finished()
 
@@ -39,9 +51,31 @@ def restore(mgr: ocp.CheckpointManager, abstract_state, step: int | None = None)
     step = mgr.latest_step() if step is None else step
     if step is None:
         raise FileNotFoundError(f"no checkpoint in {mgr.directory}")
-    saved = set(mgr.item_metadata(step).keys()) if mgr.item_metadata(step) is not None else {"state"}
-    has_buffer = "replay" in saved
+    has_buffer = os.path.isdir(os.path.join(str(mgr.directory), str(step), "replay"))
     wanted = _split(abstract_state, has_buffer)
-    restored = mgr.restore(step, args=ocp.args.Composite(**{k: ocp.args.StandardRestore(v) for k, v in wanted.items()}))
+    restored = mgr.restore(step, args=ocp.args.Composite(
+        **{k: ocp.args.StandardRestore(_to_arrays(v)) for k, v in wanted.items()}))
+    restored = {k: _from_arrays(wanted[k], restored[k]) for k in wanted}
     state = restored["state"].replace(replay=restored["replay"] if has_buffer else abstract_state.replay)
     return state, step, has_buffer
+
+
+def restore_run(run_dir: str, step: int | None = None):
+    """(config, trainer, state, step) of a run directory's latest (or given) checkpoint."""
+    import yaml
+
+    from pddpg_jax.cli_config import split
+    from pddpg_jax.train import make_trainer
+
+    path = os.path.join(run_dir, "config.yaml")
+    if not os.path.isfile(path):
+        raise FileNotFoundError(f"{run_dir!r} is not a run directory (no config.yaml)")
+    with open(path) as f:
+        cfg, _, _ = split(yaml.safe_load(f))
+    trainer = make_trainer(cfg)
+    mgr = manager(os.path.join(run_dir, "checkpoints"), keep=10**9)
+    if step is not None and step not in mgr.all_steps():
+        raise FileNotFoundError(f"no checkpoint at step {step} in {run_dir!r}; available: {sorted(mgr.all_steps())}")
+    abstract = jax.eval_shape(trainer.init, jax.random.PRNGKey(cfg.seed))
+    state, step, _ = restore(mgr, abstract, step)
+    return cfg, trainer, state, step

@@ -1,30 +1,28 @@
-"""Deterministic-policy evaluation on separate envs: one full episode per env, no exploration."""
-from __future__ import annotations
-
+"""`python -m pddpg_jax.evaluate RUN_DIR`: the eval return of a run's latest (or chosen) checkpoint."""
 import jax
-import jax.numpy as jnp
-
-from pddpg_jax import envs, normalization
 
 
-def make_evaluate(env, actor, num_envs: int, episode_length: int, action_repeat: int,
-                  obs_clip: float, normalize_observations: bool):
-    """Returns evaluate(actor_params, normalizer, key) -> {"eval_return", "eval_return_std"}."""
-    eval_env = envs.vectorize(env, num_envs, episode_length, action_repeat, auto_reset=False)
-    low, high = envs.action_bounds(env)
-    num_steps = -(-episode_length // action_repeat)
+def main(argv=None) -> int:
+    """python -m pddpg_jax.evaluate RUN_DIR [--step N] [--seed S]: eval return of a checkpoint."""
+    import argparse
+    import sys
 
-    def evaluate(actor_params, normalizer, key):
-        def step(carry, _):
-            state, returns, alive = carry
-            obs = normalization.normalize(normalizer, state.obs, obs_clip, normalize_observations)
-            action = envs.to_env_action(actor.apply(actor_params, obs), low, high)
-            state = eval_env.step(state, action)
-            returns = returns + alive * state.reward
-            return (state, returns, alive * (1.0 - state.done)), None
+    p = argparse.ArgumentParser(prog="python -m pddpg_jax.evaluate", description=main.__doc__)
+    p.add_argument("run_dir")
+    p.add_argument("--step", type=int, default=None, help="checkpoint step (default: latest)")
+    p.add_argument("--seed", type=int, default=0, help="seed of the evaluation episodes")
+    args = p.parse_args(argv)
+    from pddpg_jax.checkpoint import restore_run
+    try:
+        cfg, trainer, state, step = restore_run(args.run_dir, args.step)
+    except FileNotFoundError as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 2
+    result = jax.device_get(jax.jit(trainer.evaluate)(state, jax.random.PRNGKey(args.seed)))
+    print(f"{cfg.env.name} checkpoint {step:,}: eval return {float(result['eval_return']):.2f} "
+          f"+- {float(result['eval_return_std']):.2f} over {cfg.train.num_eval_envs} episodes")
+    return 0
 
-        init = (eval_env.reset(key), jnp.zeros(num_envs), jnp.ones(num_envs))
-        (_, returns, _), _ = jax.lax.scan(step, init, None, length=num_steps)
-        return {"eval_return": returns.mean(), "eval_return_std": returns.std()}
 
-    return evaluate
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -42,7 +42,7 @@ class MetricsLog:
             w.writerows(rows)
 
     def write(self, metrics: dict) -> dict:
-        row = {k: _clean(v) for k, v in metrics.items() if k in COLUMNS}
+        row = {k: _clean(metrics[k]) if k in metrics else None for k in COLUMNS}
         row["env_steps"] = int(metrics["env_steps"])
         with open(self.jsonl, "a") as f:
             f.write(json.dumps(row) + "\n")

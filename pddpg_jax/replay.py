@@ -38,9 +38,14 @@ Prioritized replay (Schaul et al., 2016, proportional variant):
   probabilities and weights of exactly 1.
 
 ``method="tree"`` keeps a sum tree and a min tree (:mod:`pddpg_jax.sum_tree`):
-O(log capacity) work per item. ``method="cumsum"`` keeps only the flat leaves and
-does a prefix sum plus binary search per sample call: O(capacity) work, but few,
-large, parallel kernels, a fair alternative on a GPU.
+O(log capacity) work per item, but one small kernel per tree level (~22 levels
+at 4M slots) for every add, sample and update. ``method="cumsum"`` keeps only the
+flat leaves and does a prefix sum plus binary search per sample call: O(capacity)
+work in a few large, parallel kernels; add and update are a single scatter. On
+an H100 (experiments/bench_replay.py, jax 0.11.2) cumsum was faster for
+sample+update at every size measured, e.g. 101 vs 182 us at 2**22 slots and
+batch 256, and ~5x faster to add; the tree is the better choice on CPU, and its
+descent is more accurate for priorities far below the total's float32 ulp.
 """
 
 from __future__ import annotations

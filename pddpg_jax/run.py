@@ -19,13 +19,17 @@ import time
 import yaml
 
 from pddpg_jax.cli_config import RunOptions, UsageError, default_run_dir, help_text, parse, split
-from pddpg_jax.config import Config, ConfigError, config_from_dict
+from pddpg_jax.config import Config, ConfigError
 
 EXIT_USAGE, EXIT_NONFINITE, EXIT_INTERRUPTED, EXIT_IO = 2, 3, 130, 1
 
 
 class RunError(Exception):
     """A failure the user can act on (unwritable directory, full disk): printed as one line."""
+
+    def __init__(self, message: str, code: int = EXIT_IO):
+        super().__init__(message)
+        self.code = code
 
 
 def main(argv: list[str] | None = None, trainer_hook=None) -> int:
@@ -49,7 +53,7 @@ def main(argv: list[str] | None = None, trainer_hook=None) -> int:
         return Run(cfg, run_opts, resolved, resume, trainer_hook).execute()
     except RunError as e:
         print(f"error: {e}", file=sys.stderr)
-        return EXIT_IO
+        return e.code
 
 
 def resumed_config(run_dir: str, overrides: list[str]) -> tuple[Config, RunOptions, dict]:
@@ -124,7 +128,7 @@ class Run:
     def prepare_dir(self):
         if not self.resume and os.path.isdir(self.dir) and os.listdir(self.dir):
             raise RunError(f"run directory {self.dir!r} exists and is not empty; "
-                           f"resume it with resume={self.dir} or choose run.dir=...")
+                           f"resume it with resume={self.dir} or choose run.dir=...", EXIT_USAGE)
         try:
             os.makedirs(self.dir, exist_ok=True)
             probe = os.path.join(self.dir, ".write_test")

@@ -22,7 +22,7 @@ from flax import struct
 from pddpg_jax import agent as agent_lib
 from pddpg_jax import envs, epochs, noise, normalization, replay
 from pddpg_jax.config import Config, Hyperparams, hyperparams
-from pddpg_jax.evaluate import make_evaluate
+from pddpg_jax.evaluation import make_evaluate
 
 
 @struct.dataclass

@@ -1,0 +1,203 @@
+"""The command line as a user drives it: subprocesses, exit codes, files, signals, resume."""
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import jax
+import numpy as np
+import pytest
+
+from pddpg_jax import checkpoint, run
+from pddpg_jax.logging import read_jsonl
+
+# A run of 30 chunks x 400 env steps on the physics-free `fast` env: seconds on a CPU.
+TINY = ["env=fast", "noise=adaptive", "train.total_steps=12000", "train.num_envs=8", "train.iterations_per_chunk=50",
+        "train.learning_starts=100", "train.batch_size=32", "replay.capacity=4096", "agent.actor_hidden=[16]",
+        "agent.critic_hidden=[16]", "train.num_eval_envs=2", "train.eval_every_chunks=5", "run.checkpoint_every=2000",
+        "run.keep_checkpoints=2", "run.quiet=true"]
+
+
+def cli(*args, cwd=None, module="pddpg_jax.run", timeout=300):
+    return subprocess.run([sys.executable, "-m", module, *args], capture_output=True, text=True, cwd=cwd, timeout=timeout)
+
+
+def start(*args, cwd=None):
+    return subprocess.Popen([sys.executable, "-m", "pddpg_jax.run", *args], stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True, cwd=cwd)
+
+
+def wait_for(predicate, timeout=240):
+    t0 = time.time()
+    while not predicate():
+        assert time.time() - t0 < timeout, "timed out waiting"
+        time.sleep(0.05)
+
+
+def final_state(run_dir):
+    _, _, state, step = checkpoint.restore_run(str(run_dir))
+    return state, step
+
+
+def comparable(rows):
+    return [{k: v for k, v in r.items() if k not in ("wall_time", "env_steps_per_s")} for r in rows]
+
+
+@pytest.fixture(scope="module")
+def full_run(tmp_path_factory):
+    d = tmp_path_factory.mktemp("full") / "run"
+    proc = cli(*TINY, f"run.dir={d}")
+    assert proc.returncode == 0, proc.stderr
+    return d, proc
+
+
+def test_end_to_end_writes_config_metrics_checkpoints_tensorboard_and_plot(full_run):
+    d, proc = full_run
+    assert "done: 12,000 env steps" in proc.stdout
+    for name in ("config.yaml", "metrics.jsonl", "metrics.csv", "learning_curve.png"):
+        assert (d / name).is_file(), name
+    assert any((d / "tensorboard").iterdir())
+    rows = read_jsonl(str(d / "metrics.jsonl"))
+    assert [r["env_steps"] for r in rows] == list(range(400, 12001, 400))
+    assert sum(r["eval_return"] is not None for r in rows) == 6
+    for key in ("train_return", "overall_reward", "reward_history", "critic_loss", "actor_loss", "td_abs", "beta",
+                "param_noise_sigma", "param_noise_distance", "env_steps_per_s"):
+        assert rows[-1][key] is not None, key
+    steps = sorted(int(p.name) for p in (d / "checkpoints").iterdir() if p.name.isdigit())
+    assert steps[-1] == 12000 and len(steps) == 2  # keep_checkpoints=2
+    assert (d / "metrics.csv").read_text().count("\n") == 31
+
+
+def test_evaluate_a_saved_run(full_run):
+    d, _ = full_run
+    proc = cli(str(d), module="pddpg_jax.evaluate")
+    assert proc.returncode == 0, proc.stderr
+    assert proc.stdout.startswith("fast checkpoint 12,000: eval return")
+    missing = cli(str(d), "--step", "7", module="pddpg_jax.evaluate")
+    assert missing.returncode == 2 and "no checkpoint at step 7" in missing.stderr
+
+
+@pytest.mark.parametrize("args, message", [
+    (["env=antt"], "env='antt' is not valid; valid: ant,"),
+    (["noise=loud"], "noise='loud' is not valid; valid: adaptive, gaussian, none, ou"),
+    (["algo=ppo"], "algo='ppo' is not valid; valid: ddpg, pddpg"),
+    (["train.bogus=1"], "unknown key 'train.bogus'; valid keys of train: total_steps,"),
+    (["nokey=1"], "unknown key 'nokey'"),
+    (["train.num_envs=many"], "train.num_envs='many' is not an integer"),
+    (["train.total_steps=-5"], "train.total_steps=-5 must be > 0"),
+    (["replay.alpha=1.5"], "replay.alpha=1.5 must be in [0, 1]"),
+    (["replay.beta0=-0.1"], "replay.beta0=-0.1 must be in [0, 1]"),
+    (["agent.tau=0"], "agent.tau=0.0 must be in (0, 1]"),
+    (["agent.gamma=1"], "agent.gamma=1.0 must be in [0, 1)"),
+    (["train.batch_size=4096", "replay.capacity=1000"], "train.batch_size=4096 must be <= replay.capacity=1000"),
+    (["train.num_envs=0"], "train.num_envs=0 must be > 0"),
+    (["train.total_steps"], "argument 'train.total_steps' is not key=value"),
+])
+def test_bad_input_is_one_line_exit_2_and_writes_nothing(tmp_path, args, message):
+    proc = cli(*args, cwd=tmp_path, timeout=120)
+    assert proc.returncode == 2
+    lines = proc.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("error: ") and message in lines[0], proc.stderr
+    assert "Traceback" not in proc.stderr and not list(tmp_path.iterdir())
+
+
+def test_help_and_print_config_do_not_train(tmp_path):
+    h = cli("--help", cwd=tmp_path)
+    assert h.returncode == 0 and "noise=adaptive|gaussian|none|ou" in h.stdout and "train.num_envs=" in h.stdout
+    p = cli("env=hopper", "algo=ddpg", "replay.alpha=0.5", "--print-config", cwd=tmp_path)
+    assert p.returncode == 0 and "name: hopper" in p.stdout and "prioritized: false" in p.stdout and "alpha: 0.5" in p.stdout
+    assert not list(tmp_path.iterdir())
+
+
+def test_existing_run_dir_is_not_overwritten(full_run):
+    d, _ = full_run
+    before = (d / "metrics.jsonl").read_text()
+    proc = cli(*TINY, f"run.dir={d}")
+    assert proc.returncode == 2 and "exists and is not empty" in proc.stderr
+    assert (d / "metrics.jsonl").read_text() == before
+
+
+def test_unwritable_run_dir_is_a_clear_error():
+    proc = cli(*TINY, "run.dir=/proc/pddpg_cannot_write_here")
+    assert proc.returncode == 1 and proc.stderr.startswith("error: cannot write run directory") and "Traceback" not in proc.stderr
+
+
+def test_resume_with_a_conflicting_config_is_refused(full_run):
+    d, _ = full_run
+    proc = cli(f"resume={d}", "train.num_envs=16", "agent.gamma=0.9")
+    assert proc.returncode == 2 and "cannot resume" in proc.stderr and "train.num_envs" in proc.stderr and "agent.gamma" in proc.stderr
+
+
+def test_sigint_checkpoints_and_resume_matches_an_uninterrupted_run(full_run, tmp_path):
+    d_full, _ = full_run
+    d = tmp_path / "run"
+    proc = start(*TINY, f"run.dir={d}")
+    wait_for(lambda: len(read_jsonl(str(d / "metrics.jsonl"))) >= 3)
+    proc.send_signal(signal.SIGINT)
+    out, err = proc.communicate(timeout=120)
+    assert proc.returncode == 130, err
+    assert "SIGINT: stopped at env step" in out and f"resume={d}" in out
+    stopped_at = read_jsonl(str(d / "metrics.jsonl"))[-1]["env_steps"]
+    assert stopped_at < 12000 and final_state(d)[1] == stopped_at
+
+    resumed = cli(f"resume={d}", "run.quiet=true")
+    assert resumed.returncode == 0, resumed.stderr
+    assert f"resuming {d} from env step {stopped_at:,}" in resumed.stdout
+    a, step_a = final_state(d_full)
+    b, step_b = final_state(d)
+    assert step_a == step_b == 12000
+    for x, y in zip(jax.tree.leaves(a), jax.tree.leaves(b)):
+        np.testing.assert_allclose(x, y, rtol=1e-6, atol=1e-6)
+    assert comparable(read_jsonl(str(d / "metrics.jsonl"))) == comparable(read_jsonl(str(d_full / "metrics.jsonl")))
+
+
+def test_kill_9_then_resume_finishes_the_same_run(full_run, tmp_path):
+    d_full, _ = full_run
+    d = tmp_path / "run"
+    proc = start(*TINY, f"run.dir={d}")
+    ckpts = d / "checkpoints"
+    wait_for(lambda: ckpts.is_dir() and any(p.name.isdigit() for p in ckpts.iterdir()))
+    time.sleep(0.3)  # land somewhere in the middle of training, possibly inside the next save
+    proc.send_signal(signal.SIGKILL)
+    proc.wait(timeout=60)
+    resumed = cli(f"resume={d}", "run.quiet=true")
+    assert resumed.returncode == 0, resumed.stderr
+    a, _ = final_state(d_full)
+    b, step = final_state(d)
+    assert step == 12000
+    for x, y in zip(jax.tree.leaves(a.agent), jax.tree.leaves(b.agent)):
+        np.testing.assert_allclose(x, y, rtol=1e-6, atol=1e-6)
+
+
+def test_non_finite_loss_stops_and_keeps_the_last_good_checkpoint(tmp_path, capsys):
+    def inject_nan(trainer):
+        def run_chunk(state):
+            state, metrics = trainer.run_chunk(state)
+            poisoned = state.env_steps > 4000
+            metrics["critic_loss"] = jax.numpy.where(poisoned, jax.numpy.nan, metrics["critic_loss"])
+            return state, metrics
+        return trainer._replace(run_chunk=run_chunk)
+
+    d = tmp_path / "run"
+    code = run.main([*TINY, f"run.dir={d}"], trainer_hook=inject_nan)
+    err = capsys.readouterr().err
+    assert code == 3
+    assert "non-finite loss or parameters at env step 4,400; stopped (last good checkpoint: env step 4,000)" in err
+    state, step = final_state(d)
+    assert step == 4000 and all(np.isfinite(np.asarray(x)).all() for x in jax.tree.leaves(state.agent))
+
+
+def test_render_writes_a_gif_or_says_why_not(tmp_path):
+    d = tmp_path / "ip"
+    proc = cli("env=inverted_pendulum", "noise=none", "train.total_steps=400", "train.num_envs=8",
+               "train.iterations_per_chunk=50", "train.learning_starts=100", "train.batch_size=32", "replay.capacity=1024",
+               "agent.actor_hidden=[8]", "agent.critic_hidden=[8]", "train.num_eval_envs=1", "env.episode_length=30",
+               "run.quiet=true", f"run.dir={d}")
+    assert proc.returncode == 0, proc.stderr
+    r = cli(str(d), "--steps", "5", "--width", "64", "--height", "48", module="pddpg_jax.render")
+    if r.returncode == 0:
+        assert (d / "policy.gif").stat().st_size > 0 and "frames of checkpoint 400" in r.stdout
+    else:
+        assert r.returncode == 1 and r.stderr.startswith("error: MuJoCo could not render") and "MUJOCO_GL" in r.stderr
+        assert len(r.stderr.strip().splitlines()) == 1 and not (d / "policy.gif").exists()
