@@ -1,8 +1,8 @@
 """Array sum tree (with a min tree beside it) for proportional prioritized replay.
 
-Layout: one flat float32 array per tree, of length ``2 * P`` where ``P`` is the
-capacity rounded up to a power of two. Node ``k`` has children ``2k`` and
-``2k + 1``; the root is node 1 (node 0 is unused); leaf ``i`` lives at ``P + i``.
+Layout: flat float32 arrays; ``P`` is the capacity rounded up to a power of two.
+Node ``k`` has children ``2k`` and ``2k + 1``; the root is node 1 (index 0 is
+unused); leaf ``i`` lives at ``sums[P + i]``.
 
 - ``sums`` holds leaf priorities (0 for an empty slot) and, in each parent,
   ``left + right``.

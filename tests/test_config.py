@@ -1,0 +1,47 @@
+"""Config: the YAML defaults the CLI uses are the library's defaults; validation names the bad field."""
+import dataclasses
+
+import pytest
+
+import pddpg_jax as pj
+from pddpg_jax.cli_config import RunOptions, compose, split
+
+
+def test_cli_defaults_equal_library_defaults():
+    cfg, run, resume = split(compose([]))
+    assert cfg == pj.Config(env="ant", noise="adaptive")
+    assert run == RunOptions() and resume is None
+
+
+@pytest.mark.parametrize("noise", ["none", "gaussian", "ou", "adaptive"])
+def test_noise_groups_set_their_kind_and_library_defaults(noise):
+    cfg, _, _ = split(compose([f"noise={noise}", "algo=ddpg", "env=hopper"]))
+    assert cfg.noise == pj.NoiseConfig(kind=noise) and cfg.env.name == "hopper" and not cfg.replay.prioritized
+
+
+def test_shorthands_and_replace():
+    cfg = pj.Config(env="hopper", noise="ou", train={"num_envs": 8})
+    assert cfg.env == pj.EnvConfig(name="hopper") and cfg.noise.kind == "ou" and cfg.train.num_envs == 8
+    assert cfg.replace(replay={"alpha": 0.3}).replay.alpha == 0.3
+    assert cfg.layer_norm is False and pj.Config(noise="adaptive").layer_norm is True
+
+
+@pytest.mark.parametrize("kwargs, message", [
+    (dict(noise="loud"), "noise='loud' is not a noise kind; valid: none, gaussian, ou, adaptive"),
+    (dict(env="antt"), "env='antt' is not a known environment"),
+    (dict(replay={"alpha": -0.1}), r"replay.alpha=-0.1 must be in \[0, 1\]"),
+    (dict(agent={"tau": 1.5}), r"agent.tau=1.5 must be in \(0, 1\]"),
+    (dict(train={"batch_size": 10, "num_envs": 2}, replay={"capacity": 5}), "train.batch_size=10 must be <= replay.capacity=5"),
+    (dict(train={"nope": 1}), "unknown key 'train.nope'"),
+    (dict(train={"num_envs": 2.5}), "train.num_envs=2.5 is not an integer"),
+])
+def test_validation_messages(kwargs, message):
+    with pytest.raises(pj.ConfigError, match=message):
+        pj.Config(**kwargs)
+
+
+def test_hyperparams_are_the_traced_scalars():
+    hp = pj.hyperparams(pj.Config(replay={"alpha": 0.5, "prioritized": True}))
+    assert float(hp.alpha) == 0.5
+    assert float(pj.hyperparams(pj.Config(replay={"prioritized": False})).alpha) == 0.0
+    assert {f.name for f in dataclasses.fields(hp)} >= {"gamma", "tau", "actor_lr", "critic_lr", "alpha", "beta0", "sigma"}
