@@ -85,6 +85,7 @@ class TrainConfig:
     num_eval_envs: int = 16
     eval_every_chunks: int = 5        # evaluate the clean actor every this many chunks
     epoch_steps: int = 2000           # the paper's epoch, for its two reward curves
+    devices: int = 0                  # CLI: split the envs over this many devices (0: all local)
 
 
 @struct.dataclass
@@ -285,6 +286,7 @@ def validate(cfg: Config) -> None:
     _check(t.num_eval_envs > 0, f"train.num_eval_envs={t.num_eval_envs} must be > 0")
     _check(t.eval_every_chunks > 0, f"train.eval_every_chunks={t.eval_every_chunks} must be > 0")
     _check(t.epoch_steps > 0, f"train.epoch_steps={t.epoch_steps} must be > 0")
+    _check(t.devices >= 0, f"train.devices={t.devices} must be >= 0 (0: all local devices)")
     _check(cfg.seed >= 0, f"seed={cfg.seed} must be >= 0")
 
 

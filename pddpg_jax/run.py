@@ -160,9 +160,16 @@ class Run:
         if self.trainer_hook is not None:
             trainer = self.trainer_hook(trainer)
         run_chunk = jax.jit(trainer.run_chunk, donate_argnums=0)
+        init = jax.jit(trainer.init)
+        num_devices = cfg.train.devices or jax.local_device_count()
+        if num_devices > 1:  # one agent, its envs split over the devices
+            from pddpg_jax.sharding import make_mesh, shard_envs
+            try:
+                init, run_chunk = shard_envs(trainer, make_mesh(num_devices))
+            except ValueError as e:
+                raise RunError(str(e), EXIT_USAGE) from None
         evaluate = jax.jit(trainer.evaluate)
         mgr = checkpoint.manager(os.path.join(self.dir, "checkpoints"), opts.keep_checkpoints)
-        init = jax.jit(trainer.init)
         key = jax.random.PRNGKey(cfg.seed)
         eval_key = jax.random.fold_in(key, 1)
         steps_per_chunk = cfg.train.num_envs * cfg.train.iterations_per_chunk

@@ -18,6 +18,7 @@ train:
   num_eval_envs: 16
   eval_every_chunks: 5
   epoch_steps: 2000
+  devices: 0            # split the envs over this many devices (0: all local)
 
 replay:
   capacity: 1000000
