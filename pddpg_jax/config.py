@@ -54,7 +54,7 @@ class ReplayConfig:
     alpha: float = 0.6            # prioritization exponent; 0 is uniform
     beta0: float = 0.4            # initial IS exponent, annealed linearly to 1 over training
     eps: float = 1e-6             # priority = |td| + eps
-    method: str = "tree"          # sum tree or cumsum+searchsorted
+    method: str = "cumsum"        # cumsum+searchsorted (faster on an H100) or sum "tree"
 
 
 @dataclasses.dataclass(frozen=True)

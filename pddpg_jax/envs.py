@@ -40,6 +40,13 @@ def make_env(name_or_env: Any, backend: str = "mjx") -> Env:
         return brax_envs.get_environment(name_or_env, backend=backend)
 
 
+def strong_types(tree):
+    """Drops JAX weak types. Brax's wrappers make some leaves weakly typed in reset and not in
+    step (or the reverse); a state fed back into a jitted function then no longer matches the
+    compiled signature and the whole program is silently compiled again on the next call."""
+    return jax.tree.map(lambda x: jax.lax.convert_element_type(x, x.dtype) if isinstance(x, jax.Array) else x, tree)
+
+
 class AutoReset(Wrapper):
     """Resets finished envs to their first state, keeping the pre-reset obs in info['final_obs']."""
 
@@ -48,7 +55,7 @@ class AutoReset(Wrapper):
         state.info["first_pipeline_state"] = state.pipeline_state
         state.info["first_obs"] = state.obs
         state.info["final_obs"] = state.obs
-        return state
+        return strong_types(state)
 
     def step(self, state: State, action: jax.Array) -> State:
         if "steps" in state.info:
@@ -62,7 +69,7 @@ class AutoReset(Wrapper):
         state.info["final_obs"] = state.obs
         pipeline_state = jax.tree.map(where_done, state.info["first_pipeline_state"], state.pipeline_state)
         obs = where_done(state.info["first_obs"], state.obs)
-        return state.replace(pipeline_state=pipeline_state, obs=obs)
+        return strong_types(state.replace(pipeline_state=pipeline_state, obs=obs))
 
 
 def vectorize(env: Env, num_envs: int, episode_length: int, action_repeat: int = 1,

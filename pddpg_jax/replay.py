@@ -3,7 +3,7 @@
 Two buffers share one interface, :class:`ReplayBuffer` (a NamedTuple of pure
 functions, in the style of Optax and Flashbax)::
 
-    buf = replay.prioritized(capacity=1_000_000, alpha=0.6, eps=1e-6, method="tree")
+    buf = replay.prioritized(capacity=1_000_000, alpha=0.6, eps=1e-6)  # method="cumsum" (default) or "tree"
     state = buf.init(example_transition)      # one transition, no leading axis
     state = buf.add(state, transitions)       # leading axis = number of new items
     batch, indices, weights = buf.sample(state, key, batch_size, beta)
@@ -318,7 +318,7 @@ def _cumsum_index(capacity: int) -> _PriorityIndex:
 
 
 def prioritized(
-    capacity: int, alpha=0.6, eps=1e-6, method: str = "tree"
+    capacity: int, alpha=0.6, eps=1e-6, method: str = "cumsum"
 ) -> ReplayBuffer:
     """Proportional prioritized replay (see the module docstring).
 

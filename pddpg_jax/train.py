@@ -50,12 +50,6 @@ class Trainer(NamedTuple):
     buffer: replay.ReplayBuffer
 
 
-def _strong_types(tree):
-    """Drops JAX weak types (Brax makes some), so a chunk's output state has exactly the type of
-    its input and the next jitted call does not retrace."""
-    return jax.tree.map(lambda x: jax.lax.convert_element_type(x, x.dtype) if isinstance(x, jax.Array) else x, tree)
-
-
 def make_buffer(cfg: Config, hp: Hyperparams) -> replay.ReplayBuffer:
     r = cfg.replay
     if not r.prioritized:
@@ -90,7 +84,7 @@ def make_trainer(cfg: Config, env=None) -> Trainer:
         noise_state = noise.NoiseState(
             ou=jnp.full((num_envs, action_size), hp.ou_mu) if kind == "ou" else None,
             perturbation=perturbation, param_sigma=hp.sigma, param_distance=jnp.zeros(()))
-        return _strong_types(TrainState(
+        return envs.strong_types(TrainState(
             hparams=hp, agent=agent_state, normalizer=normalization.init(obs_size),
             replay=make_buffer(cfg, hp).init(example_transition()), env_state=train_env.reset(k_env),
             noise=noise_state, episode_return=jnp.zeros(num_envs), epochs=epochs.init(), key=key,
@@ -182,7 +176,7 @@ def make_trainer(cfg: Config, env=None) -> Trainer:
                                       lambda s: (s, empty), state)
         metrics = {**metrics, "learned": can_learn.astype(jnp.float32),
                    "episodes": jnp.sum(done), "episode_return_sum": jnp.sum(jnp.where(done > 0, returns, 0.0))}
-        return _strong_types(state), metrics
+        return envs.strong_types(state), metrics
 
     def run_chunk(state: TrainState):
         state, m = jax.lax.scan(iteration, state, None, length=t.iterations_per_chunk)

@@ -59,3 +59,13 @@ def test_action_scaling_maps_the_unit_box_onto_the_control_range():
     low, high = np.array([-3.0, 0.0]), np.array([3.0, 1.0])
     np.testing.assert_allclose(envs.to_env_action(jnp.array([[-1.0, -1.0], [0.0, 0.0], [1.0, 1.0]]), low, high),
                                [[-3, 0], [0, 0.5], [3, 1]])
+
+
+def test_stepping_state_keeps_its_types_so_jitted_loops_do_not_recompile():
+    base = envs.make_env("fast")
+    env = envs.vectorize(base, num_envs=2, episode_length=3)
+    rollout = jax.jit(lambda s: jax.lax.scan(lambda s, _: (env.step(s, jnp.ones((2, 1))), None), s, None, length=4)[0])
+    state = jax.jit(env.reset)(jax.random.PRNGKey(0))
+    for _ in range(3):
+        state = rollout(state)
+    assert rollout._cache_size() == 1  # Brax's weak types would make it 2: a silent full recompile

@@ -25,7 +25,7 @@ replay:
   alpha: 0.6
   beta0: 0.4
   eps: 1.0e-06
-  method: tree
+  method: cumsum        # or tree (sum tree); cumsum measured faster on an H100
 
 agent:
   actor_hidden: [256, 256]
