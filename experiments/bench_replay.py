@@ -312,9 +312,11 @@ def main() -> None:
                 per_batch = {b: {"error": message} for b in batches}
             for batch, row in per_batch.items():
                 results[(capacity, batch, impl)] = row
+            # Each measurement goes out as soon as it exists, so a run cut off by a time limit
+            # still leaves its numbers in the log.
             print(
                 f"[{time.perf_counter() - start:6.1f}s] capacity 2^{capacity.bit_length() - 1} "
-                f"{impl}: {time.perf_counter() - t0:.1f}s",
+                f"{impl}: {time.perf_counter() - t0:.1f}s {per_batch}",
                 file=sys.stderr,
                 flush=True,
             )
