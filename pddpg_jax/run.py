@@ -63,48 +63,49 @@ def resumed_config(run_dir: str, overrides: list[str]) -> tuple[Config, RunOptio
         raise UsageError(f"resume={run_dir!r} is not a run directory (no config.yaml)")
     with open(path) as f:
         saved = yaml.safe_load(f)
-    conflicts = []
-    given = [o for o in overrides if not o.startswith(("resume=", "run."))]
-    saved_cfg, _, _ = split(saved)
-    if given:
-        new_cfg, _, _ = split({**parse_overrides_onto(saved, given), "resume": None})
-        conflicts = [k for k in _flat(new_cfg.to_dict()) if _flat(new_cfg.to_dict())[k] != _flat(saved_cfg.to_dict())[k]]
-        conflicts += [o.split("=")[0] for o in given if o.split("=")[0] in ("env", "noise", "algo")
-                      and o.split("=", 1)[1] != {"env": saved_cfg.env.name, "noise": saved_cfg.noise.kind,
-                                                  "algo": "pddpg" if saved_cfg.replay.prioritized else "ddpg"}[o.split("=")[0]]]
+    saved_cfg = _parsed(saved)[0]
+    changes = [o for o in overrides if not o.startswith(("resume=", "run."))]
+    conflicts = _changed_keys(saved_cfg, _parsed(_apply(saved, changes))[0]) + [
+        o.split("=")[0] for o in changes if o.split("=")[0] in GROUP_FIELDS
+        and o.split("=", 1)[1] != GROUP_FIELDS[o.split("=")[0]](saved_cfg)]
     if conflicts:
         raise UsageError(f"cannot resume {run_dir!r} with a different config ({', '.join(sorted(set(conflicts)))}); "
                          "only run.* options may change on resume")
-    run_values = dict(saved.get("run") or {})
-    for o in overrides:
-        if o.startswith("run."):
-            key, value = o[4:].split("=", 1)
-            run_values[key] = yaml.safe_load(value)
-    run_values["dir"] = run_dir
-    saved = {**saved, "run": run_values, "resume": run_dir}
-    try:
-        _, run_opts, _ = split(saved)
-    except ConfigError as e:
-        raise UsageError(str(e)) from None
-    return saved_cfg, run_opts, saved
+    runs = _apply(saved, [o for o in overrides if o.startswith("run.")])
+    runs = {**runs, "run": {**runs.get("run", {}), "dir": run_dir}, "resume": run_dir}
+    return saved_cfg, _parsed(runs)[1], runs
 
 
-def parse_overrides_onto(saved: dict, overrides: list[str]) -> dict:
-    out = {k: (dict(v) if isinstance(v, dict) else v) for k, v in saved.items()}
+# What a config group selects, read back from a config (for resume's conflict check).
+GROUP_FIELDS = {"env": lambda c: c.env.name, "noise": lambda c: c.noise.kind,
+                "algo": lambda c: "pddpg" if c.replay.prioritized else "ddpg"}
+
+
+def _apply(resolved: dict, overrides: list[str]) -> dict:
+    """`section.field=value` overrides on a resolved config dict (groups are left to the caller)."""
+    out = {k: (dict(v) if isinstance(v, dict) else v) for k, v in resolved.items()}
     for o in overrides:
         key, value = o.split("=", 1)
-        if key in ("env", "noise", "algo"):
+        if key in GROUP_FIELDS:
             continue
         *sections, field = key.split(".")
         node = out
-        for s in sections:
-            node = node.setdefault(s, {})
+        for section in sections:
+            node = node.setdefault(section, {})
         node[field] = yaml.safe_load(value)
+    return out
+
+
+def _parsed(resolved: dict) -> tuple[Config, RunOptions, str | None]:
     try:
-        split({**out, "resume": None})
+        return split(resolved)
     except ConfigError as e:
         raise UsageError(str(e)) from None
-    return out
+
+
+def _changed_keys(a: Config, b: Config) -> list[str]:
+    flat_a, flat_b = _flat(a.to_dict()), _flat(b.to_dict())
+    return [k for k in flat_a if flat_a[k] != flat_b[k]]
 
 
 def _flat(d: dict, prefix: str = "") -> dict:
