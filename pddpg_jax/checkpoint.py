@@ -41,7 +41,7 @@ def save(mgr: ocp.CheckpointManager, step: int, state, with_buffer: bool) -> Non
 
 
 def buffer_bytes(state) -> int:
-    return sum(np.asarray(x).nbytes if not hasattr(x, "nbytes") else x.nbytes for x in jax.tree.leaves(state.replay))
+    return sum(x.nbytes for x in jax.tree.leaves(state.replay))
 
 
 def restore(mgr: ocp.CheckpointManager, abstract_state, step: int | None = None):
