@@ -155,20 +155,20 @@ class Run:
         from pddpg_jax.progress import Progress
         import pddpg_jax as pj
 
-        self.prepare_dir()
         cfg, opts = self.cfg, self.opts
         trainer = pj.make_trainer(cfg)
         if self.trainer_hook is not None:
             trainer = self.trainer_hook(trainer)
         run_chunk = jax.jit(trainer.run_chunk, donate_argnums=0)
-        init = jax.jit(trainer.init)
+        init, place = jax.jit(trainer.init), lambda state: state
         num_devices = cfg.train.devices or jax.local_device_count()
         if num_devices > 1:  # one agent, its envs split over the devices
             from pddpg_jax.sharding import make_mesh, shard_envs
             try:
-                init, run_chunk = shard_envs(trainer, make_mesh(num_devices))
+                init, run_chunk, place = shard_envs(trainer, make_mesh(num_devices))
             except ValueError as e:
                 raise RunError(str(e), EXIT_USAGE) from None
+        self.prepare_dir()  # only now: bad input above must leave nothing behind
         evaluate = jax.jit(trainer.evaluate)
         mgr = checkpoint.manager(os.path.join(self.dir, "checkpoints"), opts.keep_checkpoints)
         key = jax.random.PRNGKey(cfg.seed)
@@ -179,6 +179,7 @@ class Run:
         if self.resume and mgr.latest_step() is not None:
             abstract = jax.eval_shape(trainer.init, key)
             state, step, has_buffer = checkpoint.restore(mgr, abstract)
+            state = place(state)
             if not has_buffer:  # saved without buffer: refill from scratch (the run is no longer exact)
                 state = state.replace(replay=init(key).replay)
             start_chunk = step // steps_per_chunk

@@ -58,7 +58,8 @@ def _env_axis_spec(state, num_envs: int, axis: str):
 
 
 def shard_envs(trainer: Trainer, mesh: Mesh) -> tuple:
-    """(init, run_chunk) jitted with one agent's env axis split over `mesh`."""
+    """(init, run_chunk, place) with one agent's env axis split over `mesh`; `place` lays out a
+    state from elsewhere (a restored checkpoint) the same way."""
     num_envs = trainer.config.train.num_envs
     axis = mesh.axis_names[0]
     if num_envs % mesh.devices.size:
@@ -69,4 +70,4 @@ def shard_envs(trainer: Trainer, mesh: Mesh) -> tuple:
     init = jax.jit(trainer.init, out_shardings=shardings)
     run_chunk = jax.jit(trainer.run_chunk, in_shardings=(shardings,), out_shardings=(shardings, None),
                         donate_argnums=0)
-    return init, run_chunk
+    return init, run_chunk, lambda state: jax.device_put(state, shardings)

@@ -41,7 +41,7 @@ for i in range(4):
 print("seeds: ok")
 
 # One agent, its 8 envs split over 2 devices == the same agent on 1 device.
-init, run_chunk = sharding.shard_envs(trainer, sharding.make_mesh(2))
+init, run_chunk, place = sharding.shard_envs(trainer, sharding.make_mesh(2))
 a = init(jax.random.PRNGKey(1))
 assert len(a.env_state.obs.sharding.device_set) == 2 and a.env_state.obs.sharding.shard_shape(a.env_state.obs.shape)[0] == 4
 b = jax.jit(trainer.init)(jax.random.PRNGKey(1))
@@ -52,4 +52,7 @@ close(a.agent, b.agent, other=s.agent)
 close(a.replay.storage, b.replay.storage)
 np.testing.assert_allclose(ma["critic_loss"], mb["critic_loss"], rtol=1e-2, atol=1e-5)
 assert int(a.updates) > 0
+placed = place(jax.device_get(b))  # e.g. a restored checkpoint
+assert placed.env_state.obs.sharding == a.env_state.obs.sharding
+run_chunk(placed)
 print("envs: ok")

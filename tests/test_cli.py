@@ -201,3 +201,14 @@ def test_render_writes_a_gif_or_says_why_not(tmp_path):
     else:
         assert r.returncode == 1 and r.stderr.startswith("error: MuJoCo could not render") and "MUJOCO_GL" in r.stderr
         assert len(r.stderr.strip().splitlines()) == 1 and not (d / "policy.gif").exists()
+
+
+def test_a_full_disk_is_one_clear_error(tmp_path, capsys, monkeypatch):
+    from pddpg_jax import logging as metrics_logging
+
+    def no_space(self, metrics):
+        raise OSError(28, "No space left on device")
+    monkeypatch.setattr(metrics_logging.MetricsLog, "write", no_space)
+    code = run.main([*TINY, f"run.dir={tmp_path / 'run'}"])
+    err = capsys.readouterr().err
+    assert code == 1 and err.strip() == f"error: writing to {str(tmp_path / 'run')!r} failed: No space left on device"
