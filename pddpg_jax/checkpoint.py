@@ -79,3 +79,13 @@ def restore_run(run_dir: str, step: int | None = None):
     abstract = jax.eval_shape(trainer.init, jax.random.PRNGKey(cfg.seed))
     state, step, _ = restore(mgr, abstract, step)
     return cfg, trainer, state, step
+
+
+def restore_run_or_exit(run_dir: str, step: int | None = None):
+    """restore_run for the command-line tools: a missing run or step is one line and exit 2."""
+    import sys
+    try:
+        return restore_run(run_dir, step)
+    except FileNotFoundError as e:
+        print(f"error: {e}", file=sys.stderr)
+        raise SystemExit(2) from None

@@ -46,12 +46,8 @@ def main(argv=None) -> int:
     p.add_argument("--width", type=int, default=320)
     p.add_argument("--height", type=int, default=240)
     args = p.parse_args(argv)
-    from pddpg_jax.checkpoint import restore_run
-    try:
-        cfg, trainer, state, step = restore_run(args.run_dir, args.step)
-    except FileNotFoundError as e:
-        print(f"error: {e}", file=sys.stderr)
-        return 2
+    from pddpg_jax.checkpoint import restore_run_or_exit
+    cfg, trainer, state, step = restore_run_or_exit(args.run_dir, args.step)
     if not isinstance(cfg.env.name, str) or cfg.env.name == "fast":
         print(f"error: env {cfg.env.name!r} has no MuJoCo model to render", file=sys.stderr)
         return 2
