@@ -53,8 +53,12 @@ def restore(mgr: ocp.CheckpointManager, abstract_state, step: int | None = None)
         raise FileNotFoundError(f"no checkpoint in {mgr.directory}")
     has_buffer = os.path.isdir(os.path.join(str(mgr.directory), str(step), "replay"))
     wanted = _split(abstract_state, has_buffer)
+    # Restore onto this process's first device, whatever the saving run's topology was (a run
+    # sharded over several GPUs can be evaluated on one); callers re-shard if they need to.
+    device = jax.sharding.SingleDeviceSharding(jax.local_devices()[0])
+    target = lambda tree: {k: jax.ShapeDtypeStruct(x.shape, x.dtype, sharding=device) for k, x in _to_arrays(tree).items()}
     restored = mgr.restore(step, args=ocp.args.Composite(
-        **{k: ocp.args.StandardRestore(_to_arrays(v)) for k, v in wanted.items()}))
+        **{k: ocp.args.StandardRestore(target(v)) for k, v in wanted.items()}))
     restored = {k: _from_arrays(wanted[k], restored[k]) for k in wanted}
     state = restored["state"].replace(replay=restored["replay"] if has_buffer else abstract_state.replay)
     return state, step, has_buffer

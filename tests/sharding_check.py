@@ -56,3 +56,11 @@ placed = place(jax.device_get(b))  # e.g. a restored checkpoint
 assert placed.env_state.obs.sharding == a.env_state.obs.sharding
 run_chunk(placed)
 print("envs: ok")
+
+# A checkpoint of the sharded run, for the one-device process that started this script to restore.
+if len(sys.argv) > 1:
+    from pddpg_jax import checkpoint
+    a = jax.block_until_ready(a)
+    checkpoint.save(checkpoint.manager(sys.argv[1], 1), int(a.env_steps), a, with_buffer=True)
+    np.save(os.path.join(sys.argv[1], "actor_kernel.npy"), np.asarray(a.agent.actor["params"]["Dense_0"]["kernel"]))
+    print("saved: ok")
