@@ -78,17 +78,18 @@ def _one_line(e: Exception) -> str:
 def parse(overrides: Sequence[str]) -> tuple[Config, RunOptions, str | None, dict]:
     """(Config, RunOptions, resume dir or None, the resolved dict) from command-line overrides."""
     resolved = compose(overrides)
-    try:
-        return split(resolved) + (resolved,)
-    except (ConfigError, TypeError) as e:
-        raise UsageError(str(e)) from None
+    return split(resolved) + (resolved,)
 
 
 def split(resolved: dict) -> tuple[Config, RunOptions, str | None]:
+    """(Config, RunOptions, resume) from a resolved dict; a bad value is a UsageError."""
     values = dict(resolved)
     resume = values.pop("resume", None)
-    run = from_dict(RunOptions, values.pop("run", None) or {}, prefix="run")
-    return config_from_dict(values), run, resume
+    try:
+        run = from_dict(RunOptions, values.pop("run", None) or {}, prefix="run")
+        return config_from_dict(values), run, resume
+    except (ConfigError, TypeError) as e:
+        raise UsageError(str(e)) from None
 
 
 def help_text() -> str:

@@ -19,7 +19,7 @@ import time
 import yaml
 
 from pddpg_jax.cli_config import RunOptions, UsageError, default_run_dir, help_text, parse, split
-from pddpg_jax.config import Config, ConfigError
+from pddpg_jax.config import Config
 
 EXIT_USAGE, EXIT_NONFINITE, EXIT_INTERRUPTED, EXIT_IO = 2, 3, 130, 1
 
@@ -63,9 +63,9 @@ def resumed_config(run_dir: str, overrides: list[str]) -> tuple[Config, RunOptio
         raise UsageError(f"resume={run_dir!r} is not a run directory (no config.yaml)")
     with open(path) as f:
         saved = yaml.safe_load(f)
-    saved_cfg = _parsed(saved)[0]
+    saved_cfg = split(saved)[0]
     changes = [o for o in overrides if not o.startswith(("resume=", "run."))]
-    conflicts = _changed_keys(saved_cfg, _parsed(_apply(saved, changes))[0]) + [
+    conflicts = _changed_keys(saved_cfg, split(_apply(saved, changes))[0]) + [
         o.split("=")[0] for o in changes if o.split("=")[0] in GROUP_FIELDS
         and o.split("=", 1)[1] != GROUP_FIELDS[o.split("=")[0]](saved_cfg)]
     if conflicts:
@@ -73,7 +73,7 @@ def resumed_config(run_dir: str, overrides: list[str]) -> tuple[Config, RunOptio
                          "only run.* options may change on resume")
     runs = _apply(saved, [o for o in overrides if o.startswith("run.")])
     runs = {**runs, "run": {**runs.get("run", {}), "dir": run_dir}, "resume": run_dir}
-    return saved_cfg, _parsed(runs)[1], runs
+    return saved_cfg, split(runs)[1], runs
 
 
 # What a config group selects, read back from a config (for resume's conflict check).
@@ -94,13 +94,6 @@ def _apply(resolved: dict, overrides: list[str]) -> dict:
             node = node.setdefault(section, {})
         node[field] = yaml.safe_load(value)
     return out
-
-
-def _parsed(resolved: dict) -> tuple[Config, RunOptions, str | None]:
-    try:
-        return split(resolved)
-    except ConfigError as e:
-        raise UsageError(str(e)) from None
 
 
 def _changed_keys(a: Config, b: Config) -> list[str]:

@@ -47,7 +47,6 @@ class Trainer(NamedTuple):
     evaluate: Callable        # (TrainState, key) -> {"eval_return", "eval_return_std"}
     train: Callable           # (key, hparams=None) -> (TrainState, metrics stacked per chunk)
     networks: agent_lib.Networks
-    buffer: replay.ReplayBuffer
 
 
 def make_buffer(cfg: Config, hp: Hyperparams) -> replay.ReplayBuffer:
@@ -209,7 +208,7 @@ def make_trainer(cfg: Config, env=None) -> Trainer:
 
         return jax.lax.scan(chunk, state, jnp.arange(cfg.num_chunks))
 
-    return Trainer(cfg, init, run_chunk, evaluate, train, nets, make_buffer(cfg, hyperparams(cfg)))
+    return Trainer(cfg, init, run_chunk, evaluate, train, nets)
 
 
 def make_train(cfg: Config, env=None) -> Callable:
