@@ -3,22 +3,29 @@
 Sections (all by default):
   env    raw env steps/s with random actions, lax.scan of --steps steps, per env and num_envs
   train  full PDDPG iterations (act, store, U updates) per env, num_envs and U; ratio to raw
-  ratio  cost of one update, PDDPG (sum tree) vs DDPG (uniform), from chunks with U=16 and U=0
+  ratio  cost of one update, PDDPG (prioritized, cumsum) vs DDPG (uniform), from chunks with U=16 and U=0
   seeds  1, 8, 32 vmapped seeds x 1024 envs: wall time per chunk relative to one seed
 
     python experiments/bench_train.py --out experiments/results/train_bench.md
     python experiments/bench_train.py --quick            # tiny CPU smoke run of every section
 
-Each timing is the median of --repeats runs of one jitted call after a warm-up (compile) call.
+Every program of the run is lowered first and then compiled concurrently in a thread pool (XLA
+compiles without the GIL), since compiling a dozen MJX training loops one by one takes longer than
+timing them; the timings themselves run one after another on an otherwise idle device. Each timing
+is the median of --repeats calls of one compiled program after a warm-up call.
 """
 from __future__ import annotations
 
 import argparse
+import concurrent.futures
+import dataclasses
 import datetime
+import os
 import statistics
 import subprocess
 import sys
 import time
+from typing import Callable
 
 import jax
 import jax.numpy as jnp
@@ -27,37 +34,33 @@ import pddpg_jax as pj
 from pddpg_jax import envs
 
 
-def timed(fn, *args, repeats=3):
-    """Median seconds of fn(*args) after one warm-up call; fn must return its new first arg."""
-    t0 = time.perf_counter()
-    out = jax.block_until_ready(fn(*args))
-    compile_s = time.perf_counter() - t0
-    times = []
-    for _ in range(repeats):
-        args = (out[0],) + args[1:] if isinstance(out, tuple) else args
-        t0 = time.perf_counter()
-        out = jax.block_until_ready(fn(*args))
-        times.append(time.perf_counter() - t0)
-    return statistics.median(times), compile_s
+@dataclasses.dataclass
+class Job:
+    """One program to time: fn(state) -> state, compiled from abstract arguments."""
+    label: tuple
+    fn: Callable            # jitted, donating its state
+    make_state: Callable    # () -> concrete state
+    abstract: object = None
+    compiled: object = None
+    compile_s: float = 0.0
 
 
-def raw_env_rate(name, num_envs, steps, repeats, episode_length=1000):
+def raw_env_job(name, num_envs, steps, episode_length=1000) -> Job:
     base = envs.make_env(name)
     env = envs.vectorize(base, num_envs, episode_length)
     low, high = envs.action_bounds(base)
 
-    @jax.jit
-    def rollout(state, key):
+    def rollout(carry):
+        state, key = carry
         def step(state, k):
             a = jax.random.uniform(k, (num_envs, base.action_size), minval=-1.0, maxval=1.0)
             return env.step(state, envs.to_env_action(a, low, high)), None
-        state, _ = jax.lax.scan(step, state, jax.random.split(key, steps))
-        return state
+        key, k = jax.random.split(key)
+        state, _ = jax.lax.scan(step, state, jax.random.split(k, steps))
+        return state, key
 
-    state = jax.jit(env.reset)(jax.random.PRNGKey(0))
-    fn = lambda s, k: (rollout(s, k), k)
-    seconds, compile_s = timed(fn, state, jax.random.PRNGKey(1), repeats=repeats)
-    return num_envs * steps / seconds, seconds / steps, compile_s
+    make_state = lambda: (jax.jit(env.reset)(jax.random.PRNGKey(0)), jax.random.PRNGKey(1))
+    return Job(("env", name, num_envs), jax.jit(rollout, donate_argnums=0), make_state)
 
 
 def make_config(name, num_envs, updates, steps, batch, capacity, prioritized=True, noise="adaptive"):
@@ -69,16 +72,47 @@ def make_config(name, num_envs, updates, steps, batch, capacity, prioritized=Tru
                              learning_starts=0, iterations_per_chunk=steps, total_steps=num_envs * steps * 10))
 
 
-def chunk_seconds(cfg, repeats, seeds=None):
-    """Median wall time of one run_chunk (or of vmapped run_chunk over `seeds` seeds)."""
+def chunk_job(label, cfg, seeds=None) -> Job:
+    """One run_chunk (or a vmapped run_chunk over `seeds` seeds); the metrics are dropped."""
     trainer = pj.make_trainer(cfg)
+    key = jax.random.PRNGKey(0)
     if seeds is None:
-        state = jax.jit(trainer.init)(jax.random.PRNGKey(0))
-        run = jax.jit(trainer.run_chunk, donate_argnums=0)
+        init, run = trainer.init, trainer.run_chunk
+        make_state = lambda: jax.jit(init)(key)
     else:
-        state = jax.jit(jax.vmap(trainer.init))(jax.random.split(jax.random.PRNGKey(0), seeds))
-        run = jax.jit(jax.vmap(trainer.run_chunk), donate_argnums=0)
-    return timed(run, state, repeats=repeats)
+        init, run = jax.vmap(trainer.init), jax.vmap(trainer.run_chunk)
+        make_state = lambda: jax.jit(init)(jax.random.split(key, seeds))
+    return Job(label, jax.jit(lambda s: run(s)[0], donate_argnums=0), make_state,
+               abstract=jax.eval_shape(init, key if seeds is None else jax.random.split(key, seeds)))
+
+
+def compile_all(jobs: list[Job], workers: int):
+    """Lower each job (tracing needs the GIL), then compile them all concurrently."""
+    for job in jobs:
+        if job.abstract is None:
+            job.abstract = jax.eval_shape(job.make_state)
+        job.lowered = job.fn.lower(job.abstract)
+
+    def compile_one(job):
+        t0 = time.perf_counter()
+        job.compiled = job.lowered.compile()
+        job.compile_s = time.perf_counter() - t0
+
+    t0 = time.perf_counter()
+    with concurrent.futures.ThreadPoolExecutor(max_workers=workers) as pool:
+        list(pool.map(compile_one, jobs))
+    print(f"compiled {len(jobs)} programs in {time.perf_counter() - t0:.1f} s with {workers} threads", flush=True)
+
+
+def seconds_per_call(job: Job, repeats: int) -> float:
+    state = jax.block_until_ready(job.compiled(job.make_state()))  # warm-up
+    times = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        state = jax.block_until_ready(job.compiled(state))
+        times.append(time.perf_counter() - t0)
+    del state
+    return statistics.median(times)
 
 
 def main():
@@ -95,6 +129,7 @@ def main():
     p.add_argument("--batch", type=int, default=4096)
     p.add_argument("--capacity", type=int, default=2**20)
     p.add_argument("--repeats", type=int, default=3)
+    p.add_argument("--workers", type=int, default=os.cpu_count() or 1, help="concurrent compilations")
     p.add_argument("--out", default=None, help="also write the markdown report here")
     p.add_argument("--quick", action="store_true", help="tiny sizes on the `fast` env (CPU smoke test)")
     args = p.parse_args()
@@ -106,65 +141,88 @@ def main():
         commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True).stdout.strip()
     except OSError:
         commit = "unknown"
-    lines = [f"# bench_train: {datetime.date.today()}, commit {commit or 'unknown'}",
+    lines = [f"# bench_train: {datetime.datetime.now(datetime.timezone.utc):%Y-%m-%d %H:%M UTC}, commit {commit or 'unknown'}",
              f"device: {jax.devices()[0].device_kind} ({jax.default_backend()}), jax {jax.__version__}",
              f"command: python {' '.join(sys.argv)}", ""]
     print("\n".join(lines), flush=True)
-    raw = {}
+
+    # Every program of the run, keyed by label.
+    small = args.sizes[0] if args.quick else 1024
+    u_hi = max(args.updates) if args.quick else 16
+    jobs: dict[tuple, Job] = {}
+    add = lambda job: jobs.setdefault(job.label, job)
+    train_grid = []
+    for i, name in enumerate(args.envs):
+        sizes = args.train_sizes or (args.sizes if i == 0 else [s for s in args.sizes if s == 4096] or args.sizes[:1])
+        updates = args.updates if i == 0 else [u for u in args.updates if u == 4] or args.updates[:1]
+        train_grid += [(name, n, u) for n in sizes for u in updates]
+    if "env" in args.section or "train" in args.section:
+        env_sizes = {(name, n) for name in args.envs for n in args.sizes} if "env" in args.section else set()
+        env_sizes |= {(name, n) for name, n, _ in train_grid} if "train" in args.section else set()
+        for name, n in sorted(env_sizes, key=lambda x: (args.envs.index(x[0]), x[1])):
+            add(raw_env_job(name, n, args.steps))
+    if "train" in args.section:
+        for name, n, u in train_grid:
+            add(chunk_job(("train", name, n, u, True), make_config(name, n, u, args.steps, args.batch, args.capacity)))
+    if "ratio" in args.section:
+        for prioritized in (True, False):
+            for u in (u_hi, 0):
+                cfg = make_config(args.envs[0], small, u, args.steps, args.batch, args.capacity, prioritized)
+                add(chunk_job(("train", args.envs[0], small, u, prioritized), cfg))
+    if "seeds" in args.section:
+        for s in args.seeds:
+            cfg = make_config(args.envs[0], small, 4 if not args.quick else 1, args.steps, args.batch, args.capacity // 4)
+            add(chunk_job(("seeds", s), cfg, seeds=s))
+    compile_all(list(jobs.values()), args.workers)
+
+    measured = {}
+    def time_of(label):
+        if label not in measured:
+            measured[label] = seconds_per_call(jobs[label], args.repeats)
+        return measured[label]
 
     if "env" in args.section:
         lines += ["## Raw env stepping (random actions)", "",
                   "| env | num_envs | env steps/s | ms per vectorised step | compile s |", "|---|---|---|---|---|"]
-        for name in args.envs:
-            for n in args.sizes:
-                rate, per_step, comp = raw_env_rate(name, n, args.steps, args.repeats)
-                raw[(name, n)] = rate
-                lines.append(f"| {name} | {n} | {rate:,.0f} | {per_step * 1e3:.2f} | {comp:.1f} |")
-                print(lines[-1], flush=True)
+        for label in [l for l in jobs if l[0] == "env"]:
+            _, name, n = label
+            seconds = time_of(label)
+            lines.append(f"| {name} | {n} | {n * args.steps / seconds:,.0f} | {seconds / args.steps * 1e3:.2f} | "
+                         f"{jobs[label].compile_s:.1f} |")
+            print(lines[-1], flush=True)
         lines.append("")
 
     if "train" in args.section:
         lines += ["## Full PDDPG training (adaptive parameter noise, batch %d)" % args.batch, "",
                   "| env | num_envs | U | env steps/s | updates/s | ms per iteration | vs raw | compile s |",
                   "|---|---|---|---|---|---|---|---|"]
-        for i, name in enumerate(args.envs):
-            sizes = args.train_sizes or (args.sizes if i == 0 else [s for s in args.sizes if s == 4096] or args.sizes[:1])
-            for n in sizes:
-                for u in (args.updates if i == 0 else [u for u in args.updates if u == 4] or args.updates[:1]):
-                    cfg = make_config(name, n, u, args.steps, args.batch, args.capacity)
-                    seconds, comp = chunk_seconds(cfg, args.repeats)
-                    rate = n * args.steps / seconds
-                    if (name, n) not in raw:
-                        raw[(name, n)] = raw_env_rate(name, n, args.steps, args.repeats)[0]
-                    lines.append(f"| {name} | {n} | {u} | {rate:,.0f} | {u * args.steps / seconds:,.0f} | "
-                                 f"{seconds / args.steps * 1e3:.2f} | {rate / raw[(name, n)]:.2f} | {comp:.1f} |")
-                    print(lines[-1], flush=True)
+        for name, n, u in train_grid:
+            label = ("train", name, n, u, True)
+            seconds, raw = time_of(label), time_of(("env", name, n))
+            lines.append(f"| {name} | {n} | {u} | {n * args.steps / seconds:,.0f} | {u * args.steps / seconds:,.0f} | "
+                         f"{seconds / args.steps * 1e3:.2f} | {raw / seconds:.2f} | {jobs[label].compile_s:.1f} |")
+            print(lines[-1], flush=True)
         lines.append("")
 
     if "ratio" in args.section:
-        name, n = args.envs[0], 1024 if not args.quick else args.sizes[0]
-        u_hi = max(args.updates) if args.quick else 16
-        per_update = {}
-        for label, prioritized in (("PDDPG", True), ("DDPG", False)):
-            t_hi, _ = chunk_seconds(make_config(name, n, u_hi, args.steps, args.batch, args.capacity, prioritized), args.repeats)
-            t_lo, _ = chunk_seconds(make_config(name, n, 0, args.steps, args.batch, args.capacity, prioritized), args.repeats)
-            per_update[label] = (t_hi - t_lo) / (u_hi * args.steps)
-        lines += [f"## Cost of one update ({name}, {n} envs, batch {args.batch}, from U={u_hi} minus U=0)", "",
+        name = args.envs[0]
+        per_update = {label: (time_of(("train", name, small, u_hi, p)) - time_of(("train", name, small, 0, p)))
+                      / (u_hi * args.steps) for label, p in (("PDDPG", True), ("DDPG", False))}
+        lines += [f"## Cost of one update ({name}, {small} envs, batch {args.batch}, from U={u_hi} minus U=0)", "",
                   "| PDDPG ms/update | DDPG ms/update | PDDPG / DDPG |", "|---|---|---|",
                   f"| {per_update['PDDPG'] * 1e3:.3f} | {per_update['DDPG'] * 1e3:.3f} | "
                   f"{per_update['PDDPG'] / per_update['DDPG']:.2f} |", ""]
         print("\n".join(lines[-5:]), flush=True)
 
     if "seeds" in args.section:
-        name, n = args.envs[0], 1024 if not args.quick else args.sizes[0]
-        lines += [f"## Vmapped seeds ({name}, {n} envs per seed, U=4, capacity {args.capacity // 4} per seed)", "",
+        name = args.envs[0]
+        lines += [f"## Vmapped seeds ({name}, {small} envs per seed, U=4, capacity {args.capacity // 4} per seed)", "",
                   "| seeds | s per chunk | env steps/s (all seeds) | wall time vs 1 seed |", "|---|---|---|---|"]
         base = None
         for s in args.seeds:
-            cfg = make_config(name, n, 4 if not args.quick else 1, args.steps, args.batch, args.capacity // 4)
-            seconds, _ = chunk_seconds(cfg, args.repeats, seeds=s)
+            seconds = time_of(("seeds", s))
             base = base or seconds
-            lines.append(f"| {s} | {seconds:.3f} | {s * n * args.steps / seconds:,.0f} | {seconds / base:.2f} |")
+            lines.append(f"| {s} | {seconds:.3f} | {s * small * args.steps / seconds:,.0f} | {seconds / base:.2f} |")
             print(lines[-1], flush=True)
         lines.append("")
 

@@ -1,27 +1,29 @@
 #!/usr/bin/env bash
 # The GPU benchmarks, each under its own time limit, reports and logs in $OUT (default ./gpu_out).
-# On the GPU machine:  bash experiments/gpu_suite.sh [PART ...]   (default: every part, in this order)
-# Parts and what they need (an H100, compiles included): replay ~2 min, train ~5 min, ratio ~2 min,
-# seeds ~3 min, envs ~3 min, flags ~3 min: give one device call (10 minutes at most) two or three parts.
+# On the GPU machine:  bash experiments/gpu_suite.sh [PART ...]   (default: replay bench)
+# Parts (an H100, compiles included): replay ~4 min, bench ~5 min (every bench_train section, its
+# programs compiled concurrently), flags ~3 min, learn (the default ant run, stopped by SIGTERM at
+# LEARN_SECONDS, default 480). One device call (10 minutes at most) holds replay+bench, or learn.
 set -u
 OUT=${OUT:-gpu_out}; mkdir -p "$OUT"
 export PYTHONUNBUFFERED=1 XLA_PYTHON_CLIENT_PREALLOCATE=false
 nvidia-smi --query-gpu=name,memory.total --format=csv,noheader > "$OUT/gpu.txt" 2>&1
 run_part() { local name=$1 limit=$2; shift 2; local t0=$SECONDS
-  timeout "$limit" python3 "$@" > "$OUT/$name.log" 2>&1; echo "$name: rc=$? in $((SECONDS - t0)) s" | tee -a "$OUT/parts.txt"; }
+  timeout -s TERM -k 20 "$limit" "$@" > "$OUT/$name.log" 2>&1; echo "$name: rc=$? in $((SECONDS - t0)) s" | tee -a "$OUT/parts.txt"; }
 part() {
   case $1 in
-    replay) run_part replay 200 experiments/bench_replay.py --out "$OUT/replay.md" ;;
-    train) run_part train 330 experiments/bench_train.py --section env train --envs ant --sizes 1024 4096 16384 32768 \
-             --train-sizes 1024 4096 16384 32768 --updates 1 4 16 --steps 20 --repeats 3 --out "$OUT/train.md" ;;
-    ratio) run_part ratio 200 experiments/bench_train.py --section ratio --envs ant --steps 20 --repeats 3 --out "$OUT/ratio.md" ;;
-    seeds) run_part seeds 240 experiments/bench_train.py --section seeds --envs ant --seeds 1 8 32 --steps 20 --repeats 3 --out "$OUT/seeds.md" ;;
-    envs) run_part envs 240 experiments/bench_train.py --section env train --envs halfcheetah humanoid --sizes 1024 4096 16384 32768 \
-            --train-sizes 4096 --updates 4 --steps 20 --repeats 3 --out "$OUT/envs.md" ;;
-    flags) run_part flags 240 experiments/bench_env_step.py --env ant --num-envs 1024 4096 --out "$OUT/env_step.md" ;;
-    *) echo "unknown part $1 (replay train ratio seeds envs flags)"; exit 2 ;;
+    replay) run_part replay 270 python3 experiments/bench_replay.py --impls cumsum flashbax uniform tree --out "$OUT/replay.md" ;;
+    bench) run_part bench 330 python3 experiments/bench_train.py --envs ant halfcheetah humanoid --steps 20 --repeats 3 \
+             --out "$OUT/train.md" ;;
+    flags) run_part flags 240 python3 experiments/bench_env_step.py --env ant --num-envs 1024 4096 --out "$OUT/env_step.md" ;;
+    learn) local dir=/tmp/ant_run; rm -rf "$dir"
+           run_part learn "${LEARN_SECONDS:-480}" python3 -m pddpg_jax.run env=ant noise=adaptive run.quiet=true run.dir="$dir" ${LEARN_ARGS:-}
+           python3 -c "from pddpg_jax import plot; plot.learning_curve('$dir', 'ant PDDPG noise=adaptive')" >> "$OUT/learn.log" 2>&1
+           cp "$dir"/metrics.jsonl "$dir"/config.yaml "$dir"/learning_curve.png "$OUT"/ 2>/dev/null ;;
+    *) echo "unknown part $1 (replay bench flags learn)"; exit 2 ;;
   esac
 }
-parts=("$@"); ((${#parts[@]})) || parts=(replay train ratio seeds envs flags)
+parts=("$@"); ((${#parts[@]})) || parts=(replay bench)
 for p in "${parts[@]}"; do part "$p"; done
-cat "$OUT/gpu.txt" "$OUT/parts.txt"; for p in "${parts[@]}"; do grep '^|' "$OUT/$p.log" 2>/dev/null | awk '!seen[$0]++' | head -30; done
+cat "$OUT/gpu.txt" "$OUT/parts.txt"; for p in "${parts[@]}"; do grep '^|' "$OUT/$p.log" 2>/dev/null | awk '!seen[$0]++' | head -60; done
+tail -5 "$OUT/learn.log" 2>/dev/null; true

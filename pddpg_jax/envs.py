@@ -80,6 +80,14 @@ def vectorize(env: Env, num_envs: int, episode_length: int, action_repeat: int =
     return AutoReset(env) if auto_reset else env
 
 
+def observation_size(env: Env) -> int:
+    """The env's observation width, from the shapes of an abstract reset. Brax's own
+    `env.observation_size` runs a real reset op by op, which compiles hundreds of tiny programs
+    (about 35 s for ant on a CPU) every time a trainer is built."""
+    obs = jax.eval_shape(env.reset, jax.random.PRNGKey(0)).obs
+    return int(obs.shape[-1])
+
+
 def action_bounds(env: Env) -> tuple[np.ndarray, np.ndarray]:
     """Per-dimension (low, high) of the env's controls; [-1, 1] where the model sets no limit."""
     size = env.action_size

@@ -69,3 +69,10 @@ def test_stepping_state_keeps_its_types_so_jitted_loops_do_not_recompile():
     for _ in range(3):
         state = rollout(state)
     assert rollout._cache_size() == 1  # Brax's weak types would make it 2: a silent full recompile
+
+
+@pytest.mark.parametrize("name", ["fast", "inverted_pendulum"])
+def test_observation_size_matches_a_real_reset(name):
+    env = envs.make_env(name)
+    obs = jax.jit(env.reset)(jax.random.PRNGKey(0)).obs
+    assert envs.observation_size(env) == obs.shape[-1] == env.observation_size
