@@ -24,7 +24,7 @@ class UsageError(Exception):
 class RunOptions:
     dir: str | None = None          # run directory (default runs/<env>-<algo>-<noise>-<timestamp>)
     quiet: bool = False
-    checkpoint_every: int = 1_000_000
+    checkpoint_every: int = 25_000_000
     keep_checkpoints: int = 3
     save_buffer: bool = True
     tensorboard: bool = True

@@ -76,14 +76,14 @@ class AgentConfig:
 
 @dataclasses.dataclass(frozen=True)
 class TrainConfig:
-    total_steps: int = 5_000_000  # env steps over all envs
+    total_steps: int = 60_000_000  # env steps over all envs (about 10 minutes of ant on an H100)
     num_envs: int = 1024
-    updates_per_iteration: int = 4  # U: gradient updates after each vectorised env step
-    batch_size: int = 1024
-    learning_starts: int = 10_000   # random actions (and no updates) until this many transitions
+    updates_per_iteration: int = 8  # U: gradient updates after each vectorised env step
+    batch_size: int = 4096
+    learning_starts: int = 100_000  # random actions (and no updates) until this many transitions
     iterations_per_chunk: int = 100  # one jitted run_chunk call scans this many iterations
     num_eval_envs: int = 16
-    eval_every_chunks: int = 5        # evaluate the clean actor every this many chunks
+    eval_every_chunks: int = 20       # evaluate the clean actor every this many chunks
     epoch_steps: int = 2000           # the paper's epoch, for its two reward curves
     devices: int = 0                  # CLI: split the envs over this many devices (0: all local)
 

@@ -9,14 +9,14 @@ seed: 0
 resume: null            # a run directory to continue
 
 train:
-  total_steps: 5000000
+  total_steps: 60000000
   num_envs: 1024
-  updates_per_iteration: 4
-  batch_size: 1024
-  learning_starts: 10000
+  updates_per_iteration: 8
+  batch_size: 4096
+  learning_starts: 100000
   iterations_per_chunk: 100
   num_eval_envs: 16
-  eval_every_chunks: 5
+  eval_every_chunks: 20
   epoch_steps: 2000
   devices: 0            # split the envs over this many devices (0: all local)
 
@@ -45,7 +45,7 @@ agent:
 run:
   dir: null             # default: runs/<env>-<algo>-<noise>-<timestamp>
   quiet: false          # no progress bar; one log line per evaluation
-  checkpoint_every: 1000000   # env steps between checkpoints (0: only at the end)
+  checkpoint_every: 25000000  # env steps between checkpoints (0: only at the end)
   keep_checkpoints: 3
   save_buffer: true     # include the replay buffer in checkpoints (exact resume)
   tensorboard: true
