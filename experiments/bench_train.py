@@ -36,12 +36,14 @@ from pddpg_jax import envs
 
 @dataclasses.dataclass
 class Job:
-    """One program to time: fn(state) -> state, compiled from abstract arguments."""
+    """One program to time, fn(state) -> state, and the program that makes its first state,
+    init(*init_args) -> state; both are compiled ahead of time (compile_all)."""
     label: tuple
     fn: Callable            # jitted, donating its state
-    make_state: Callable    # () -> concrete state
-    abstract: object = None
+    init: Callable          # jitted
+    init_args: tuple
     compiled: object = None
+    compiled_init: object = None
     compile_s: float = 0.0
 
 
@@ -59,8 +61,8 @@ def raw_env_job(name, num_envs, steps, episode_length=1000) -> Job:
         state, _ = jax.lax.scan(step, state, jax.random.split(k, steps))
         return state, key
 
-    make_state = lambda: (jax.jit(env.reset)(jax.random.PRNGKey(0)), jax.random.PRNGKey(1))
-    return Job(("env", name, num_envs), jax.jit(rollout, donate_argnums=0), make_state)
+    init = jax.jit(lambda key: (env.reset(key), jax.random.fold_in(key, 1)))
+    return Job(("env", name, num_envs), jax.jit(rollout, donate_argnums=0), init, (jax.random.PRNGKey(0),))
 
 
 def make_config(name, num_envs, updates, steps, batch, capacity, prioritized=True, noise="adaptive"):
@@ -76,36 +78,34 @@ def chunk_job(label, cfg, seeds=None) -> Job:
     """One run_chunk (or a vmapped run_chunk over `seeds` seeds); the metrics are dropped."""
     trainer = pj.make_trainer(cfg)
     key = jax.random.PRNGKey(0)
-    if seeds is None:
-        init, run = trainer.init, trainer.run_chunk
-        make_state = lambda: jax.jit(init)(key)
-    else:
-        init, run = jax.vmap(trainer.init), jax.vmap(trainer.run_chunk)
-        make_state = lambda: jax.jit(init)(jax.random.split(key, seeds))
-    return Job(label, jax.jit(lambda s: run(s)[0], donate_argnums=0), make_state,
-               abstract=jax.eval_shape(init, key if seeds is None else jax.random.split(key, seeds)))
+    init, run = trainer.init, trainer.run_chunk
+    if seeds is not None:
+        init, run, key = jax.vmap(init), jax.vmap(run), jax.random.split(key, seeds)
+    return Job(label, jax.jit(lambda s: run(s)[0], donate_argnums=0), jax.jit(init), (key,))
 
 
 def compile_all(jobs: list[Job], workers: int):
-    """Lower each job (tracing needs the GIL), then compile them all concurrently."""
+    """Lower each job's programs (tracing needs the GIL), then compile them all concurrently."""
+    t0 = time.perf_counter()
     for job in jobs:
-        if job.abstract is None:
-            job.abstract = jax.eval_shape(job.make_state)
-        job.lowered = job.fn.lower(job.abstract)
+        job.lowered_init = job.init.lower(*job.init_args)
+        job.lowered = job.fn.lower(jax.eval_shape(job.init, *job.init_args))
+    t1 = time.perf_counter()
 
     def compile_one(job):
-        t0 = time.perf_counter()
+        t = time.perf_counter()
         job.compiled = job.lowered.compile()
-        job.compile_s = time.perf_counter() - t0
+        job.compile_s = time.perf_counter() - t
+        job.compiled_init = job.lowered_init.compile()
 
-    t0 = time.perf_counter()
     with concurrent.futures.ThreadPoolExecutor(max_workers=workers) as pool:
         list(pool.map(compile_one, jobs))
-    print(f"compiled {len(jobs)} programs in {time.perf_counter() - t0:.1f} s with {workers} threads", flush=True)
+    print(f"lowered {len(jobs)} programs in {t1 - t0:.1f} s, compiled them in {time.perf_counter() - t1:.1f} s "
+          f"with {workers} threads", flush=True)
 
 
 def seconds_per_call(job: Job, repeats: int) -> float:
-    state = jax.block_until_ready(job.compiled(job.make_state()))  # warm-up
+    state = jax.block_until_ready(job.compiled(job.compiled_init(*job.init_args)))  # warm-up
     times = []
     for _ in range(repeats):
         t0 = time.perf_counter()

@@ -3,7 +3,9 @@
 # On the GPU machine:  bash experiments/gpu_suite.sh [PART ...]   (default: replay bench)
 # Parts (an H100, compiles included): replay ~4 min, bench ~5 min (every bench_train section, its
 # programs compiled concurrently), flags ~3 min, learn (the default ant run, stopped by SIGTERM at
-# LEARN_SECONDS, default 480). One device call (10 minutes at most) holds replay+bench, or learn.
+# LEARN_SECONDS, default 480), goals ~4 min (only what the goals need: ant at 1024 and 4096
+# envs with U=4, the PDDPG/DDPG ratio, 1/8/32 seeds). One device call (10 minutes at most) holds
+# replay+bench, or learn.
 set -u
 OUT=${OUT:-gpu_out}; mkdir -p "$OUT"
 export PYTHONUNBUFFERED=1 XLA_PYTHON_CLIENT_PREALLOCATE=false
@@ -15,12 +17,14 @@ part() {
     replay) run_part replay 270 python3 experiments/bench_replay.py --impls cumsum flashbax uniform tree --out "$OUT/replay.md" ;;
     bench) run_part bench 330 python3 experiments/bench_train.py --envs ant halfcheetah humanoid --steps 20 --repeats 3 \
              --out "$OUT/train.md" ;;
+    goals) run_part goals 270 python3 experiments/bench_train.py --envs ant --sizes 1024 4096 --updates 4 --seeds 1 8 32 \
+             --steps 20 --repeats 3 --out "$OUT/goals.md" ;;
     flags) run_part flags 240 python3 experiments/bench_env_step.py --env ant --num-envs 1024 4096 --out "$OUT/env_step.md" ;;
     learn) local dir=/tmp/ant_run; rm -rf "$dir"
            run_part learn "${LEARN_SECONDS:-480}" python3 -m pddpg_jax.run env=ant noise=adaptive run.quiet=true run.dir="$dir" ${LEARN_ARGS:-}
            python3 -c "from pddpg_jax import plot; plot.learning_curve('$dir', 'ant PDDPG noise=adaptive')" >> "$OUT/learn.log" 2>&1
            cp "$dir"/metrics.jsonl "$dir"/config.yaml "$dir"/learning_curve.png "$OUT"/ 2>/dev/null ;;
-    *) echo "unknown part $1 (replay bench flags learn)"; exit 2 ;;
+    *) echo "unknown part $1 (replay bench goals flags learn)"; exit 2 ;;
   esac
 }
 parts=("$@"); ((${#parts[@]})) || parts=(replay bench)
