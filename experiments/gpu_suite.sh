@@ -1,11 +1,16 @@
 #!/usr/bin/env bash
 # The GPU benchmarks, each under its own time limit, reports and logs in $OUT (default ./gpu_out).
 # On the GPU machine:  bash experiments/gpu_suite.sh [PART ...]   (default: replay bench)
-# Parts (an H100, compiles included): replay ~4 min, bench ~5 min (every bench_train section, its
-# programs compiled concurrently), flags ~3 min, learn (the default ant run, stopped by SIGTERM at
-# LEARN_SECONDS, default 480), goals ~4 min (only what the goals need: ant at 1024 and 4096
-# envs with U=4, the PDDPG/DDPG ratio, 1/8/32 seeds). One device call (10 minutes at most) holds
-# replay+bench, or learn.
+# Parts (an H100, compiles included; bench_train compiles each part's programs concurrently):
+#   replay ~2 min   bench_replay: sum tree, cumsum, uniform and flashbax
+#   bench  ~5 min   ant: raw env rate and full training at 1024-32768 envs, U in {1, 4, 16}
+#   envs   ~4 min   halfcheetah and humanoid: raw env rate at 1024-32768 envs, training at 4096
+#   goals  ~4 min   what the agent issue's goals need: ant at 1024/4096 envs with U=4, PDDPG/DDPG
+#                   per-update ratio, 1/8/32 vmapped seeds
+#   flags  ~3 min   bench_env_step: XLA flag variants and what one MJX step compiles to
+#   learn           the default `env=ant noise=adaptive` run, stopped by SIGTERM at LEARN_SECONDS
+#                   (default 480), with its metrics and learning curve copied to $OUT
+# One device call (10 minutes at most) holds two of the short parts, or learn.
 set -u
 OUT=${OUT:-gpu_out}; mkdir -p "$OUT"
 export PYTHONUNBUFFERED=1 XLA_PYTHON_CLIENT_PREALLOCATE=false
@@ -15,8 +20,10 @@ run_part() { local name=$1 limit=$2; shift 2; local t0=$SECONDS
 part() {
   case $1 in
     replay) run_part replay 270 python3 experiments/bench_replay.py --impls cumsum flashbax uniform tree --out "$OUT/replay.md" ;;
-    bench) run_part bench 330 python3 experiments/bench_train.py --envs ant halfcheetah humanoid --steps 20 --repeats 3 \
+    bench) run_part bench 330 python3 experiments/bench_train.py --section env train --envs ant --steps 20 --repeats 3 \
              --out "$OUT/train.md" ;;
+    envs) run_part envs 300 python3 experiments/bench_train.py --section env train --envs halfcheetah humanoid \
+             --train-sizes 4096 --updates 4 --steps 20 --repeats 3 --out "$OUT/envs.md" ;;
     goals) run_part goals 270 python3 experiments/bench_train.py --envs ant --sizes 1024 4096 --updates 4 --seeds 1 8 32 \
              --steps 20 --repeats 3 --out "$OUT/goals.md" ;;
     flags) run_part flags 240 python3 experiments/bench_env_step.py --env ant --num-envs 1024 4096 --out "$OUT/env_step.md" ;;
@@ -24,7 +31,7 @@ part() {
            run_part learn "${LEARN_SECONDS:-480}" python3 -m pddpg_jax.run env=ant noise=adaptive run.quiet=true run.dir="$dir" ${LEARN_ARGS:-}
            python3 -c "from pddpg_jax import plot; plot.learning_curve('$dir', 'ant PDDPG noise=adaptive')" >> "$OUT/learn.log" 2>&1
            cp "$dir"/metrics.jsonl "$dir"/config.yaml "$dir"/learning_curve.png "$OUT"/ 2>/dev/null ;;
-    *) echo "unknown part $1 (replay bench goals flags learn)"; exit 2 ;;
+    *) echo "unknown part $1 (replay bench envs goals flags learn)"; exit 2 ;;
   esac
 }
 parts=("$@"); ((${#parts[@]})) || parts=(replay bench)
