@@ -4,21 +4,22 @@ from __future__ import annotations
 import sys
 import time
 
-from rich.progress import BarColumn, MofNCompleteColumn, Progress as RichProgress, TextColumn, TimeRemainingColumn
+from rich.progress import BarColumn, MofNCompleteColumn, Progress as RichProgress, TextColumn
 
 
 class Progress:
     def __init__(self, total_steps: int, start_steps: int = 0, quiet: bool = False):
         self.total, self.start, self.quiet = total_steps, start_steps, quiet
         self.t0 = time.perf_counter()
+        self.first = None  # (time, steps) after the first chunk, which includes compilation
         self.bar = None
         if not quiet:
             self.bar = RichProgress(
                 TextColumn("[bold]env steps"), BarColumn(), MofNCompleteColumn(),
-                TextColumn("{task.fields[rate]}"), TextColumn("ETA"), TimeRemainingColumn(),
+                TextColumn("{task.fields[rate]}"), TextColumn("ETA {task.fields[eta]}"),
                 TextColumn("{task.fields[info]}"), transient=False)
             self.task = self.bar.add_task("train", total=total_steps, completed=start_steps,
-                                          rate="compiling the first chunk...", info="")
+                                          rate="compiling the first chunk...", eta="?", info="")
 
     def __enter__(self):
         if self.bar is not None:
@@ -32,16 +33,25 @@ class Progress:
         if self.bar is not None:
             self.bar.stop()
 
+    def remaining_seconds(self, steps: int, chunk_rate: float) -> float:
+        """From the average rate since the first chunk (evaluations and checkpoints included)."""
+        now = time.perf_counter()
+        if self.first is None:
+            self.first = (now, steps)
+        t1, s1 = self.first
+        rate = (steps - s1) / (now - t1) if steps > s1 and now > t1 else chunk_rate
+        return (self.total - steps) / rate if rate > 0 else float("nan")
+
     def update(self, steps: int, row: dict):
         rate = row.get("env_steps_per_s") or 0.0
+        remaining = self.remaining_seconds(steps, rate)
         info = f"eval {row['eval_return']:.1f}" if row.get("eval_return") is not None else ""
         if row.get("train_return") is not None:
             info += f"  train {row['train_return']:.1f}"
         if self.bar is not None:
-            self.bar.update(self.task, completed=steps, rate=f"{rate:,.0f} steps/s", info=info.strip())
+            self.bar.update(self.task, completed=steps, rate=f"{rate:,.0f} steps/s", eta=_hms(remaining), info=info.strip())
             return
         if row.get("eval_return") is not None or steps >= self.total:
-            remaining = (self.total - steps) / rate if rate > 0 else float("nan")
             print(f"step {steps:,}/{self.total:,}  {rate:,.0f} steps/s  ETA {_hms(remaining)}  {info.strip()}",
                   file=sys.stdout, flush=True)
 

@@ -206,11 +206,13 @@ class Run:
                         where = f"last good checkpoint: env step {last_good:,}" if last_good is not None else "no checkpoint was saved yet"
                         print(f"error: non-finite loss or parameters at env step {steps:,}; stopped ({where})", file=sys.stderr)
                         return EXIT_NONFINITE
+                    # Training throughput of this chunk alone: evaluation and checkpoints are not in it
+                    # (the wall time and the ETA include them).
+                    metrics["env_steps_per_s"] = steps_per_chunk / (time.perf_counter() - tc)
                     due_eval = (chunk + 1) % cfg.train.eval_every_chunks == 0 or chunk == cfg.num_chunks - 1
                     if due_eval:
                         metrics.update(jax.device_get(evaluate(state, jax.random.fold_in(eval_key, chunk))))
                     metrics["wall_time"] = time.perf_counter() - t0
-                    metrics["env_steps_per_s"] = steps_per_chunk / (time.perf_counter() - tc)
                     row = log.write(metrics)
                     progress.update(steps, row)
                     last_chunk = chunk == cfg.num_chunks - 1

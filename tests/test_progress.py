@@ -1,0 +1,17 @@
+"""The ETA comes from the average rate since the first (compiling) chunk, pauses included."""
+import pytest
+
+from pddpg_jax import progress
+
+
+def test_eta_uses_the_average_rate_after_the_first_chunk(monkeypatch, capsys):
+    clock = iter([0.0, 100.0, 110.0, 130.0])  # start, after the compiling chunk, then two more chunks
+    monkeypatch.setattr(progress.time, "perf_counter", lambda: next(clock))
+    p = progress.Progress(total_steps=1000, quiet=True)
+    # The first chunk's own rate is all there is: (1000 - 100) / 50.
+    assert p.remaining_seconds(100, chunk_rate=50.0) == pytest.approx(18.0)
+    # 100 steps in 10 s since then: 10/s, although the last chunk alone claims 1000/s
+    # (an evaluation or a checkpoint took the rest of the time).
+    assert p.remaining_seconds(200, chunk_rate=1000.0) == pytest.approx(80.0)
+    p.update(300, {"env_steps_per_s": 1000.0, "eval_return": 5.0})
+    assert "ETA 0:01:45" in capsys.readouterr().out  # 200 steps in 30 s: 700 left take 105 s
