@@ -10,7 +10,9 @@
 #   flags  ~3 min   bench_env_step: XLA flag variants and what one MJX step compiles to
 #   learn           the default `env=ant noise=adaptive` run, stopped by SIGTERM at LEARN_SECONDS
 #                   (default 480), with its metrics and learning curve copied to $OUT
-# One device call (10 minutes at most) holds two of the short parts, or learn.
+#   sweep           experiments/sweep.py on ant: SWEEP_GRID variants (default critic_l2 x critic_lr, 4 runs)
+#                   vmapped in one program for SWEEP_SECONDS (default 420), results in $OUT/sweep
+# One device call (10 minutes at most) holds two of the short parts, or learn, or sweep.
 set -u
 OUT=${OUT:-gpu_out}; mkdir -p "$OUT"
 export PYTHONUNBUFFERED=1 XLA_PYTHON_CLIENT_PREALLOCATE=false
@@ -31,7 +33,10 @@ part() {
            run_part learn "${LEARN_SECONDS:-480}" python3 -m pddpg_jax.run env=ant noise=adaptive run.quiet=true run.dir="$dir" ${LEARN_ARGS:-}
            python3 -c "from pddpg_jax import plot; plot.learning_curve('$dir', 'ant PDDPG noise=adaptive')" >> "$OUT/learn.log" 2>&1
            cp "$dir"/metrics.jsonl "$dir"/config.yaml "$dir"/learning_curve.png "$OUT"/ 2>/dev/null ;;
-    *) echo "unknown part $1 (replay bench envs goals flags learn)"; exit 2 ;;
+    sweep) local seconds=${SWEEP_SECONDS:-420}
+           run_part sweep $((seconds + 90)) python3 experiments/sweep.py env=ant noise=adaptive \
+             ${SWEEP_GRID:---grid agent.critic_l2=0,1e-2 agent.critic_lr=1e-3,3e-4} --seconds "$seconds" --out "$OUT/sweep" ;;
+    *) echo "unknown part $1 (replay bench envs goals flags learn sweep)"; exit 2 ;;
   esac
 }
 parts=("$@"); ((${#parts[@]})) || parts=(replay bench)

@@ -290,12 +290,22 @@ def validate(cfg: Config) -> None:
     _check(cfg.seed >= 0, f"seed={cfg.seed} must be >= 0")
 
 
+# Where each traced hyperparameter lives in the config (`section.field`); sweeps may vary these
+# inside one compiled program, everything else (sizes, U, noise kind...) is static.
+TRACED_FIELDS = {
+    "gamma": "agent.gamma", "tau": "agent.tau", "actor_lr": "agent.actor_lr", "critic_lr": "agent.critic_lr",
+    "critic_l2": "agent.critic_l2", "reward_scale": "agent.reward_scale", "alpha": "replay.alpha",
+    "beta0": "replay.beta0", "sigma": "noise.sigma", "delta": "noise.delta", "ou_theta": "noise.ou_theta",
+    "ou_dt": "noise.ou_dt", "ou_mu": "noise.ou_mu"}
+
+
 def hyperparams(cfg: Config) -> Hyperparams:
     """The traced scalars of a config; stack several with jax.tree.map(jnp.stack) to vmap them."""
-    a, r, n = cfg.agent, cfg.replay, cfg.noise
-    f32 = lambda x: jnp.asarray(x, jnp.float32)
-    return Hyperparams(
-        gamma=f32(a.gamma), tau=f32(a.tau), actor_lr=f32(a.actor_lr), critic_lr=f32(a.critic_lr),
-        critic_l2=f32(a.critic_l2), reward_scale=f32(a.reward_scale),
-        alpha=f32(r.alpha if r.prioritized else 0.0), beta0=f32(r.beta0), sigma=f32(n.sigma),
-        delta=f32(n.delta), ou_theta=f32(n.ou_theta), ou_dt=f32(n.ou_dt), ou_mu=f32(n.ou_mu))
+    def value(path):
+        section, field = path.split(".")
+        return getattr(getattr(cfg, section), field)
+
+    values = {name: jnp.asarray(value(path), jnp.float32) for name, path in TRACED_FIELDS.items()}
+    if not cfg.replay.prioritized:  # plain DDPG: uniform sampling, whatever replay.alpha says
+        values["alpha"] = jnp.zeros((), jnp.float32)
+    return Hyperparams(**values)

@@ -1,0 +1,51 @@
+"""experiments/sweep.py: grid parsing, one Hyperparams per combination, and one tiny vmapped sweep."""
+import csv
+import pathlib
+import sys
+
+import numpy as np
+import pytest
+
+import pddpg_jax as pj
+from pddpg_jax.cli_config import UsageError
+
+sys.path.insert(0, str(pathlib.Path(__file__).parents[1] / "experiments"))
+import sweep  # noqa: E402
+
+
+def test_every_combination_gets_its_own_hyperparameters():
+    cfg = pj.Config(env="fast")
+    runs = sweep.variants(cfg, sweep.parse_grid(["agent.tau=0.01,0.001", "replay.alpha=0,0.6"]))
+    assert [label for label, _ in runs] == ["agent.tau=0.01 replay.alpha=0", "agent.tau=0.01 replay.alpha=0.6",
+                                            "agent.tau=0.001 replay.alpha=0", "agent.tau=0.001 replay.alpha=0.6"]
+    np.testing.assert_allclose([float(hp.tau) for _, hp in runs], [0.01, 0.01, 0.001, 0.001])
+    np.testing.assert_allclose([float(hp.alpha) for _, hp in runs], [0.0, 0.6, 0.0, 0.6])
+    # Untouched hyperparameters keep the base config's values.
+    np.testing.assert_allclose([float(hp.critic_lr) for _, hp in runs], cfg.agent.critic_lr)
+
+
+@pytest.mark.parametrize("item, message", [("train.num_envs=1,2", "must be one of"), ("agent.tau=a", "numbers"),
+                                           ("agent.tau", "must be one of")])
+def test_bad_grid_items_name_the_problem(item, message):
+    with pytest.raises(UsageError, match=message):
+        sweep.parse_grid([item])
+
+
+def test_out_of_range_values_are_refused_before_anything_runs():
+    with pytest.raises(UsageError, match=r"replay.alpha=2.0 must be in \[0, 1\]"):
+        sweep.variants(pj.Config(env="fast"), sweep.parse_grid(["replay.alpha=0.5,2"]))
+
+
+def test_a_tiny_sweep_writes_one_row_per_run_and_evaluation(tmp_path):
+    base = ["env=fast", "env.episode_length=12", "train.num_envs=4", "train.batch_size=16", "train.learning_starts=16",
+            "train.iterations_per_chunk=4", "train.total_steps=64", "train.eval_every_chunks=2", "train.num_eval_envs=2",
+            "replay.capacity=256", "agent.actor_hidden=[16]", "agent.critic_hidden=[16]"]
+    assert sweep.main(base + ["--grid", "agent.actor_lr=1e-3,1e-4", "--seeds", "2", "--out", str(tmp_path)]) == 0
+    rows = list(csv.DictReader(open(tmp_path / "sweep.csv")))
+    assert len(rows) == 2 * 2 * 2  # 64 env steps = 4 chunks, evaluated every 2: 2 evaluations x 4 runs
+    assert {(r["variant"], r["seed"]) for r in rows} == {(f"agent.actor_lr={lr}", s) for lr in ("0.001", "0.0001")
+                                                         for s in ("0", "1")}
+    assert all(np.isfinite(float(r["eval_return"])) for r in rows)
+    table = (tmp_path / "sweep.md").read_text()
+    assert "| agent.actor_lr=0.001 |" in table and "| agent.actor_lr=0.0001 |" in table
+    assert (tmp_path / "sweep.png").stat().st_size > 0
