@@ -42,6 +42,8 @@ class Job:
     fn: Callable            # jitted, donating its state
     init: Callable          # jitted
     init_args: tuple
+    lowered: object = None
+    lowered_init: object = None
     compiled: object = None
     compiled_init: object = None
     compile_s: float = 0.0

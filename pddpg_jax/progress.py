@@ -9,8 +9,7 @@ from rich.progress import BarColumn, MofNCompleteColumn, Progress as RichProgres
 
 class Progress:
     def __init__(self, total_steps: int, start_steps: int = 0, quiet: bool = False):
-        self.total, self.start, self.quiet = total_steps, start_steps, quiet
-        self.t0 = time.perf_counter()
+        self.total = total_steps
         self.first = None  # (time, steps) after the first chunk, which includes compilation
         self.bar = None
         if not quiet:

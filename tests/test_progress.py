@@ -5,7 +5,7 @@ from pddpg_jax import progress
 
 
 def test_eta_uses_the_average_rate_after_the_first_chunk(monkeypatch, capsys):
-    clock = iter([0.0, 100.0, 110.0, 130.0])  # start, after the compiling chunk, then two more chunks
+    clock = iter([100.0, 110.0, 130.0])  # after the compiling chunk, then two more chunks
     monkeypatch.setattr(progress.time, "perf_counter", lambda: next(clock))
     p = progress.Progress(total_steps=1000, quiet=True)
     # The first chunk's own rate is all there is: (1000 - 100) / 50.
