@@ -12,6 +12,7 @@ Fields are split by how JAX sees them:
 from __future__ import annotations
 
 import dataclasses
+import inspect
 import math
 from typing import Any, Mapping
 
@@ -168,8 +169,16 @@ class Config:
 
 
 def _is_env(obj) -> bool:
-    """A user's own environment object (anything with Brax's Env interface)."""
-    return all(hasattr(obj, a) for a in ("reset", "step", "observation_size", "action_size"))
+    """A user's own environment object (anything with Brax's Env interface). The names are looked
+    up without being evaluated: Brax's `observation_size` property runs a whole reset op by op
+    (about 30 s for ant on a CPU)."""
+    def has(name):
+        try:
+            inspect.getattr_static(obj, name)
+        except AttributeError:
+            return False
+        return True
+    return all(has(a) for a in ("reset", "step", "observation_size", "action_size"))
 
 
 def from_dict(cls, values: Mapping[str, Any], prefix: str = ""):

@@ -45,3 +45,22 @@ def test_hyperparams_are_the_traced_scalars():
     assert float(hp.alpha) == 0.5
     assert float(pj.hyperparams(pj.Config(replay={"prioritized": False})).alpha) == 0.0
     assert {f.name for f in dataclasses.fields(hp)} >= {"gamma", "tau", "actor_lr", "critic_lr", "alpha", "beta0", "sigma"}
+
+
+def test_an_env_object_is_recognised_without_evaluating_its_properties():
+    class CountingEnv:  # Brax's observation_size property runs a reset: Config must not call it
+        calls = 0
+        action_size = 1
+
+        def reset(self, rng): ...
+
+        def step(self, state, action): ...
+
+        @property
+        def observation_size(self):
+            CountingEnv.calls += 1
+            return 3
+
+    env = CountingEnv()
+    assert pj.Config(env=env).env.name is env
+    assert CountingEnv.calls == 0
