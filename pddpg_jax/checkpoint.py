@@ -66,16 +66,10 @@ def restore(mgr: ocp.CheckpointManager, abstract_state, step: int | None = None)
 
 def restore_run(run_dir: str, step: int | None = None):
     """(config, trainer, state, step) of a run directory's latest (or given) checkpoint."""
-    import yaml
-
-    from pddpg_jax.cli_config import split
+    from pddpg_jax.cli_config import saved_config, split
     from pddpg_jax.train import make_trainer
 
-    path = os.path.join(run_dir, "config.yaml")
-    if not os.path.isfile(path):
-        raise FileNotFoundError(f"{run_dir!r} is not a run directory (no config.yaml)")
-    with open(path) as f:
-        cfg, _, _ = split(yaml.safe_load(f))
+    cfg, _, _ = split(saved_config(run_dir))
     trainer = make_trainer(cfg)
     mgr = manager(os.path.join(run_dir, "checkpoints"), keep=10**9)
     if step is not None and step not in mgr.all_steps():

@@ -92,6 +92,17 @@ def split(resolved: dict) -> tuple[Config, RunOptions, str | None]:
         raise UsageError(str(e)) from None
 
 
+def saved_config(run_dir: str) -> dict:
+    """The resolved config a run directory was started with (its config.yaml)."""
+    import yaml
+
+    path = os.path.join(run_dir, "config.yaml")
+    if not os.path.isfile(path):
+        raise FileNotFoundError(f"{run_dir!r} is not a run directory (no config.yaml)")
+    with open(path) as f:
+        return yaml.safe_load(f)
+
+
 def help_text() -> str:
     from omegaconf import OmegaConf
     base = OmegaConf.load(CONF_DIR / "config.yaml")

@@ -18,7 +18,7 @@ import time
 
 import yaml
 
-from pddpg_jax.cli_config import RunOptions, UsageError, default_run_dir, help_text, parse, split
+from pddpg_jax.cli_config import RunOptions, UsageError, default_run_dir, help_text, parse, saved_config, split
 from pddpg_jax.config import Config
 
 EXIT_USAGE, EXIT_NONFINITE, EXIT_INTERRUPTED, EXIT_IO = 2, 3, 130, 1
@@ -58,11 +58,10 @@ def main(argv: list[str] | None = None, trainer_hook=None) -> int:
 
 def resumed_config(run_dir: str, overrides: list[str]) -> tuple[Config, RunOptions, dict]:
     """The saved config of a run; overrides may only touch `run.*` (how to run, not what)."""
-    path = os.path.join(run_dir, "config.yaml")
-    if not os.path.isfile(path):
-        raise UsageError(f"resume={run_dir!r} is not a run directory (no config.yaml)")
-    with open(path) as f:
-        saved = yaml.safe_load(f)
+    try:
+        saved = saved_config(run_dir)
+    except FileNotFoundError as e:
+        raise UsageError(f"resume={e}") from None
     saved_cfg = split(saved)[0]
     changes = [o for o in overrides if not o.startswith(("resume=", "run."))]
     conflicts = _changed_keys(saved_cfg, split(_apply(saved, changes))[0]) + [
