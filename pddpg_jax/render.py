@@ -13,8 +13,8 @@ import warnings
 import jax
 
 
-def policy_trajectory(cfg, trainer, state, steps: int, seed: int = 0) -> list:
-    """Pipeline states of one episode of the clean deterministic actor (a single env)."""
+def policy_trajectory(cfg, trainer, state, steps: int, seed: int = 0) -> tuple:
+    """(env, pipeline states of one episode of the clean deterministic actor in a single env)."""
     from pddpg_jax import envs, normalization
 
     env = envs.make_env(cfg.env.name, cfg.env.backend)

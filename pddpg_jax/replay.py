@@ -44,8 +44,8 @@ flat leaves and does a prefix sum plus binary search per sample call: O(capacity
 work in a few large, parallel kernels; add and update are a single scatter. On
 an H100 (experiments/bench_replay.py, jax 0.11.2) cumsum was faster for
 sample+update at every size measured, e.g. 101 vs 182 us at 2**22 slots and
-batch 256, and ~5x faster to add; the tree is the better choice on CPU, and its
-descent is more accurate for priorities far below the total's float32 ulp.
+batch 256, and ~5x faster to add. The tree's descent is more accurate for
+priorities far below the total's float32 ulp.
 """
 
 from __future__ import annotations
