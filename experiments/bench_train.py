@@ -152,7 +152,11 @@ def main():
     small = args.sizes[0] if args.quick else 1024
     u_hi = max(args.updates) if args.quick else 16
     jobs: dict[tuple, Job] = {}
-    add = lambda job: jobs.setdefault(job.label, job)
+
+    def add_chunk(label, cfg, seeds=None):  # sections share some programs: build each once
+        if label not in jobs:
+            jobs[label] = chunk_job(label, cfg, seeds)
+
     train_grid = []
     for i, name in enumerate(args.envs):
         sizes = args.train_sizes or (args.sizes if i == 0 else [s for s in args.sizes if s == 4096] or args.sizes[:1])
@@ -162,19 +166,19 @@ def main():
         env_sizes = {(name, n) for name in args.envs for n in args.sizes} if "env" in args.section else set()
         env_sizes |= {(name, n) for name, n, _ in train_grid} if "train" in args.section else set()
         for name, n in sorted(env_sizes, key=lambda x: (args.envs.index(x[0]), x[1])):
-            add(raw_env_job(name, n, args.steps))
+            jobs[("env", name, n)] = raw_env_job(name, n, args.steps)
     if "train" in args.section:
         for name, n, u in train_grid:
-            add(chunk_job(("train", name, n, u, True), make_config(name, n, u, args.steps, args.batch, args.capacity)))
+            add_chunk(("train", name, n, u, True), make_config(name, n, u, args.steps, args.batch, args.capacity))
     if "ratio" in args.section:
         for prioritized in (True, False):
             for u in (u_hi, 0):
                 cfg = make_config(args.envs[0], small, u, args.steps, args.batch, args.capacity, prioritized)
-                add(chunk_job(("train", args.envs[0], small, u, prioritized), cfg))
+                add_chunk(("train", args.envs[0], small, u, prioritized), cfg)
     if "seeds" in args.section:
         for s in args.seeds:
             cfg = make_config(args.envs[0], small, 4 if not args.quick else 1, args.steps, args.batch, args.capacity // 4)
-            add(chunk_job(("seeds", s), cfg, seeds=s))
+            add_chunk(("seeds", s), cfg, seeds=s)
     compile_all(list(jobs.values()), args.workers)
 
     measured = {}
