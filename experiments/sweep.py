@@ -9,7 +9,8 @@ The positional `key=value` arguments set the base config exactly as `python -m p
 delta, OU parameters); every combination runs with `--seeds` seeds. Sizes such as num_envs or U are
 static and cannot vary inside one program. The run stops after `train.total_steps` or `--seconds`,
 whichever comes first. Written to --out: `sweep.md` (final and best eval return per variant,
-mean over seeds), `sweep.csv` (every evaluation of every run) and `sweep.png` (curves).
+mean over seeds), `sweep.csv` (every evaluation of every run, beside
+that chunk's train return, Q, critic loss and noise sigma) and `sweep.png` (curves).
 """
 from __future__ import annotations
 
@@ -27,6 +28,10 @@ import numpy as np
 import pddpg_jax as pj
 from pddpg_jax.cli_config import UsageError, parse
 from pddpg_jax.config import TRACED_FIELDS, ConfigError
+
+
+# Training metrics of the last chunk, kept beside each evaluation to explain a curve.
+DIAGNOSTICS = ("train_return", "q", "critic_loss", "param_noise_sigma")
 
 
 def parse_grid(items: list[str]) -> dict[str, list[float]]:
@@ -94,8 +99,10 @@ def main(argv=None) -> int:
         if (chunk + 1) % cfg.train.eval_every_chunks == 0 or last:
             returns = np.asarray(evaluate(state, jax.random.split(jax.random.PRNGKey(chunk), len(labels)))["eval_return"])
             steps, wall = int(np.asarray(metrics["env_steps"])[0]), time.perf_counter() - t0
+            diagnostics = {k: np.asarray(metrics[k]) for k in DIAGNOSTICS}
             rows += [{"variant": label, "seed": i % args.seeds, "env_steps": steps, "wall_time": round(wall, 1),
-                      "eval_return": float(r)} for i, (label, r) in enumerate(zip(labels, returns))]
+                      "eval_return": float(r), **{k: float(v[i]) for k, v in diagnostics.items()}}
+                     for i, (label, r) in enumerate(zip(labels, returns))]
             means = {label: np.mean([r["eval_return"] for r in rows[-len(labels):] if r["variant"] == label])
                      for label, _ in runs}
             print(f"{steps:,} env steps per run, {wall:.0f} s: " + "; ".join(f"{k} {v:.0f}" for k, v in means.items()),

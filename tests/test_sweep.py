@@ -45,7 +45,8 @@ def test_a_tiny_sweep_writes_one_row_per_run_and_evaluation(tmp_path):
     assert len(rows) == 2 * 2 * 2  # 64 env steps = 4 chunks, evaluated every 2: 2 evaluations x 4 runs
     assert {(r["variant"], r["seed"]) for r in rows} == {(f"agent.actor_lr={lr}", s) for lr in ("0.001", "0.0001")
                                                          for s in ("0", "1")}
-    assert all(np.isfinite(float(r["eval_return"])) for r in rows)
+    assert all(np.isfinite(float(r["eval_return"])) and np.isfinite(float(r["q"])) for r in rows)
+    assert {float(r["param_noise_sigma"]) for r in rows} != {0.0}  # adaptive noise by default: sigma is logged
     table = (tmp_path / "sweep.md").read_text()
     assert "| agent.actor_lr=0.001 |" in table and "| agent.actor_lr=0.0001 |" in table
     assert (tmp_path / "sweep.png").stat().st_size > 0
