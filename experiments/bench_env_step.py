@@ -14,6 +14,8 @@ import re
 import subprocess
 import sys
 
+import provenance
+
 VARIANTS = {
     "default": "",
     "triton_gemm_any": "--xla_gpu_triton_gemm_any=true",
@@ -78,7 +80,8 @@ def main():
                             "--num-envs", str(args.num_envs[-1])], capture_output=True, text=True)
     import jax
     report = "\n".join([
-        f"# MJX step cost: {datetime.date.today()}, device {jax.devices()[0].device_kind}, jax {jax.__version__}",
+        f"# MJX step cost: {datetime.date.today()}, commit {provenance.commit()}, device {jax.devices()[0].device_kind}, "
+        f"jax {jax.__version__}",
         f"command: python {' '.join(sys.argv)}", "", *rows, "",
         "## What one compiled vectorised step contains", "", stats.stdout.strip() or stats.stderr.strip()[-500:], ""])
     print("\n" + report)

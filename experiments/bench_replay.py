@@ -33,7 +33,6 @@ from __future__ import annotations
 import argparse
 import datetime
 import shlex
-import subprocess
 import sys
 import time
 import traceback
@@ -41,6 +40,8 @@ from typing import Callable
 
 import jax
 import jax.numpy as jnp
+
+import provenance
 
 try:
     from pddpg_jax import replay
@@ -220,16 +221,6 @@ def bench_flashbax(capacity: int, batches, iters: int, reps: int):
 # Report.
 
 
-def git_commit() -> str:
-    try:
-        out = subprocess.run(
-            ["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True, timeout=10
-        )
-        return out.stdout.strip() or "unknown"
-    except Exception:  # noqa: BLE001
-        return "unknown"
-
-
 def header(args) -> str:
     device = jax.devices()[0]
     return "\n".join(
@@ -239,7 +230,7 @@ def header(args) -> str:
             f"- date: {datetime.datetime.now(datetime.timezone.utc):%Y-%m-%d %H:%M UTC}",
             f"- jax {jax.__version__}, backend {jax.default_backend()}, "
             f"device {device.device_kind} (x{jax.device_count()})",
-            f"- git commit: {git_commit()}",
+            f"- git commit: {provenance.commit()}",
             f"- command: {' '.join(shlex.quote(a) for a in sys.argv)}",
             f"- {args.iters} iterations per jitted fori_loop, best of {args.reps}; "
             f"alpha={ALPHA}, beta={BETA}; Ant transition = 64 float32",

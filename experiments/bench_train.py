@@ -22,7 +22,6 @@ import dataclasses
 import datetime
 import os
 import statistics
-import subprocess
 import sys
 import time
 from typing import Callable
@@ -31,6 +30,7 @@ import jax
 import jax.numpy as jnp
 
 import pddpg_jax as pj
+import provenance
 from pddpg_jax import envs
 
 
@@ -139,11 +139,7 @@ def main():
         args.envs, args.sizes, args.updates, args.seeds = ["fast"], [8, 16], [1, 4], [1, 2]
         args.steps, args.batch, args.capacity, args.repeats = 5, 32, 1024, 1
 
-    try:
-        commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True).stdout.strip()
-    except OSError:
-        commit = "unknown"
-    lines = [f"# bench_train: {datetime.datetime.now(datetime.timezone.utc):%Y-%m-%d %H:%M UTC}, commit {commit or 'unknown'}",
+    lines = [f"# bench_train: {datetime.datetime.now(datetime.timezone.utc):%Y-%m-%d %H:%M UTC}, commit {provenance.commit()}",
              f"device: {jax.devices()[0].device_kind} ({jax.default_backend()}), jax {jax.__version__}",
              f"command: python {' '.join(sys.argv)}", ""]
     print("\n".join(lines), flush=True)

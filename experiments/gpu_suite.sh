@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # The GPU benchmarks, each under its own time limit, reports and logs in $OUT (default ./gpu_out).
-# On the GPU machine:  bash experiments/gpu_suite.sh [PART ...]   (default: replay bench)
+# On the GPU machine:  PDDPG_COMMIT=<hash> bash experiments/gpu_suite.sh [PART ...]   (default: replay bench)
+# (the hash from `git rev-parse --short HEAD` here: the device's git metadata can be stale)
 # Parts (an H100, compiles included; bench_train compiles each part's programs concurrently):
 #   replay ~2 min   bench_replay: sum tree, cumsum, uniform and flashbax
 #   bench  ~5 min   ant: raw env rate and full training at 1024-32768 envs, U in {1, 4, 16}
@@ -8,6 +9,7 @@
 #   goals  ~4 min   what the agent issue's goals need: ant at 1024/4096 envs with U=4, PDDPG/DDPG
 #                   per-update ratio, 1/8/32 vmapped seeds
 #   flags  ~3 min   bench_env_step: XLA flag variants and what one MJX step compiles to
+#   noise  ~2 min   bench_noise: parameter-noise resampling before/now at 1024-32768 envs
 #   learn           the default `env=ant noise=adaptive` run, stopped by SIGTERM at LEARN_SECONDS
 #                   (default 480), with its metrics and learning curve copied to $OUT
 #   sweep           experiments/sweep.py on ant: SWEEP_GRID variants (default critic_l2 x critic_lr, 4 runs)
@@ -29,6 +31,7 @@ part() {
     goals) run_part goals 270 python3 experiments/bench_train.py --envs ant --sizes 1024 4096 --updates 4 --seeds 1 8 32 \
              --steps 20 --repeats 3 --out "$OUT/goals.md" ;;
     flags) run_part flags 240 python3 experiments/bench_env_step.py --env ant --num-envs 1024 4096 --out "$OUT/env_step.md" ;;
+    noise) run_part noise 180 python3 experiments/bench_noise.py --out "$OUT/noise.md" ;;
     learn) local dir=/tmp/ant_run; rm -rf "$dir"
            run_part learn "${LEARN_SECONDS:-480}" python3 -m pddpg_jax.run env=ant noise=adaptive run.quiet=true run.dir="$dir" ${LEARN_ARGS:-}
            python3 -c "from pddpg_jax import plot; plot.learning_curve('$dir', 'ant PDDPG noise=adaptive')" >> "$OUT/learn.log" 2>&1
@@ -36,7 +39,7 @@ part() {
     sweep) local seconds=${SWEEP_SECONDS:-420}
            run_part sweep $((seconds + 90)) python3 experiments/sweep.py env=ant noise=adaptive \
              ${SWEEP_GRID:---grid agent.critic_l2=0,1e-2 agent.critic_lr=1e-3,3e-4} --seconds "$seconds" --out "$OUT/sweep" ;;
-    *) echo "unknown part $1 (replay bench envs goals flags learn sweep)"; exit 2 ;;
+    *) echo "unknown part $1 (replay bench envs goals flags noise learn sweep)"; exit 2 ;;
   esac
 }
 parts=("$@"); ((${#parts[@]})) || parts=(replay bench)

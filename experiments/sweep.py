@@ -26,6 +26,7 @@ import jax.numpy as jnp
 import numpy as np
 
 import pddpg_jax as pj
+import provenance
 from pddpg_jax.cli_config import UsageError, parse
 from pddpg_jax.config import TRACED_FIELDS, ConfigError
 
@@ -121,7 +122,8 @@ def write_outputs(out: str, rows: list[dict], labels: list[str], command: str):
     steps = sorted({r["env_steps"] for r in rows})
     curve = {label: [float(np.mean([r["eval_return"] for r in rows if r["variant"] == label and r["env_steps"] == s]))
                      for s in steps] for label in labels}
-    lines = [f"# Sweep: {jax.devices()[0].device_kind}, {time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}",
+    lines = [f"# Sweep: {jax.devices()[0].device_kind}, {time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}, "
+             f"commit {provenance.commit()}",
              f"command: `{command}`", "",
              "| variant | final eval (mean over seeds) | best eval | env steps per run |", "|---|---|---|---|"]
     lines += [f"| {label} | {curve[label][-1]:.1f} | {max(curve[label]):.1f} | {steps[-1]:,} |" for label in labels]

@@ -64,9 +64,11 @@ class AgentConfig:
     critic_hidden: tuple[int, ...] = (256, 256)
     activation: str = "relu"
     layer_norm: bool | None = None  # None: on exactly when parameter noise is used
-    gamma: float = 0.99
+    # gamma 0.97 and actor lr 3e-5 (baselines: 0.99, 1e-4): with these, ant learns without the
+    # collapse that 0.99 / 1e-4 showed (experiments/results/train.md, the sweep on an H200).
+    gamma: float = 0.97
     tau: float = 0.005
-    actor_lr: float = 1e-4
+    actor_lr: float = 3e-5
     critic_lr: float = 1e-3
     critic_l2: float = 0.0        # L2 penalty on critic weights (baselines used 1e-2)
     reward_scale: float = 1.0

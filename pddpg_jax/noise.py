@@ -62,13 +62,67 @@ def perturb(params, eps, sigma):
     return jax.tree.map(lambda p, e: p + sigma * e, params, eps)
 
 
-def resample_where(key, perturbation, params, done):
-    """Fresh perturbations for the envs whose episode starts now; skipped when none does."""
-    def resample(perturbation):
-        fresh = sample_perturbations(key, params, done.shape[0])
-        mask = lambda x: (done > 0).reshape(done.shape + (1,) * (x.ndim - 1))
-        return jax.tree.map(lambda new, old: jnp.where(mask(new), new, old), fresh, perturbation)
-    return jax.lax.cond(jnp.any(done > 0), resample, lambda p: p, perturbation)
+def fresh_perturbations(key, params, env_ids):
+    """A perturbation for each env in `env_ids`; env i's is drawn from fold_in(key, i), so it does
+    not depend on which other envs are drawn with it."""
+    return jax.vmap(lambda i: sample_perturbation(jax.random.fold_in(key, i), params))(env_ids)
+
+
+def resample_all_where(key, perturbation, params, done):
+    """Draws a perturbation for every env and keeps the new ones where an episode starts."""
+    fresh = fresh_perturbations(key, params, jnp.arange(done.shape[0]))
+    mask = lambda x: (done > 0).reshape(done.shape + (1,) * (x.ndim - 1))
+    return jax.tree.map(lambda new, old: jnp.where(mask(new), new, old), fresh, perturbation)
+
+
+def resample_few(key, perturbation, params, done, max_starts: int):
+    """Draws `max_starts` perturbations and writes them into the first `max_starts` envs whose
+    episode starts (envs beyond that keep theirs: callers check the count first)."""
+    (idx,) = jnp.nonzero(done > 0, size=max_starts, fill_value=done.shape[0])  # fill: dropped
+    fresh = fresh_perturbations(key, params, idx)
+    return jax.tree.map(lambda old, new: old.at[idx].set(new, mode="drop"), perturbation, fresh)
+
+
+def resample_where(key, perturbation, params, done, batch_sizes: tuple[int, ...] | None = None):
+    """Fresh perturbations for exactly the envs whose episode starts now; the others are kept.
+
+    Usually only a few envs start at once, so only theirs are drawn: `resample_few` with the
+    smallest of `batch_sizes` (default num_envs // 256 and num_envs // 16) that holds them all,
+    or every env's when more start (`resample_all_where`), or nothing when none does. Drawing
+    all num_envs x actor-size normals each time is the likely cause of most of what a GPU
+    iteration spent beyond the env step at 32k envs (experiments/results/train.md). The result is
+    the same whichever way is taken (`fresh_perturbations`), so under vmap, where each cond would
+    become a select that runs every branch, one draw for all envs is made instead.
+    """
+    num_envs = done.shape[0]
+    if batch_sizes is None:
+        batch_sizes = (num_envs // 256, num_envs // 16)
+    sizes = sorted({k for k in batch_sizes if 0 < k < num_envs})
+
+    @jax.custom_batching.custom_vmap
+    def resample(key, perturbation, params, done):
+        starts = jnp.sum(done > 0)
+        # One cond per batch size, each against an identity branch: a switch, or a cond between
+        # two resampling branches, made XLA copy the whole perturbation first (on the CPU: 311 MB,
+        # 0.1 s per step at 1,024 ant envs).
+        smaller = 0
+        for k in sizes + [num_envs]:
+            draw = ((lambda p, k=k: resample_few(key, p, params, done, k)) if k < num_envs
+                    else (lambda p: resample_all_where(key, p, params, done)))
+            perturbation = jax.lax.cond((starts > smaller) & (starts <= k), draw, lambda p: p, perturbation)
+            smaller = k
+        return perturbation
+
+    @resample.def_vmap
+    def resample_batched(axis_size, in_batched, *args):
+        def any_start(key, perturbation, params, done):
+            return jax.lax.cond(jnp.any(done > 0), lambda p: resample_all_where(key, p, params, done),
+                                lambda p: p, perturbation)
+        in_axes = tuple(jax.tree.map(lambda batched: 0 if batched else None, b) for b in in_batched)
+        out = jax.vmap(any_start, in_axes=in_axes)(*args)
+        return out, jax.tree.map(lambda _: True, out)
+
+    return resample(key, perturbation, params, done)
 
 
 def action_distance(apply_fn: Callable, params, eps, sigma, obs):

@@ -67,19 +67,40 @@ def test_perturbation_leaves_layer_norm_untouched(actor_and_params):
             assert float(jnp.std(x)) > 0.5  # Dense kernels and biases do get N(0, 1) noise
 
 
-def test_perturbations_differ_per_env_and_resample_only_at_episode_start(actor_and_params):
+_kernel = lambda t: np.asarray(t["params"]["MLP_0"]["Dense_0"]["kernel"])
+
+
+@pytest.mark.parametrize("batch_sizes", [(1,), (2,), (3,), (1, 2)])  # 2 envs start: all drawn (1,), few (others)
+def test_perturbations_differ_per_env_and_resample_only_at_episode_start(actor_and_params, batch_sizes):
     _, params = actor_and_params
     eps = noise.sample_perturbations(jax.random.PRNGKey(2), params, 4)
-    kernel = lambda t: np.asarray(t["params"]["MLP_0"]["Dense_0"]["kernel"])
-    k = kernel(eps)
+    k = _kernel(eps)
     assert all(not np.allclose(k[i], k[j]) for i in range(4) for j in range(i + 1, 4))
     done = jnp.array([0.0, 1.0, 0.0, 1.0])
-    new = noise.resample_where(jax.random.PRNGKey(3), eps, params, done)
-    k2 = kernel(new)
+    new = noise.resample_where(jax.random.PRNGKey(3), eps, params, done, batch_sizes)
+    k2 = _kernel(new)
     np.testing.assert_array_equal(k2[[0, 2]], k[[0, 2]])
-    assert not np.allclose(k2[1], k[1]) and not np.allclose(k2[3], k[3])
-    unchanged = noise.resample_where(jax.random.PRNGKey(3), eps, params, jnp.zeros(4))
-    np.testing.assert_array_equal(kernel(unchanged), k)
+    assert not np.allclose(k2[1], k[1]) and not np.allclose(k2[3], k[3]) and not np.allclose(k2[1], k2[3])
+    assert 0.7 < k2[[1, 3]].std() < 1.3  # fresh N(0, 1) draws
+    unchanged = noise.resample_where(jax.random.PRNGKey(3), eps, params, jnp.zeros(4), batch_sizes)
+    np.testing.assert_array_equal(_kernel(unchanged), k)
+
+
+def test_resampling_gives_the_same_perturbations_whichever_batch_draws_them_and_under_vmap(actor_and_params):
+    _, params = actor_and_params
+    eps = jax.vmap(lambda k: noise.sample_perturbations(k, params, 512))(jax.random.split(jax.random.PRNGKey(2), 3))
+    starting = lambda *idx: jnp.zeros(512).at[jnp.array(idx)].set(1.0)
+    done = jnp.stack([starting(5, 40), starting(*range(10)), starting(*range(100))])  # default batches: 2, 32, all
+    keys = jax.random.split(jax.random.PRNGKey(3), 3)
+    vmapped = jax.jit(jax.vmap(noise.resample_where, in_axes=(0, 0, None, 0)))(keys, eps, params, done)
+    for i in range(3):
+        one = jax.tree.map(lambda x: x[i], eps)
+        results = [noise.resample_where(keys[i], one, params, done[i], sizes) for sizes in [None, (), (2,), (256,)]]
+        results.append(jax.tree.map(lambda x: x[i], vmapped))
+        for result in results[1:]:
+            np.testing.assert_array_equal(_kernel(result), _kernel(results[0]))
+        changed = np.any(_kernel(results[0]) != _kernel(one), axis=(1, 2))
+        np.testing.assert_array_equal(changed, np.asarray(done[i]) > 0)
 
 
 def test_sigma_adapts_towards_the_desired_distance(actor_and_params):

@@ -32,9 +32,9 @@ agent:
   critic_hidden: [256, 256]
   activation: relu
   layer_norm: null      # null: on exactly when noise=adaptive
-  gamma: 0.99
+  gamma: 0.97          # baselines used 0.99; 0.97 learns ant stably (experiments/results/train.md)
   tau: 0.005
-  actor_lr: 0.0001
+  actor_lr: 3.0e-05     # baselines used 1e-4
   critic_lr: 0.001
   critic_l2: 0.0
   reward_scale: 1.0

@@ -1,0 +1,96 @@
+"""Parameter-noise resampling: drawing only the starting envs' perturbations vs drawing all of them.
+
+For an actor of ant's shape (27 observations, 8 actions, 256x256 with LayerNorm), times one
+resampling step inside a lax.scan (as in training, where the perturbations are loop-carried and
+updated in place), with `starts` envs beginning an episode each step:
+  before  what training did until commit 910cab0: when any episode starts, num_envs fresh
+          perturbations (noise.resample_all_where), kept where an episode starts
+  now     noise.resample_where (what training uses): draws num_envs // 256 or num_envs // 16
+          perturbations when that many hold the starting envs, all of them when more start, none
+          when no episode starts
+
+    python experiments/bench_noise.py --num-envs 1024 4096 --out experiments/results/noise.md
+"""
+from __future__ import annotations
+
+import argparse
+import datetime
+import functools
+import time
+
+import jax
+import jax.numpy as jnp
+
+import provenance
+from pddpg_jax import noise
+from pddpg_jax.networks import Actor
+
+def resample_before(key, perturbation, params, done):
+    """What training did before resample_where drew only the starting envs' perturbations."""
+    return jax.lax.cond(jnp.any(done > 0), lambda p: noise.resample_all_where(key, p, params, done),
+                        lambda p: p, perturbation)
+
+
+METHODS = {"before": resample_before, "now": noise.resample_where}
+
+
+def step_program(method, params, steps):
+    @functools.partial(jax.jit, donate_argnums=0)  # donated like training's loop carry: updated in place
+    def run(perturbation, done, key):  # done is an argument: as a constant XLA could fold the draws away
+        def step(p, k):
+            return METHODS[method](k, p, params, done), None
+        return jax.lax.scan(step, perturbation, jax.random.split(key, steps))[0]
+    return run
+
+
+def starting(num_envs, starts):
+    return jnp.zeros(num_envs).at[jnp.arange(starts) * (num_envs // max(starts, 1))].set(1.0)
+
+
+def seconds_per_step(run, perturbation, done, steps, repeats):
+    perturbation = jax.tree.map(jnp.copy, perturbation)
+    perturbation = jax.block_until_ready(run(perturbation, done, jax.random.PRNGKey(0)))  # compile
+    times = []
+    for i in range(repeats):
+        t0 = time.perf_counter()
+        perturbation = jax.block_until_ready(run(perturbation, done, jax.random.PRNGKey(i + 1)))
+        times.append(time.perf_counter() - t0)
+    return sorted(times)[len(times) // 2] / steps
+
+
+def main(argv=None):
+    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--num-envs", nargs="+", type=int, default=[1024, 4096, 16384, 32768])
+    p.add_argument("--starts", nargs="+", type=int, default=[0, 3, 32, 512],
+                   help="envs starting an episode per step (over num_envs // 16: all are drawn)")
+    p.add_argument("--steps", type=int, default=10)
+    p.add_argument("--repeats", type=int, default=3)
+    p.add_argument("--out", default=None)
+    args = p.parse_args(argv)
+
+    actor = Actor(action_size=8, hidden=(256, 256), layer_norm=True)
+    params = actor.init(jax.random.PRNGKey(0), jnp.zeros((1, 27)))
+    size = sum(x.size for x in jax.tree.leaves(params))
+    lines = [f"# bench_noise: {datetime.datetime.now(datetime.timezone.utc):%Y-%m-%d %H:%M} UTC, commit {provenance.commit()}",
+             f"device: {jax.devices()[0].device_kind} ({jax.default_backend()}), jax {jax.__version__}; "
+             f"actor of ant's shape, {size:,} parameters", "",
+             "| num_envs | envs starting per step | before: ms per step | now: ms per step | before / now |",
+             "|---|---|---|---|---|"]
+    print("\n".join(lines), flush=True)
+    programs = {m: step_program(m, params, args.steps) for m in METHODS}  # one compile per num_envs
+    for n in args.num_envs:
+        perturbation = noise.sample_perturbations(jax.random.PRNGKey(1), params, n)
+        for starts in [s for s in args.starts if s <= n]:
+            t = {m: seconds_per_step(programs[m], perturbation, starting(n, starts), args.steps, args.repeats)
+                 for m in METHODS}
+            lines.append(f"| {n} | {starts} | {t['before'] * 1e3:.3f} | {t['now'] * 1e3:.3f} | "
+                         f"{t['before'] / t['now']:.1f} |")
+            print(lines[-1], flush=True)
+        del perturbation
+    if args.out:
+        with open(args.out, "w") as f:
+            f.write("\n".join(lines) + "\n")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,14 @@
+"""experiments/bench_noise.py runs end to end and reports both methods for every size."""
+import pathlib
+import sys
+
+sys.path.insert(0, str(pathlib.Path(__file__).parents[1] / "experiments"))
+import bench_noise  # noqa: E402
+
+
+def test_bench_noise_writes_a_row_per_size_and_start_count(tmp_path):
+    out = tmp_path / "noise.md"
+    bench_noise.main(["--num-envs", "16", "--starts", "0", "1", "8", "--steps", "2", "--repeats", "1", "--out", str(out)])
+    rows = [line for line in out.read_text().splitlines() if line.startswith("| 16 |")]
+    assert [row.split("|")[2].strip() for row in rows] == ["0", "1", "8"]
+    assert all(float(row.split("|")[3]) > 0 and float(row.split("|")[4]) > 0 for row in rows)
