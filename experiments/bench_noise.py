@@ -2,14 +2,15 @@
 
 For an actor of ant's shape (27 observations, 8 actions, 256x256 with LayerNorm), times one
 resampling step inside a lax.scan (as in training, where the perturbations are loop-carried and
-updated in place), with `starts` envs beginning an episode each step:
+updated in place), with `starts` envs beginning an episode each step, in one run or in --seeds
+runs under vmap (as experiments/sweep.py and vmapped seeds run it):
   before  what training did until commit 910cab0: when any episode starts, num_envs fresh
           perturbations (noise.resample_all_where), kept where an episode starts
   now     noise.resample_where (what training uses): draws num_envs // 256 or num_envs // 16
           perturbations when that many hold the starting envs, all of them when more start, none
           when no episode starts
 
-    python experiments/bench_noise.py --num-envs 1024 4096 --out experiments/results/noise.md
+    python experiments/bench_noise.py --num-envs 1024 4096 --seeds 1 4 --out experiments/results/noise.md
 """
 from __future__ import annotations
 
@@ -34,17 +35,20 @@ def resample_before(key, perturbation, params, done):
 METHODS = {"before": resample_before, "now": noise.resample_where}
 
 
-def step_program(method, params, steps):
+def step_program(method, params, steps, seeds):
+    resample = METHODS[method] if seeds == 1 else jax.vmap(METHODS[method], in_axes=(0, 0, None, 0))
+
     @functools.partial(jax.jit, donate_argnums=0)  # donated like training's loop carry: updated in place
     def run(perturbation, done, key):  # done is an argument: as a constant XLA could fold the draws away
         def step(p, k):
-            return METHODS[method](k, p, params, done), None
+            return resample(k if seeds == 1 else jax.random.split(k, seeds), p, params, done), None
         return jax.lax.scan(step, perturbation, jax.random.split(key, steps))[0]
     return run
 
 
-def starting(num_envs, starts):
-    return jnp.zeros(num_envs).at[jnp.arange(starts) * (num_envs // max(starts, 1))].set(1.0)
+def starting(num_envs, starts, seeds):
+    done = jnp.zeros(num_envs).at[jnp.arange(starts) * (num_envs // max(starts, 1))].set(1.0)
+    return done if seeds == 1 else jnp.tile(done, (seeds, 1))
 
 
 def seconds_per_step(run, perturbation, done, steps, repeats):
@@ -63,6 +67,7 @@ def main(argv=None):
     p.add_argument("--num-envs", nargs="+", type=int, default=[1024, 4096, 16384, 32768])
     p.add_argument("--starts", nargs="+", type=int, default=[0, 3, 32, 512],
                    help="envs starting an episode per step (over num_envs // 16: all are drawn)")
+    p.add_argument("--seeds", nargs="+", type=int, default=[1, 4], help="1: one run; more: vmapped runs")
     p.add_argument("--steps", type=int, default=10)
     p.add_argument("--repeats", type=int, default=3)
     p.add_argument("--out", default=None)
@@ -74,19 +79,22 @@ def main(argv=None):
     lines = [f"# bench_noise: {datetime.datetime.now(datetime.timezone.utc):%Y-%m-%d %H:%M} UTC, commit {provenance.commit()}",
              f"device: {jax.devices()[0].device_kind} ({jax.default_backend()}), jax {jax.__version__}; "
              f"actor of ant's shape, {size:,} parameters", "",
-             "| num_envs | envs starting per step | before: ms per step | now: ms per step | before / now |",
-             "|---|---|---|---|---|"]
+             "| num_envs | seeds (vmapped) | envs starting per step | before: ms per step | now: ms per step | "
+             "before / now |", "|---|---|---|---|---|---|"]
     print("\n".join(lines), flush=True)
-    programs = {m: step_program(m, params, args.steps) for m in METHODS}  # one compile per num_envs
-    for n in args.num_envs:
-        perturbation = noise.sample_perturbations(jax.random.PRNGKey(1), params, n)
-        for starts in [s for s in args.starts if s <= n]:
-            t = {m: seconds_per_step(programs[m], perturbation, starting(n, starts), args.steps, args.repeats)
-                 for m in METHODS}
-            lines.append(f"| {n} | {starts} | {t['before'] * 1e3:.3f} | {t['now'] * 1e3:.3f} | "
-                         f"{t['before'] / t['now']:.1f} |")
-            print(lines[-1], flush=True)
-        del perturbation
+    for seeds in args.seeds:
+        programs = {m: step_program(m, params, args.steps, seeds) for m in METHODS}
+        for n in args.num_envs:
+            perturbation = noise.sample_perturbations(jax.random.PRNGKey(1), params, n)
+            if seeds > 1:
+                perturbation = jax.tree.map(lambda x: jnp.stack([x] * seeds), perturbation)
+            for starts in [s for s in args.starts if s <= n]:
+                done = starting(n, starts, seeds)
+                t = {m: seconds_per_step(programs[m], perturbation, done, args.steps, args.repeats) for m in METHODS}
+                lines.append(f"| {n} | {seeds} | {starts} | {t['before'] * 1e3:.3f} | {t['now'] * 1e3:.3f} | "
+                             f"{t['before'] / t['now']:.1f} |")
+                print(lines[-1], flush=True)
+            del perturbation
     if args.out:
         with open(args.out, "w") as f:
             f.write("\n".join(lines) + "\n")

@@ -14,7 +14,8 @@ OBS, ACT, HIDDEN = 3, 2, 4
 def setup():
     cfg = pj.Config(env="fast", noise="none",
                     agent=pj.AgentConfig(actor_hidden=(HIDDEN,), critic_hidden=(HIDDEN,), critic_l2=0.01,
-                                         gamma=0.9, tau=0.1, normalize_observations=False))
+                                         gamma=0.9, tau=0.1, actor_lr=1e-4, critic_lr=1e-3,
+                                         normalize_observations=False))
     hp = pj.hyperparams(cfg)
     nets = agent.make_networks(cfg, ACT)
     state = agent.init(jax.random.PRNGKey(3), cfg, hp, nets, OBS, ACT)
@@ -103,7 +104,7 @@ def test_update_is_one_adam_step_on_the_hand_gradients(setup):
     g_c = _numeric_grad(critic_loss_of, state.critic)
     c0, _ = jax.flatten_util.ravel_pytree(state.critic)
     c1, _ = jax.flatten_util.ravel_pytree(new.critic)
-    np.testing.assert_allclose(c1, np.asarray(c0) - 1e-3 * g_c / (np.abs(g_c) + 1e-8), atol=2e-6)
+    np.testing.assert_allclose(c1, np.asarray(c0) - cfg.agent.critic_lr * g_c / (np.abs(g_c) + 1e-8), atol=2e-6)
 
     # Actor: -mean Q(s, mu(s)) under the *updated* critic.
     c_new = np_params(new.critic)
@@ -113,7 +114,7 @@ def test_update_is_one_adam_step_on_the_hand_gradients(setup):
     g_a = _numeric_grad(actor_loss_of, state.actor)
     a0, _ = jax.flatten_util.ravel_pytree(state.actor)
     a1, _ = jax.flatten_util.ravel_pytree(new.actor)
-    np.testing.assert_allclose(a1, np.asarray(a0) - 1e-4 * g_a / (np.abs(g_a) + 1e-8), atol=2e-7)
+    np.testing.assert_allclose(a1, np.asarray(a0) - cfg.agent.actor_lr * g_a / (np.abs(g_a) + 1e-8), atol=2e-7)
 
     np.testing.assert_allclose(td_abs, np.abs(np_losses(state, batch, weights, 0.9, 0.01)[1]), rtol=1e-5, atol=1e-6)
     np.testing.assert_allclose(metrics["critic_loss"], np_losses(state, batch, weights, 0.9, 0.01)[0], rtol=1e-5)

@@ -8,7 +8,9 @@ import bench_noise  # noqa: E402
 
 def test_bench_noise_writes_a_row_per_size_and_start_count(tmp_path):
     out = tmp_path / "noise.md"
-    bench_noise.main(["--num-envs", "16", "--starts", "0", "1", "8", "--steps", "2", "--repeats", "1", "--out", str(out)])
-    rows = [line for line in out.read_text().splitlines() if line.startswith("| 16 |")]
-    assert [row.split("|")[2].strip() for row in rows] == ["0", "1", "8"]
-    assert all(float(row.split("|")[3]) > 0 and float(row.split("|")[4]) > 0 for row in rows)
+    bench_noise.main(["--num-envs", "16", "--starts", "0", "1", "8", "--seeds", "1", "2", "--steps", "2",
+                      "--repeats", "1", "--out", str(out)])
+    rows = [[cell.strip() for cell in line.split("|")[1:-1]] for line in out.read_text().splitlines()
+            if line.startswith("| 16 |")]
+    assert [(row[1], row[2]) for row in rows] == [(s, n) for s in ("1", "2") for n in ("0", "1", "8")]
+    assert all(float(row[3]) > 0 and float(row[4]) > 0 for row in rows)
