@@ -9,7 +9,7 @@
 #   goals  ~4 min   what the agent issue's goals need: ant at 1024/4096 envs with U=4, PDDPG/DDPG
 #                   per-update ratio, 1/8/32 vmapped seeds
 #   flags  ~3 min   bench_env_step: XLA flag variants and what one MJX step compiles to
-#   noise  ~2 min   bench_noise: parameter-noise resampling before/now at 1024-32768 envs
+#   noise  ~4 min   bench_noise: parameter-noise resampling before/now, 1024-32768 envs and 8/32 vmapped seeds
 #   learn           the default `env=ant noise=adaptive` run, stopped by SIGTERM at LEARN_SECONDS
 #                   (default 480), with its metrics and learning curve copied to $OUT
 #   sweep           experiments/sweep.py on ant: SWEEP_GRID variants (default critic_l2 x critic_lr, 4 runs)
@@ -31,7 +31,9 @@ part() {
     goals) run_part goals 270 python3 experiments/bench_train.py --envs ant --sizes 1024 4096 --updates 4 --seeds 1 8 32 \
              --steps 20 --repeats 3 --out "$OUT/goals.md" ;;
     flags) run_part flags 240 python3 experiments/bench_env_step.py --env ant --num-envs 1024 4096 --out "$OUT/env_step.md" ;;
-    noise) run_part noise 180 python3 experiments/bench_noise.py --out "$OUT/noise.md" ;;
+    noise) run_part noise 150 python3 experiments/bench_noise.py --seeds 1 --out "$OUT/noise.md"
+           run_part noise_seeds 120 python3 experiments/bench_noise.py --num-envs 1024 --seeds 8 32 --starts 0 3 32 \
+             --out "$OUT/noise_seeds.md" ;;
     learn) local dir=/tmp/ant_run; rm -rf "$dir"
            run_part learn "${LEARN_SECONDS:-480}" python3 -m pddpg_jax.run env=ant noise=adaptive run.quiet=true run.dir="$dir" ${LEARN_ARGS:-}
            python3 -c "from pddpg_jax import plot; plot.learning_curve('$dir', 'ant PDDPG noise=adaptive')" >> "$OUT/learn.log" 2>&1
