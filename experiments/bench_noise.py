@@ -4,8 +4,8 @@ For an actor of ant's shape (27 observations, 8 actions, 256x256 with LayerNorm)
 resampling step inside a lax.scan (as in training, where the perturbations are loop-carried and
 updated in place), with `starts` envs beginning an episode each step, in one run or in --seeds
 runs under vmap (as experiments/sweep.py and vmapped seeds run it):
-  before  what training did until commit 910cab0: when any episode starts, num_envs fresh
-          perturbations (noise.resample_all_where), kept where an episode starts
+  before  noise.resample_all_if_any, what training did until commit 910cab0: when any episode
+          starts, num_envs fresh perturbations, kept where an episode starts
   now     noise.resample_where (what training uses): draws num_envs // 256 or num_envs // 16
           perturbations when that many hold the starting envs, all of them when more start, none
           when no episode starts
@@ -26,13 +26,7 @@ import provenance
 from pddpg_jax import noise
 from pddpg_jax.networks import Actor
 
-def resample_before(key, perturbation, params, done):
-    """What training did before resample_where drew only the starting envs' perturbations."""
-    return jax.lax.cond(jnp.any(done > 0), lambda p: noise.resample_all_where(key, p, params, done),
-                        lambda p: p, perturbation)
-
-
-METHODS = {"before": resample_before, "now": noise.resample_where}
+METHODS = {"before": noise.resample_all_if_any, "now": noise.resample_where}
 
 
 def step_program(method, params, steps, seeds):

@@ -53,24 +53,24 @@ def sample_perturbation(key, params):
     return jax.tree_util.tree_unflatten(treedef, eps)
 
 
-def sample_perturbations(key, params, num_envs):
-    """One independent perturbation per env (leading axis num_envs)."""
-    return jax.vmap(sample_perturbation, in_axes=(0, None))(jax.random.split(key, num_envs), params)
-
-
-def perturb(params, eps, sigma):
-    return jax.tree.map(lambda p, e: p + sigma * e, params, eps)
-
-
 def fresh_perturbations(key, params, env_ids):
     """A perturbation for each env in `env_ids`; env i's is drawn from fold_in(key, i), so it does
     not depend on which other envs are drawn with it."""
     return jax.vmap(lambda i: sample_perturbation(jax.random.fold_in(key, i), params))(env_ids)
 
 
+def sample_perturbations(key, params, num_envs):
+    """One independent perturbation per env (leading axis num_envs)."""
+    return fresh_perturbations(key, params, jnp.arange(num_envs))
+
+
+def perturb(params, eps, sigma):
+    return jax.tree.map(lambda p, e: p + sigma * e, params, eps)
+
+
 def resample_all_where(key, perturbation, params, done):
     """Draws a perturbation for every env and keeps the new ones where an episode starts."""
-    fresh = fresh_perturbations(key, params, jnp.arange(done.shape[0]))
+    fresh = sample_perturbations(key, params, done.shape[0])
     mask = lambda x: (done > 0).reshape(done.shape + (1,) * (x.ndim - 1))
     return jax.tree.map(lambda new, old: jnp.where(mask(new), new, old), fresh, perturbation)
 
@@ -81,6 +81,12 @@ def resample_few(key, perturbation, params, done, max_starts: int):
     (idx,) = jnp.nonzero(done > 0, size=max_starts, fill_value=done.shape[0])  # fill: dropped
     fresh = fresh_perturbations(key, params, idx)
     return jax.tree.map(lambda old, new: old.at[idx].set(new, mode="drop"), perturbation, fresh)
+
+
+def resample_all_if_any(key, perturbation, params, done):
+    """`resample_all_where` when any episode starts, else nothing drawn."""
+    return jax.lax.cond(jnp.any(done > 0), lambda p: resample_all_where(key, p, params, done),
+                        lambda p: p, perturbation)
 
 
 def resample_where(key, perturbation, params, done, batch_sizes: tuple[int, ...] | None = None):
@@ -115,11 +121,8 @@ def resample_where(key, perturbation, params, done, batch_sizes: tuple[int, ...]
 
     @resample.def_vmap
     def resample_batched(axis_size, in_batched, *args):
-        def any_start(key, perturbation, params, done):
-            return jax.lax.cond(jnp.any(done > 0), lambda p: resample_all_where(key, p, params, done),
-                                lambda p: p, perturbation)
         in_axes = tuple(jax.tree.map(lambda batched: 0 if batched else None, b) for b in in_batched)
-        out = jax.vmap(any_start, in_axes=in_axes)(*args)
+        out = jax.vmap(resample_all_if_any, in_axes=in_axes)(*args)
         return out, jax.tree.map(lambda _: True, out)
 
     return resample(key, perturbation, params, done)
