@@ -1,9 +1,11 @@
-"""Why does an MJX step cost what it costs? Raw stepping rate under XLA flag variants, plus a count
-of what one compiled vectorised step launches (kernels, while loops, host round trips).
+"""Why does an MJX step cost what it costs? Raw stepping rate (and with --train, a PDDPG training
+iteration with U=4) under variants: XLA flags, or the constraint solver's settings; plus a count of
+what one compiled vectorised step launches (kernels, while loops, host round trips).
 
-    python experiments/bench_env_step.py --env ant --num-envs 1024 4096 --out experiments/results/env_step.md
+    python experiments/bench_env_step.py --env ant --num-envs 1024 4096 --train --out experiments/results/env_step.md
+    python experiments/bench_env_step.py --env halfcheetah --variants default solver_1_4 solver_1_8
 
-Each flag variant runs in its own subprocess (XLA reads XLA_FLAGS once, at start-up).
+Each variant runs in its own subprocess (XLA reads XLA_FLAGS once, at start-up).
 """
 from __future__ import annotations
 
@@ -16,12 +18,19 @@ import sys
 
 import provenance
 
+# name: (XLA_FLAGS, extra bench_train.py arguments)
 VARIANTS = {
-    "default": "",
-    "triton_gemm_any": "--xla_gpu_triton_gemm_any=true",
-    "no_command_buffer": "--xla_gpu_enable_command_buffer=",
-    "command_buffer_while": "--xla_gpu_enable_command_buffer=FUSION,CUBLAS,CUBLASLT,CUSTOM_CALL,CUDNN,WHILE,CONDITIONAL",
+    "default": ("", ()),
+    "triton_gemm_any": ("--xla_gpu_triton_gemm_any=true", ()),
+    "no_command_buffer": ("--xla_gpu_enable_command_buffer=", ()),
+    "command_buffer_while": ("--xla_gpu_enable_command_buffer=FUSION,CUBLAS,CUBLASLT,CUSTOM_CALL,CUDNN,WHILE,CONDITIONAL", ()),
+    # Brax's mjx settings for ant and humanoid (Newton, 1 iteration, 4 line-search steps), and a middle way.
+    "solver_1_4": ("", ("--solver", "1", "4")),
+    "solver_1_8": ("", ("--solver", "1", "8")),
 }
+XLA_VARIANTS = [name for name, (_, extra) in VARIANTS.items() if not extra]
+ENV_ROW = re.compile(r"^\| \S+ \| (\d+) \| ([\d,]+) \| ([\d.]+) \| [\d.]+ \|$", re.M)  # 5 cells
+TRAIN_ROW = re.compile(r"^\| \S+ \| (\d+) \| \d+ \| ([\d,]+) \| [\d,]+ \| ([\d.]+) \|", re.M)  # 8 cells
 
 
 def hlo_stats(env_name: str, num_envs: int) -> str:
@@ -54,7 +63,8 @@ def main():
     p.add_argument("--env", default="ant")
     p.add_argument("--num-envs", nargs="+", type=int, default=[1024, 4096])
     p.add_argument("--steps", type=int, default=50)
-    p.add_argument("--variants", nargs="+", default=list(VARIANTS), choices=list(VARIANTS))
+    p.add_argument("--variants", nargs="+", default=XLA_VARIANTS, choices=list(VARIANTS))
+    p.add_argument("--train", action="store_true", help="also time a training iteration (U=4) per variant")
     p.add_argument("--out", default=None)
     p.add_argument("--hlo-only", action="store_true", help=argparse.SUPPRESS)
     args = p.parse_args()
@@ -63,19 +73,26 @@ def main():
         return
 
     here = os.path.dirname(os.path.abspath(__file__))
-    rows = ["| variant | XLA_FLAGS | num_envs | env steps/s | ms per vectorised step |", "|---|---|---|---|---|"]
+    rows = ["| variant | XLA_FLAGS or bench_train arguments | num_envs | env steps/s | ms per vectorised step |"
+            + (" training env steps/s (U=4) | ms per training iteration |" if args.train else ""),
+            "|---|---|---|---|---|" + ("---|---|" if args.train else "")]
     for name in args.variants:
-        env = dict(os.environ, XLA_FLAGS=(os.environ.get("XLA_FLAGS", "") + " " + VARIANTS[name]).strip())
-        cmd = [sys.executable, os.path.join(here, "bench_train.py"), "--section", "env", "--envs", args.env,
-               "--sizes", *map(str, args.num_envs), "--steps", str(args.steps)]
+        flags, extra = VARIANTS[name]
+        env = dict(os.environ, XLA_FLAGS=(os.environ.get("XLA_FLAGS", "") + " " + flags).strip())
+        cmd = [sys.executable, os.path.join(here, "bench_train.py"), "--envs", args.env, "--sizes",
+               *map(str, args.num_envs), "--steps", str(args.steps), *extra, "--section", "env"]
+        cmd += ["train", "--updates", "4"] if args.train else []
         proc = subprocess.run(cmd, env=env, capture_output=True, text=True)
-        found = re.findall(r"^\| \S+ \| (\d+) \| ([\d,]+) \| ([\d.]+) \|", proc.stdout, re.M)
-        if not found:
+        raw = dict((n, (rate, ms)) for n, rate, ms in ENV_ROW.findall(proc.stdout))
+        train = dict((n, (rate, ms)) for n, rate, ms in TRAIN_ROW.findall(proc.stdout))
+        shown = f"`{flags or ' '.join(extra) or '(none)'}`"
+        if not raw:
             tail = (proc.stderr or proc.stdout).strip().splitlines()[-1:] or ["no output"]
-            rows.append(f"| {name} | `{VARIANTS[name]}` | - | failed: {tail[0][:120]} | - |")
-        for n, rate, ms in dict.fromkeys(found):
-            rows.append(f"| {name} | `{VARIANTS[name] or '(none)'}` | {n} | {rate} | {ms} |")
-        print(rows[-1], flush=True)
+            rows.append(f"| {name} | {shown} | - | failed: {tail[0][:120]} | - |" + (" - | - |" if args.train else ""))
+        for n, (rate, ms) in raw.items():
+            cells = f" {' | '.join(train.get(n, ('-', '-')))} |" if args.train else ""
+            rows.append(f"| {name} | {shown} | {n} | {rate} | {ms} |{cells}")
+            print(rows[-1], flush=True)
     stats = subprocess.run([sys.executable, os.path.abspath(__file__), "--hlo-only", "--env", args.env,
                             "--num-envs", str(args.num_envs[-1])], capture_output=True, text=True)
     import jax

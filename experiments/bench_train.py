@@ -2,7 +2,7 @@
 
 Sections (all by default):
   env    raw env steps/s with random actions, lax.scan of --steps steps, per env and num_envs
-  train  full PDDPG iterations (act, store, U updates) per env, num_envs and U; ratio to raw
+  train  full PDDPG iterations (act, store, U updates) per env, num_envs (--train-sizes) and U; ratio to raw
   ratio  cost of one update, PDDPG (prioritized, cumsum) vs DDPG (uniform), from chunks with U=16 and U=0
   seeds  1, 8, 32 vmapped seeds x 1024 envs: wall time per chunk relative to one seed
 
@@ -49,8 +49,8 @@ class Job:
     compile_s: float = 0.0
 
 
-def raw_env_job(name, num_envs, steps, episode_length=1000) -> Job:
-    base = envs.make_env(name)
+def raw_env_job(name, num_envs, steps, solver=(0, 0), episode_length=1000) -> Job:
+    base = envs.make_env(name, "mjx", *solver)
     env = envs.vectorize(base, num_envs, episode_length)
     low, high = envs.action_bounds(base)
 
@@ -67,9 +67,9 @@ def raw_env_job(name, num_envs, steps, episode_length=1000) -> Job:
     return Job(("env", name, num_envs), jax.jit(rollout, donate_argnums=0), init, (jax.random.PRNGKey(0),))
 
 
-def make_config(name, num_envs, updates, steps, batch, capacity, prioritized=True, noise="adaptive"):
+def make_config(name, num_envs, updates, steps, batch, capacity, prioritized=True, noise="adaptive", solver=(0, 0)):
     return pj.Config(
-        env=pj.EnvConfig(name=name),
+        env=pj.EnvConfig(name=name, solver_iterations=solver[0], ls_iterations=solver[1]),
         noise=pj.NoiseConfig(kind=noise),
         replay=pj.ReplayConfig(prioritized=prioritized, capacity=capacity),
         train=pj.TrainConfig(num_envs=num_envs, updates_per_iteration=updates, batch_size=batch,
@@ -124,13 +124,15 @@ def main():
     p.add_argument("--envs", nargs="+", default=["ant", "halfcheetah", "humanoid"])
     p.add_argument("--sizes", nargs="+", type=int, default=[1024, 4096, 16384, 32768])
     p.add_argument("--train-sizes", nargs="+", type=int, default=None,
-                   help="num_envs for the train section (default: --sizes for the first env, 4096 for others)")
+                   help="num_envs for the train section (default: --sizes)")
     p.add_argument("--updates", nargs="+", type=int, default=[1, 4, 16])
     p.add_argument("--seeds", nargs="+", type=int, default=[1, 8, 32])
     p.add_argument("--steps", type=int, default=50, help="iterations per timed call")
     p.add_argument("--batch", type=int, default=4096)
     p.add_argument("--capacity", type=int, default=2**20)
     p.add_argument("--repeats", type=int, default=3)
+    p.add_argument("--solver", nargs=2, type=int, default=[0, 0], metavar=("ITERATIONS", "LS_ITERATIONS"),
+                   help="MJX constraint solver settings for every env (0 0: each env's own)")
     p.add_argument("--workers", type=int, default=os.cpu_count() or 1, help="concurrent compilations")
     p.add_argument("--out", default=None, help="also write the markdown report here")
     p.add_argument("--quick", action="store_true", help="tiny sizes on the `fast` env (CPU smoke test)")
@@ -141,7 +143,9 @@ def main():
 
     lines = [f"# bench_train: {datetime.datetime.now(datetime.timezone.utc):%Y-%m-%d %H:%M UTC}, commit {provenance.commit()}",
              f"device: {jax.devices()[0].device_kind} ({jax.default_backend()}), jax {jax.__version__}",
-             f"command: python {' '.join(sys.argv)}", ""]
+             f"command: python {' '.join(sys.argv)}",
+             *([f"solver: {args.solver[0]} iterations, {args.solver[1]} line-search steps (not the envs' own)"] if any(args.solver) else []),
+             ""]
     print("\n".join(lines), flush=True)
 
     # Every program of the run, keyed by label.
@@ -153,19 +157,16 @@ def main():
         if label not in jobs:
             jobs[label] = chunk_job(label, cfg, seeds)
 
-    train_grid = []
-    for i, name in enumerate(args.envs):
-        sizes = args.train_sizes or (args.sizes if i == 0 else [s for s in args.sizes if s == 4096] or args.sizes[:1])
-        updates = args.updates if i == 0 else [u for u in args.updates if u == 4] or args.updates[:1]
-        train_grid += [(name, n, u) for n in sizes for u in updates]
+    train_grid = [(name, n, u) for name in args.envs for n in args.train_sizes or args.sizes for u in args.updates]
+    solver = tuple(args.solver)
     if "env" in args.section or "train" in args.section:
         env_sizes = {(name, n) for name in args.envs for n in args.sizes} if "env" in args.section else set()
         env_sizes |= {(name, n) for name, n, _ in train_grid} if "train" in args.section else set()
         for name, n in sorted(env_sizes, key=lambda x: (args.envs.index(x[0]), x[1])):
-            jobs[("env", name, n)] = raw_env_job(name, n, args.steps)
+            jobs[("env", name, n)] = raw_env_job(name, n, args.steps, solver)
     if "train" in args.section:
         for name, n, u in train_grid:
-            add_chunk(("train", name, n, u, True), make_config(name, n, u, args.steps, args.batch, args.capacity))
+            add_chunk(("train", name, n, u, True), make_config(name, n, u, args.steps, args.batch, args.capacity, solver=solver))
     if "ratio" in args.section:
         for prioritized in (True, False):
             for u in (u_hi, 0):

@@ -5,11 +5,15 @@
 # Parts (an H100, compiles included; bench_train compiles each part's programs concurrently):
 #   replay ~2 min   bench_replay: sum tree, cumsum, uniform and flashbax
 #   bench  ~5 min   ant: raw env rate and full training at 1024-32768 envs, U in {1, 4, 16}
-#   envs   ~4 min   halfcheetah and humanoid: raw env rate at 1024-32768 envs, training at 4096
+#   envs   ~6 min   halfcheetah and humanoid: raw env rate and full training at 1024-32768 envs, U in {1, 4, 16}
 #   goals  ~4 min   what the agent issue's goals need: ant at 1024/4096 envs with U=4, PDDPG/DDPG
 #                   per-update ratio, 1/8/32 vmapped seeds
-#   flags  ~3 min   bench_env_step: XLA flag variants and what one MJX step compiles to
-#   noise  ~4 min   bench_noise: parameter-noise resampling before/now, 1024-32768 envs and 8/32 vmapped seeds
+#   flags  ~5 min   bench_env_step: ant env step and training iteration (U=4) at 1024 envs under XLA flag
+#                   variants, and what one MJX step compiles to
+#   solver ~4 min   bench_env_step: halfcheetah under its own solver settings vs Brax's ant ones (1 iteration,
+#                   4 line-search steps), env step and training (U=4) at 1024 and 32768 envs
+#   noise  ~2 min   bench_noise: parameter-noise resampling before/now at 1024-32768 envs
+#   noise_seeds ~2 min  the same for 8 and 32 vmapped seeds x 1024 envs
 #   learn           the default `env=ant noise=adaptive` run, stopped by SIGTERM at LEARN_SECONDS
 #                   (default 480), with its metrics and learning curve copied to $OUT
 #   sweep           experiments/sweep.py on ant: SWEEP_GRID variants (default critic_l2 x critic_lr, 4 runs)
@@ -26,13 +30,16 @@ part() {
     replay) run_part replay 270 python3 experiments/bench_replay.py --impls cumsum flashbax uniform tree --out "$OUT/replay.md" ;;
     bench) run_part bench 330 python3 experiments/bench_train.py --section env train --envs ant --steps 20 --repeats 3 \
              --out "$OUT/train.md" ;;
-    envs) run_part envs 300 python3 experiments/bench_train.py --section env train --envs halfcheetah humanoid \
-             --train-sizes 4096 --updates 4 --steps 20 --repeats 3 --out "$OUT/envs.md" ;;
+    envs) run_part envs 420 python3 experiments/bench_train.py --section env train --envs halfcheetah humanoid \
+             --steps 20 --repeats 3 --out "$OUT/envs.md" ;;
     goals) run_part goals 270 python3 experiments/bench_train.py --envs ant --sizes 1024 4096 --updates 4 --seeds 1 8 32 \
              --steps 20 --repeats 3 --out "$OUT/goals.md" ;;
-    flags) run_part flags 240 python3 experiments/bench_env_step.py --env ant --num-envs 1024 4096 --out "$OUT/env_step.md" ;;
-    noise) run_part noise 150 python3 experiments/bench_noise.py --seeds 1 --out "$OUT/noise.md"
-           run_part noise_seeds 120 python3 experiments/bench_noise.py --num-envs 1024 --seeds 8 32 --starts 0 3 32 \
+    flags) run_part flags 300 python3 experiments/bench_env_step.py --env ant --num-envs 1024 --train --steps 20 \
+             --variants default no_command_buffer command_buffer_while --out "$OUT/flags.md" ;;
+    solver) run_part solver 270 python3 experiments/bench_env_step.py --env halfcheetah --num-envs 1024 32768 --train \
+             --steps 20 --variants default solver_1_4 --out "$OUT/solver.md" ;;
+    noise) run_part noise 150 python3 experiments/bench_noise.py --seeds 1 --out "$OUT/noise.md" ;;
+    noise_seeds) run_part noise_seeds 120 python3 experiments/bench_noise.py --num-envs 1024 --seeds 8 32 --starts 0 3 32 \
              --out "$OUT/noise_seeds.md" ;;
     learn) local dir=/tmp/ant_run; rm -rf "$dir"
            run_part learn "${LEARN_SECONDS:-480}" python3 -m pddpg_jax.run env=ant noise=adaptive run.quiet=true run.dir="$dir" ${LEARN_ARGS:-}
@@ -41,7 +48,7 @@ part() {
     sweep) local seconds=${SWEEP_SECONDS:-420}
            run_part sweep $((seconds + 90)) python3 experiments/sweep.py env=ant noise=adaptive \
              ${SWEEP_GRID:---grid agent.critic_l2=0,1e-2 agent.critic_lr=1e-3,3e-4} --seconds "$seconds" --out "$OUT/sweep" ;;
-    *) echo "unknown part $1 (replay bench envs goals flags noise learn sweep)"; exit 2 ;;
+    *) echo "unknown part $1 (replay bench envs goals flags solver noise noise_seeds learn sweep)"; exit 2 ;;
   esac
 }
 parts=("$@"); ((${#parts[@]})) || parts=(replay bench)

@@ -34,6 +34,10 @@ class EnvConfig:
     episode_length: int = 1000    # time limit; reaching it truncates (bootstraps), never terminates
     action_repeat: int = 1
     backend: str = "mjx"          # Brax physics backend; "mjx" is MuJoCo XLA
+    # Constraint solver: iterations and line-search steps per physics step (0: the env's own).
+    # Brax uses 1 and 4 for ant and humanoid; halfcheetah keeps 4 and 50, ten times the step cost.
+    solver_iterations: int = 0
+    ls_iterations: int = 0
 
 
 @dataclasses.dataclass(frozen=True)
@@ -263,6 +267,12 @@ def validate(cfg: Config) -> None:
         _check(e.name in ENV_NAMES, f"env={e.name!r} is not a known environment; valid: {', '.join(ENV_NAMES)}")
     _check(e.episode_length > 0, f"env.episode_length={e.episode_length} must be > 0")
     _check(e.action_repeat > 0, f"env.action_repeat={e.action_repeat} must be > 0")
+    _check(e.solver_iterations >= 0, f"env.solver_iterations={e.solver_iterations} must be >= 0 (0: the env's own)")
+    _check(e.ls_iterations >= 0, f"env.ls_iterations={e.ls_iterations} must be >= 0 (0: the env's own)")
+    if e.solver_iterations or e.ls_iterations:
+        _check(e.backend == "mjx" and e.name != "fast",
+               f"env.solver_iterations / env.ls_iterations set the MJX solver; env={e.name!r} with "
+               f"backend={e.backend!r} has none (valid: an MJX env other than fast)")
     _check(n.kind in NOISE_KINDS, f"noise={n.kind!r} is not a noise kind; valid: {', '.join(NOISE_KINDS)}")
     _check(n.sigma >= 0, f"noise.sigma={n.sigma} must be >= 0")
     _check(n.ou_theta >= 0, f"noise.ou_theta={n.ou_theta} must be >= 0")

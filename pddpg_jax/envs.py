@@ -8,6 +8,7 @@ builder separates `terminated` (no bootstrap) from time-limit `truncation` (boot
 from __future__ import annotations
 
 import contextlib
+import copy
 import io
 import warnings
 from typing import Any
@@ -20,24 +21,53 @@ import numpy as np
 with warnings.catch_warnings(), contextlib.redirect_stdout(io.StringIO()):
     warnings.simplefilter("ignore")
     from brax import envs as brax_envs
-    from brax.envs.base import Env, State, Wrapper
+    from brax.envs.base import Env, PipelineEnv, State, Wrapper
     from brax.envs.wrappers.training import EpisodeWrapper, VmapWrapper
 
 ENV_NAMES = ("ant", "halfcheetah", "hopper", "humanoid", "humanoidstandup", "inverted_pendulum",
              "inverted_double_pendulum", "pusher", "reacher", "swimmer", "walker2d", "fast")
 
 
-def make_env(name_or_env: Any, backend: str = "mjx") -> Env:
-    """A single (unbatched) Brax env by name, or the user's own object with the Env interface."""
+def make_env(name_or_env: Any, backend: str = "mjx", solver_iterations: int = 0, ls_iterations: int = 0) -> Env:
+    """A single (unbatched) Brax env by name, or the user's own object with the Env interface.
+    solver_iterations / ls_iterations > 0 replace the env's MJX constraint-solver settings."""
     if not isinstance(name_or_env, str):
-        return name_or_env
+        return with_solver(name_or_env, solver_iterations, ls_iterations)
     if name_or_env not in ENV_NAMES:
         raise ValueError(f"env={name_or_env!r} is not a known environment; valid: {', '.join(ENV_NAMES)}")
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")  # brax warns that its own pipelines are unmaintained
         if name_or_env == "fast":  # a toy env without physics, for tests
-            return brax_envs.get_environment("fast")
-        return brax_envs.get_environment(name_or_env, backend=backend)
+            env = brax_envs.get_environment("fast")
+        elif name_or_env == "swimmer" and backend == "mjx":
+            env = _mjx_swimmer()
+        else:
+            env = brax_envs.get_environment(name_or_env, backend=backend)
+    return with_solver(env, solver_iterations, ls_iterations)
+
+
+def _mjx_swimmer() -> Env:
+    """Brax's Swimmer accepts only backend="generalized", but MJX simulates its model, fluid drag
+    (opt.viscosity and opt.density) included: build it as Brax does, then give it the MJX pipeline."""
+    env = brax_envs.get_environment("swimmer", backend="generalized")
+    PipelineEnv.__init__(env, sys=env.sys, backend="mjx", n_frames=env._n_frames)
+    return env
+
+
+def with_solver(env: Env, iterations: int = 0, ls_iterations: int = 0) -> Env:
+    """The env with `iterations` constraint-solver iterations and `ls_iterations` line-search steps
+    (0 keeps the env's own). For MJX, Brax sets 1 and 4 for ant and humanoid but keeps the XML's
+    values elsewhere (halfcheetah: 4 and 50, and its step costs ten times ant's). Fewer
+    iterations change the physics, so this is an opt-in (experiments/results/env_step.md)."""
+    changes = {k: v for k, v in (("opt.iterations", iterations), ("opt.ls_iterations", ls_iterations)) if v}
+    if not changes:
+        return env
+    if not hasattr(getattr(env, "sys", None), "tree_replace"):
+        raise ValueError(f"env.solver_iterations / env.ls_iterations need an env with a Brax system (env.sys); "
+                         f"{type(env).__name__} has none")
+    env = copy.copy(env)  # the caller's env keeps its settings
+    env.sys = env.sys.tree_replace(changes)
+    return env
 
 
 def strong_types(tree):

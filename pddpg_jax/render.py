@@ -17,7 +17,7 @@ def policy_trajectory(cfg, trainer, state, steps: int, seed: int = 0) -> tuple:
     """(env, pipeline states of one episode of the clean deterministic actor in a single env)."""
     from pddpg_jax import envs, normalization
 
-    env = envs.make_env(cfg.env.name, cfg.env.backend)
+    env = envs.make_env(cfg.env.name, cfg.env.backend, cfg.env.solver_iterations, cfg.env.ls_iterations)
     low, high = envs.action_bounds(env)
     reset, step = jax.jit(env.reset), jax.jit(env.step)
 

@@ -58,7 +58,8 @@ def make_buffer(cfg: Config, hp: Hyperparams) -> replay.ReplayBuffer:
 
 def make_trainer(cfg: Config, env=None) -> Trainer:
     """Builds the pure functions of a run; `env` overrides cfg.env with any Brax-style Env."""
-    base_env = envs.make_env(cfg.env.name if env is None else env, cfg.env.backend)
+    base_env = envs.make_env(cfg.env.name if env is None else env, cfg.env.backend,
+                             cfg.env.solver_iterations, cfg.env.ls_iterations)
     t, n = cfg.train, cfg.noise
     num_envs, kind = t.num_envs, n.kind
     train_env = envs.vectorize(base_env, num_envs, cfg.env.episode_length, cfg.env.action_repeat)

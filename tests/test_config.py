@@ -34,6 +34,8 @@ def test_shorthands_and_replace():
     (dict(train={"batch_size": 10, "num_envs": 2}, replay={"capacity": 5}), "train.batch_size=10 must be <= replay.capacity=5"),
     (dict(train={"nope": 1}), "unknown key 'train.nope'"),
     (dict(train={"num_envs": 2.5}), "train.num_envs=2.5 is not an integer"),
+    (dict(env={"name": "fast", "solver_iterations": 1}), "env.solver_iterations / env.ls_iterations set the MJX solver"),
+    (dict(env={"name": "ant", "ls_iterations": -1}), r"env.ls_iterations=-1 must be >= 0"),
 ])
 def test_validation_messages(kwargs, message):
     with pytest.raises(pj.ConfigError, match=message):

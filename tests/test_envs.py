@@ -1,4 +1,6 @@
 """Vectorised envs: auto-reset keeps the real final observation; termination and truncation stay apart."""
+import copy
+
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -76,3 +78,38 @@ def test_observation_size_matches_a_real_reset(name):
     env = envs.make_env(name)
     obs = jax.jit(env.reset)(jax.random.PRNGKey(0)).obs
     assert envs.observation_size(env) == obs.shape[-1] == env.observation_size
+
+
+@pytest.mark.parametrize("name", [n for n in envs.ENV_NAMES if n != "fast"])
+def test_every_named_env_is_built_on_mjx(name):
+    env = envs.make_env(name)
+    assert env.backend == "mjx" and env.action_size > 0
+
+
+def test_swimmer_runs_on_mjx_with_its_fluid_drag():
+    # Brax's Swimmer refuses backend="mjx"; envs builds it anyway, and MJX must then simulate the
+    # model's viscosity and density: without them the same actions move the swimmer differently.
+    env = envs.make_env("swimmer")
+    no_fluid = copy.copy(env)
+    no_fluid.sys = env.sys.tree_replace({"opt.viscosity": 0.0, "opt.density": 0.0})
+
+    def rollout(env):
+        state = jax.jit(env.reset)(jax.random.PRNGKey(0))
+        step = jax.jit(env.step)
+        for _ in range(3):
+            state = step(state, jnp.ones(env.action_size))
+        return np.asarray(state.obs)
+
+    with_drag, without = rollout(env), rollout(no_fluid)
+    assert np.all(np.isfinite(with_drag)) and float(env.sys.opt.viscosity) > 0
+    assert np.abs(with_drag - without).max() > 1e-3
+
+
+def test_solver_settings_are_an_opt_in_on_a_copy():
+    default = envs.make_env("halfcheetah")
+    fast_solver = envs.with_solver(default, 1, 4)
+    assert (fast_solver.sys.opt.iterations, fast_solver.sys.opt.ls_iterations) == (1, 4)
+    assert (default.sys.opt.iterations, default.sys.opt.ls_iterations) == (4, 50)  # untouched
+    assert envs.make_env("halfcheetah", solver_iterations=2).sys.opt.ls_iterations == 50
+    with pytest.raises(ValueError, match="need an env with a Brax system"):
+        envs.make_env("fast", solver_iterations=1)
