@@ -9,10 +9,11 @@ Sections (all by default):
     python experiments/bench_train.py --out experiments/results/train_bench.md
     python experiments/bench_train.py --quick            # tiny CPU smoke run of every section
 
-Every program of the run is lowered first and then compiled concurrently in a thread pool (XLA
-compiles without the GIL), since compiling a dozen MJX training loops one by one takes longer than
-timing them; the timings themselves run one after another on an otherwise idle device. Each timing
-is the median of --repeats calls of one compiled program after a warm-up call.
+The programs are compiled --workers at a time, concurrently in a thread pool (XLA compiles without
+the GIL), since compiling a dozen MJX training loops one by one takes longer than timing them; each
+batch is timed, one program after another on an otherwise idle device, before the next is compiled,
+so a run stopped at a time limit still logs what it timed ("timed ..." lines). Each timing is the
+median of --repeats calls of one compiled program after a warm-up call.
 """
 from __future__ import annotations
 
@@ -176,13 +177,20 @@ def main():
         for s in args.seeds:
             cfg = make_config(args.envs[0], small, 4 if not args.quick else 1, args.steps, args.batch, args.capacity // 4)
             add_chunk(("seeds", s), cfg, seeds=s)
-    compile_all(list(jobs.values()), args.workers)
-
     measured = {}
     def time_of(label):
         if label not in measured:
             measured[label] = seconds_per_call(jobs[label], args.repeats)
+            print(f"timed {label}: {measured[label] * 1e3:.2f} ms per call", flush=True)
         return measured[label]
+
+    labels = list(jobs)
+    for start in range(0, len(labels), args.workers):
+        batch = [jobs[label] for label in labels[start:start + args.workers]]
+        compile_all(batch, args.workers)
+        for job in batch:
+            time_of(job.label)
+            job.compiled = job.compiled_init = job.lowered = job.lowered_init = None  # frees host and device memory
 
     if "env" in args.section:
         lines += ["## Raw env stepping (random actions)", "",

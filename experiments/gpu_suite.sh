@@ -6,7 +6,6 @@
 #   replay ~2 min   bench_replay: sum tree, cumsum, uniform and flashbax
 #   bench  ~5 min   ant: raw env rate and full training at 1024-32768 envs, U in {1, 4, 16}
 #   envs   ~6 min   halfcheetah and humanoid: raw env rate and full training at 1024-32768 envs, U in {1, 4, 16}
-#   grid   ~8 min   bench and envs in one process: the whole grid, 3 envs x 4 sizes x U in {1, 4, 16}
 #   goals  ~4 min   what the agent issue's goals need: ant at 1024/4096 envs with U=4, PDDPG/DDPG
 #                   per-update ratio, 1/8/32 vmapped seeds
 #   flags  ~5 min   bench_env_step: ant env step and training iteration (U=4) at 1024 envs under XLA flag
@@ -20,6 +19,7 @@
 #   sweep           experiments/sweep.py on ant: SWEEP_GRID variants (default critic_l2 x critic_lr, 4 runs)
 #                   vmapped in one program for SWEEP_SECONDS (default 420), results in $OUT/sweep
 # One device call (10 minutes at most) holds two of the short parts, or learn, or sweep.
+# (The whole training grid, bench and envs in one process, did not even finish compiling in 540 s on an H200.)
 set -u
 OUT=${OUT:-gpu_out}; mkdir -p "$OUT"
 export PYTHONUNBUFFERED=1 XLA_PYTHON_CLIENT_PREALLOCATE=false
@@ -33,8 +33,6 @@ part() {
              --out "$OUT/train.md" ;;
     envs) run_part envs 420 python3 experiments/bench_train.py --section env train --envs halfcheetah humanoid \
              --steps 20 --repeats 3 --out "$OUT/envs.md" ;;
-    grid) run_part grid 540 python3 experiments/bench_train.py --section env train --envs ant halfcheetah humanoid \
-             --steps 20 --repeats 2 --out "$OUT/grid.md" ;;
     goals) run_part goals 270 python3 experiments/bench_train.py --envs ant --sizes 1024 4096 --updates 4 --seeds 1 8 32 \
              --steps 20 --repeats 3 --out "$OUT/goals.md" ;;
     flags) run_part flags 300 python3 experiments/bench_env_step.py --env ant --num-envs 1024 --train --steps 20 \
@@ -51,7 +49,7 @@ part() {
     sweep) local seconds=${SWEEP_SECONDS:-420}
            run_part sweep $((seconds + 90)) python3 experiments/sweep.py env=ant noise=adaptive \
              ${SWEEP_GRID:---grid agent.critic_l2=0,1e-2 agent.critic_lr=1e-3,3e-4} --seconds "$seconds" --out "$OUT/sweep" ;;
-    *) echo "unknown part $1 (replay bench envs grid goals flags solver noise noise_seeds learn sweep)"; exit 2 ;;
+    *) echo "unknown part $1 (replay bench envs goals flags solver noise noise_seeds learn sweep)"; exit 2 ;;
   esac
 }
 parts=("$@"); ((${#parts[@]})) || parts=(replay bench)
