@@ -2,17 +2,17 @@
 # The GPU benchmarks, each under its own time limit, reports and logs in $OUT (default ./gpu_out).
 # On the GPU machine:  PDDPG_COMMIT=<hash> bash experiments/gpu_suite.sh [PART ...]   (default: replay bench)
 # (the hash from `git rev-parse --short HEAD` here: the device's git metadata can be stale)
-# Parts (an H100, compiles included; bench_train compiles each part's programs concurrently):
+# Parts (an H100 or H200, compiles included; bench_train compiles up to 16 programs at a time, concurrently):
 #   replay ~2 min   bench_replay: sum tree, cumsum, uniform and flashbax
 #   bench  ~5 min   ant: raw env rate and full training at 1024-32768 envs, U in {1, 4, 16}
 #   envs   ~6 min   halfcheetah and humanoid: raw env rate and full training at 1024-32768 envs, U in {1, 4, 16}
 #   goals  ~4 min   what the agent issue's goals need: ant at 1024/4096 envs with U=4, PDDPG/DDPG
 #                   per-update ratio, 1/8/32 vmapped seeds
-#   flags  ~5 min   bench_env_step: ant env step and training iteration (U=4) at 1024 envs under XLA flag
+#   flags  ~4 min   bench_env_step: ant env step and training iteration (U=4) at 1024 envs under XLA flag
 #                   variants, and what one MJX step compiles to
-#   solver ~4 min   bench_env_step: halfcheetah under its own solver settings vs Brax's ant ones (1 iteration,
+#   solver ~3 min   bench_env_step: halfcheetah under its own solver settings vs Brax's ant ones (1 iteration,
 #                   4 line-search steps), env step and training (U=4) at 1024 and 32768 envs
-#   noise  ~2 min   bench_noise: parameter-noise resampling before/now at 1024-32768 envs
+#   noise  ~1 min   bench_noise: parameter-noise resampling before/now at 1024-32768 envs
 #   noise_seeds ~2 min  the same for 8 and 32 vmapped seeds x 1024 envs
 #   learn           the default `env=ant noise=adaptive` run, stopped by SIGTERM at LEARN_SECONDS
 #                   (default 480), with its metrics and learning curve copied to $OUT

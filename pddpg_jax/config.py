@@ -35,7 +35,8 @@ class EnvConfig:
     action_repeat: int = 1
     backend: str = "mjx"          # Brax physics backend; "mjx" is MuJoCo XLA
     # Constraint solver: iterations and line-search steps per physics step (0: the env's own).
-    # Brax uses 1 and 4 for ant and humanoid; halfcheetah keeps 4 and 50, ten times the step cost.
+    # Brax uses 1 and 4 for ant and humanoid; halfcheetah keeps 4 and 50, which cost 8.5 times as
+    # much per step at 1,024 envs on an H200 (experiments/results/env_step.md).
     solver_iterations: int = 0
     ls_iterations: int = 0
 

@@ -105,8 +105,9 @@ def test_bad_input_is_one_line_exit_2_and_writes_nothing(tmp_path, args, message
 def test_help_and_print_config_do_not_train(tmp_path):
     h = cli("--help", cwd=tmp_path)
     assert h.returncode == 0 and "noise=adaptive|gaussian|none|ou" in h.stdout and "train.num_envs=" in h.stdout
-    p = cli("env=hopper", "algo=ddpg", "replay.alpha=0.5", "--print-config", cwd=tmp_path)
+    p = cli("env=hopper", "algo=ddpg", "replay.alpha=0.5", "env.solver_iterations=1", "--print-config", cwd=tmp_path)
     assert p.returncode == 0 and "name: hopper" in p.stdout and "prioritized: false" in p.stdout and "alpha: 0.5" in p.stdout
+    assert "solver_iterations: 1" in p.stdout, p.stderr
     assert not list(tmp_path.iterdir())
 
 
