@@ -1,12 +1,20 @@
 # Resolved by `python -m pddpg_jax.run`; every field can be overridden as section.field=value.
+# The values below come first, so the groups (env/, noise/, algo/) set what they name over them.
 defaults:
+  - _self_
   - env: ant
   - noise: adaptive
   - algo: pddpg
-  - _self_
 
 seed: 0
 resume: null            # a run directory to continue
+
+env:                    # each env/ group sets env.name (and fast a shorter episode)
+  episode_length: 1000
+  action_repeat: 1
+  backend: mjx
+  solver_iterations: 0  # MJX constraint solver iterations (0: the env's own)
+  ls_iterations: 0      # its line-search steps (0: the env's own)
 
 train:
   total_steps: 60000000

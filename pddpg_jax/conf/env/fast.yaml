@@ -3,7 +3,3 @@
 env:
   name: fast
   episode_length: 100
-  action_repeat: 1
-  backend: mjx
-  solver_iterations: 0   # MJX constraint solver (0: the env's own)
-  ls_iterations: 0
