@@ -95,8 +95,8 @@ def resample_where(key, perturbation, params, done, batch_sizes: tuple[int, ...]
     Usually only a few envs start at once, so only theirs are drawn: `resample_few` with the
     smallest of `batch_sizes` (default num_envs // 256 and num_envs // 16) that holds them all,
     or every env's when more start (`resample_all_where`), or nothing when none does. Drawing
-    all num_envs x actor-size normals each time is the likely cause of most of what a GPU
-    iteration spent beyond the env step at 32k envs (experiments/results/train.md). The result is
+    all num_envs x actor-size normals each time cost 13.4 ms per step at 32k envs on an H200,
+    against 0.2 ms for a few envs' (experiments/results/noise.md). The result is
     the same whichever way is taken (`fresh_perturbations`), so under vmap, where each cond would
     become a select that runs every branch, one draw for all envs is made instead.
     """
