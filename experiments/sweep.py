@@ -97,7 +97,7 @@ def main(argv=None) -> int:
     for chunk in range(cfg.num_chunks):
         state, metrics = run_chunk(state)
         last = chunk == cfg.num_chunks - 1 or time.perf_counter() - t0 > args.seconds
-        if (chunk + 1) % cfg.train.eval_every_chunks == 0 or last:
+        if cfg.evaluation_due(chunk) or last:
             returns = np.asarray(evaluate(state, jax.random.split(jax.random.PRNGKey(chunk), len(labels)))["eval_return"])
             steps, wall = int(np.asarray(metrics["env_steps"])[0]), time.perf_counter() - t0
             diagnostics = {k: np.asarray(metrics[k]) for k in DIAGNOSTICS}

@@ -1,21 +1,21 @@
 """DDPG losses and one pure update step: critic (IS-weighted TD), actor (DPG), soft targets.
 
-Everything here is a pure function of pytrees. The optimisers are rebuilt from the traced
-learning rates on every call (they hold no state of their own), so learning rates can differ
-between vmapped runs of one compiled program.
+Everything here is a pure function of pytrees; observations arrive as the networks' inputs
+(already normalised by the caller, `networks.Policy.normalize`). The optimisers are rebuilt from
+the traced learning rates on every call (they hold no state of their own), so learning rates can
+differ between vmapped runs of one compiled program.
 """
 from __future__ import annotations
 
-from typing import Any, NamedTuple
+from typing import Any
 
 import jax
 import jax.numpy as jnp
 import optax
 from flax import struct
 
-from pddpg_jax import normalization
 from pddpg_jax.config import Config, Hyperparams
-from pddpg_jax.networks import Actor, Critic
+from pddpg_jax.networks import Networks
 
 
 @struct.dataclass
@@ -26,18 +26,6 @@ class AgentState:
     target_critic: Any
     actor_opt: Any
     critic_opt: Any
-
-
-class Networks(NamedTuple):
-    actor: Actor
-    critic: Critic
-
-
-def make_networks(cfg: Config, action_size: int) -> Networks:
-    a = cfg.agent
-    return Networks(
-        actor=Actor(action_size, a.actor_hidden, a.activation, cfg.layer_norm),
-        critic=Critic(a.critic_hidden, a.activation, cfg.layer_norm))
 
 
 def optimizers(cfg: Config, hp: Hyperparams) -> tuple[optax.GradientTransformation, optax.GradientTransformation]:
@@ -81,11 +69,10 @@ def soft_update(target, online, tau):
     return jax.tree.map(lambda t, o: t + tau * (o - t), target, online)
 
 
-def update(agent: AgentState, batch: dict, weights, normalizer, cfg: Config, hp: Hyperparams,
-           nets: Networks):
-    """One DDPG step on a batch; returns the new agent, |TD error| per item and scalar metrics."""
-    norm = lambda x: normalization.normalize(normalizer, x, cfg.agent.obs_clip, cfg.agent.normalize_observations)
-    obs, next_obs = norm(batch["obs"]), norm(batch["next_obs"])
+def update(agent: AgentState, batch: dict, weights, cfg: Config, hp: Hyperparams, nets: Networks):
+    """One DDPG step on a batch (obs and next_obs as network inputs); returns the new agent,
+    |TD error| per item and scalar metrics."""
+    obs, next_obs = batch["obs"], batch["next_obs"]
     target = jax.lax.stop_gradient(td_target(
         nets, agent.target_actor, agent.target_critic, hp.reward_scale * batch["reward"], next_obs,
         batch["terminated"], hp.gamma))

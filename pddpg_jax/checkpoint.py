@@ -9,7 +9,6 @@ import os
 
 import jax
 import jax.numpy as jnp
-import numpy as np
 import orbax.checkpoint as ocp
 
 
@@ -62,28 +61,3 @@ def restore(mgr: ocp.CheckpointManager, abstract_state, step: int | None = None)
     restored = {k: _from_arrays(wanted[k], restored[k]) for k in wanted}
     state = restored["state"].replace(replay=restored["replay"] if has_buffer else abstract_state.replay)
     return state, step, has_buffer
-
-
-def restore_run(run_dir: str, step: int | None = None):
-    """(config, trainer, state, step) of a run directory's latest (or given) checkpoint."""
-    from pddpg_jax.cli_config import saved_config, split
-    from pddpg_jax.train import make_trainer
-
-    cfg, _, _ = split(saved_config(run_dir))
-    trainer = make_trainer(cfg)
-    mgr = manager(os.path.join(run_dir, "checkpoints"), keep=10**9)
-    if step is not None and step not in mgr.all_steps():
-        raise FileNotFoundError(f"no checkpoint at step {step} in {run_dir!r}; available: {sorted(mgr.all_steps())}")
-    abstract = jax.eval_shape(trainer.init, jax.random.PRNGKey(cfg.seed))
-    state, step, _ = restore(mgr, abstract, step)
-    return cfg, trainer, state, step
-
-
-def restore_run_or_exit(run_dir: str, step: int | None = None):
-    """restore_run for the command-line tools: a missing run or step is one line and exit 2."""
-    import sys
-    try:
-        return restore_run(run_dir, step)
-    except FileNotFoundError as e:
-        print(f"error: {e}", file=sys.stderr)
-        raise SystemExit(2) from None

@@ -1,16 +1,18 @@
 """Command-line configuration: Hydra config groups and `key=value` overrides -> (Config, RunOptions).
 
-Errors of any kind (unknown group option or key, bad type, value out of range) become one
-`UsageError` line naming the bad value and what is allowed; the CLI prints it and exits with 2.
+The defaults are the dataclasses' own (`pddpg_jax.config` and `RunOptions` below): they are
+given to Hydra as the config `base`, so the YAML files under conf/ hold only what a group
+changes. Errors of any kind (unknown group option or key, bad type, value out of range, a noise
+option of another noise kind) become one `UsageError` line naming the bad value and what is
+allowed; the CLI prints it and exits with 2.
 """
 from __future__ import annotations
 
 import dataclasses
-import os
 import pathlib
 from typing import Sequence
 
-from pddpg_jax.config import SECTIONS, Config, ConfigError, config_from_dict, from_dict
+from pddpg_jax.config import SECTIONS, Config, ConfigError, config_from_dict, from_dict, knob, noise_fields
 
 CONF_DIR = pathlib.Path(__file__).parent / "conf"
 GROUPS = ("env", "noise", "algo")
@@ -22,44 +24,114 @@ class UsageError(Exception):
 
 @dataclasses.dataclass(frozen=True)
 class RunOptions:
-    dir: str | None = None          # run directory (default runs/<env>-<algo>-<noise>-<timestamp>)
-    quiet: bool = False
-    checkpoint_every: int = 25_000_000
-    keep_checkpoints: int = 3
-    save_buffer: bool = True
-    tensorboard: bool = True
-    plot: bool = True
+    """How to run (not what): the only options that may change when a run is resumed."""
+    dir: str | None = knob(None, "run directory (default runs/<env>-<algo>-<noise>-<timestamp>)")
+    quiet: bool = knob(False, "no progress bar; one log line per evaluation")
+    devices: int = knob(0, "split the envs over this many local devices (0: all of them)")
+    checkpoint_every: int = knob(25_000_000, "env steps between checkpoints (0: only at the end)")
+    keep_checkpoints: int = knob(3, "checkpoints kept")
+    save_buffer: bool = knob(True, "include the replay buffer in checkpoints (exact resume)")
+    tensorboard: bool = knob(True, "write TensorBoard scalars")
+    plot: bool = knob(True, "write learning_curve.png at the end")
 
     def __post_init__(self):
+        if self.devices < 0:
+            raise ConfigError(f"run.devices={self.devices} must be >= 0 (0: all local devices)")
         if self.checkpoint_every < 0:
             raise ConfigError(f"run.checkpoint_every={self.checkpoint_every} must be >= 0")
         if self.keep_checkpoints < 1:
             raise ConfigError(f"run.keep_checkpoints={self.keep_checkpoints} must be >= 1")
 
 
+def _plain(value):
+    return list(value) if isinstance(value, tuple) else value
+
+
+def base_config() -> dict:
+    """Every option with its default, as Hydra's `base` config (tuples as YAML lists)."""
+    cfg, run = Config(), RunOptions()
+    sections = {name: {f.name: _plain(getattr(getattr(cfg, name), f.name)) for f in dataclasses.fields(cls)}
+                for name, cls in SECTIONS.items()}
+    return {"seed": cfg.seed, "resume": None, **sections,
+            "run": {f.name: getattr(run, f.name) for f in dataclasses.fields(RunOptions)}}
+
+
 def group_options(group: str) -> list[str]:
     return sorted(p.stem for p in (CONF_DIR / group).glob("*.yaml"))
 
 
-def compose(overrides: Sequence[str]) -> dict:
-    """The resolved config as a plain dict, from conf/ and the overrides."""
+def _store(name: str, node: dict) -> None:
+    from hydra.core.config_store import ConfigStore
+    ConfigStore.instance().store(name=name, node=node)
+
+
+def _hydra_compose(config_name: str, overrides: Sequence[str], with_choices: bool = False):
     from hydra import compose as hydra_compose, initialize_config_dir
     from hydra.errors import HydraException
-    from omegaconf import OmegaConf
+    from omegaconf import OmegaConf, open_dict
     from omegaconf.errors import OmegaConfBaseException
 
+    _store("base", base_config())
+    try:
+        with initialize_config_dir(config_dir=str(CONF_DIR), version_base=None):
+            cfg = hydra_compose(config_name=config_name, overrides=list(overrides), return_hydra_config=with_choices)
+            choices = None
+            if with_choices:
+                choices = {g: cfg.hydra.runtime.choices[g] for g in GROUPS}
+                with open_dict(cfg):
+                    del cfg["hydra"]
+            return OmegaConf.to_container(cfg, resolve=True), choices
+    except (HydraException, OmegaConfBaseException) as e:
+        raise UsageError(_one_line(e)) from None
+
+
+def _check_overrides(overrides: Sequence[str]) -> None:
+    """What Hydra would accept but the user cannot have meant, refused before composing."""
     for item in overrides:
         if "=" not in item:
             raise UsageError(f"argument {item!r} is not key=value; see --help")
         key, value = item.split("=", 1)
+        if key.lstrip("+~").startswith("hydra"):
+            raise UsageError(f"{key}: Hydra's own options are not used here (no output or working directory is "
+                             "made); set the run directory with run.dir=...")
+        if key.startswith(("+", "~")):
+            raise UsageError(f"{item!r}: options cannot be added or removed; set an existing one with key=value")
         if key in GROUPS and value not in group_options(key):
             raise UsageError(f"{key}={value!r} is not valid; valid: {', '.join(group_options(key))}")
-    try:
-        with initialize_config_dir(config_dir=str(CONF_DIR), version_base=None):
-            cfg = hydra_compose(config_name="config", overrides=list(overrides))
-        return OmegaConf.to_container(cfg, resolve=True)
-    except (HydraException, OmegaConfBaseException) as e:
-        raise UsageError(_one_line(e)) from None
+
+
+def _check_noise_options(overrides: Sequence[str], kind: str) -> None:
+    """noise.X given on the command line must be an option of the chosen noise kind."""
+    used = noise_fields(kind)
+    for item in overrides:
+        key = item.split("=", 1)[0]
+        section, _, field = key.partition(".")
+        if section != "noise" or field in used or field == "kind":
+            continue
+        owners = [k for k in ("gaussian", "ou", "adaptive") if field in noise_fields(k)]
+        if owners:
+            raise UsageError(f"{key} is an option of noise={'|'.join(owners)}, not of noise={kind}; "
+                             f"noise={kind} takes {', '.join(f'noise.{f}' for f in used) or 'no options'}")
+
+
+def compose(overrides: Sequence[str]) -> dict:
+    """The resolved config as a plain dict (with the chosen groups under "choices"), from conf/
+    and the overrides."""
+    _check_overrides(overrides)
+    resolved, choices = _hydra_compose("config", overrides, with_choices=True)
+    _check_noise_options(overrides, resolved["noise"]["kind"])
+    return {"choices": choices, **resolved}
+
+
+def compose_onto(saved: dict, overrides: Sequence[str]) -> dict:
+    """`section.field=value` overrides applied by Hydra onto a saved resolved config (for resume)."""
+    _check_overrides(overrides)
+    if any(item.split("=", 1)[0] in GROUPS for item in overrides):
+        raise ValueError("compose_onto takes section.field overrides only")
+    node = {k: v for k, v in saved.items() if k != "choices"}
+    _store("_saved_run", node)
+    resolved, _ = _hydra_compose("_saved_run", overrides)
+    return {"choices": saved.get("choices"), **resolved}
 
 
 def _one_line(e: Exception) -> str:
@@ -71,7 +143,7 @@ def _one_line(e: Exception) -> str:
         if "." in key and section in known:
             fields = ", ".join(f.name for f in dataclasses.fields(known[section]))
             return f"unknown key {key!r}; valid keys of {section}: {fields}"
-        return f"unknown key {key!r}; valid: algo, {', '.join(known)}, seed, resume"
+        return f"unknown key {key!r}; valid: {', '.join(GROUPS)}, {', '.join(known)}, seed, resume"
     return text
 
 
@@ -83,7 +155,7 @@ def parse(overrides: Sequence[str]) -> tuple[Config, RunOptions, str | None, dic
 
 def split(resolved: dict) -> tuple[Config, RunOptions, str | None]:
     """(Config, RunOptions, resume) from a resolved dict; a bad value is a UsageError."""
-    values = dict(resolved)
+    values = {k: v for k, v in resolved.items() if k != "choices"}
     resume = values.pop("resume", None)
     try:
         run = from_dict(RunOptions, values.pop("run", None) or {}, prefix="run")
@@ -92,40 +164,30 @@ def split(resolved: dict) -> tuple[Config, RunOptions, str | None]:
         raise UsageError(str(e)) from None
 
 
-def saved_config(run_dir: str) -> dict:
-    """The resolved config a run directory was started with (its config.yaml)."""
-    import yaml
-
-    path = os.path.join(run_dir, "config.yaml")
-    if not os.path.isfile(path):
-        raise FileNotFoundError(f"{run_dir!r} is not a run directory (no config.yaml)")
-    with open(path) as f:
-        return yaml.safe_load(f)
+def _option_lines(section: str, cls) -> list[str]:
+    lines = []
+    for f in dataclasses.fields(cls):
+        default = _plain(f.default)
+        value = "null" if default is None else str(default).lower() if isinstance(default, bool) else default
+        kinds = f.metadata.get("kinds")
+        doc = f.metadata.get("doc", "") + (f" [noise={'|'.join(kinds)}]" if kinds else "")
+        lines.append(f"  {f'{section}.{f.name}={value}':<38} {doc}")
+    return lines
 
 
 def help_text() -> str:
-    from omegaconf import OmegaConf
-    base = OmegaConf.load(CONF_DIR / "config.yaml")
     lines = ["usage: python -m pddpg_jax.run [key=value ...] [--print-config] [--help]", "",
              "Train Prioritized DDPG (or DDPG) on a Brax/MJX environment.", "", "Config groups:"]
     for g in GROUPS:
         lines.append(f"  {g}={'|'.join(group_options(g))}")
-    lines += ["", "Options (section.field=value; defaults shown; env and noise groups may change some):"]
-    for section, fields in OmegaConf.to_container(base).items():
-        if section == "defaults":
-            continue
-        if not isinstance(fields, dict):
-            lines.append(f"  {section}={fields}")
-            continue
-        lines += [f"  {section}.{k}={v}" for k, v in fields.items()]
+    lines += ["", "Options (section.field=value, with the library's defaults; a group may change some):",
+              f"  {'seed=0':<38} the run's seed",
+              f"  {'resume=null':<38} a run directory to continue from its latest checkpoint"]
+    for section, cls in {**SECTIONS, "run": RunOptions}.items():
+        lines += _option_lines(section, cls)
     lines += ["", "Examples:",
               "  python -m pddpg_jax.run env=ant noise=adaptive",
               "  python -m pddpg_jax.run env=hopper algo=ddpg noise=ou seed=3 train.total_steps=2e6",
               "  python -m pddpg_jax.run env=ant --print-config",
               "  python -m pddpg_jax.run resume=runs/ant-pddpg-adaptive-20260101-120000"]
     return "\n".join(lines)
-
-
-def default_run_dir(cfg: Config, now: str) -> str:
-    algo = "pddpg" if cfg.replay.prioritized else "ddpg"
-    return os.path.join("runs", f"{cfg.env.name}-{algo}-{cfg.noise.kind}-{now}")

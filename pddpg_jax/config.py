@@ -1,13 +1,15 @@
-"""Every knob of a training run, with its default, its meaning and its valid range.
+"""Every knob of a training run, with its default, its meaning and its valid range: the one source.
 
 `Config` is a frozen tree of small dataclasses, one per concern, so that the command line can
-address any field as `section.field=value` and the library can write `Config(env="ant")`.
+address any field as `section.field=value` and the library can write `Config(env="ant")`. The
+command line's defaults (`pddpg_jax.cli_config`), its `--help` and the traced hyperparameters are
+all derived from the fields below, so a new knob is one new line here.
 Fields are split by how JAX sees them:
   * shapes and program structure (num_envs, batch size, capacity, layer sizes, noise kind) are
     static: changing them compiles a new program;
-  * scalar hyperparameters (gamma, tau, learning rates, alpha, beta0, sigma, ...) are copied into
-    `Hyperparams`, a pytree of arrays that lives in the training state, so they can differ between
-    `vmap`ped runs of one compiled program.
+  * scalar hyperparameters marked `traced` (gamma, tau, learning rates, alpha, beta0, sigma, ...)
+    are copied into `Hyperparams`, a pytree of arrays that lives in the training state, so they
+    can differ between `vmap`ped runs of one compiled program.
 """
 from __future__ import annotations
 
@@ -19,103 +21,115 @@ from typing import Any, Mapping
 import jax.numpy as jnp
 from flax import struct
 
-NOISE_KINDS = ("none", "gaussian", "ou", "adaptive")
+from pddpg_jax import noise
+
+ENV_NAMES = ("ant", "halfcheetah", "hopper", "humanoid", "humanoidstandup", "inverted_pendulum",
+             "inverted_double_pendulum", "pusher", "reacher", "swimmer", "walker2d", "fast")
+NOISE_KINDS = tuple(noise.KINDS)  # none, gaussian, ou, adaptive
 ACTIVATIONS = ("relu", "tanh", "elu", "gelu", "swish")
 REPLAY_METHODS = ("tree", "cumsum")
+INT32_MAX = 2**31 - 1  # counters (env steps, updates) are int32 on the device
 
 
 class ConfigError(ValueError):
     """A configuration value is out of range; the message names the field and what is allowed."""
 
 
+def knob(default, doc: str, traced: bool = False, kinds: tuple[str, ...] | None = None):
+    """A config field: its default, a one-line meaning (shown by --help), whether it is a traced
+    hyperparameter, and for noise fields the noise kinds that use it."""
+    return dataclasses.field(default=default, metadata={"doc": doc, "traced": traced, "kinds": kinds})
+
+
 @dataclasses.dataclass(frozen=True)
 class EnvConfig:
-    name: Any = "ant"             # a Brax env name (pddpg_jax.envs.ENV_NAMES) or an Env object
-    episode_length: int = 1000    # time limit; reaching it truncates (bootstraps), never terminates
-    action_repeat: int = 1
-    backend: str = "mjx"          # Brax physics backend; "mjx" is MuJoCo XLA
-    # Constraint solver: iterations and line-search steps per physics step (0: the env's own).
+    name: Any = knob("ant", "a Brax env name (see env= groups) or, in the library, an Env object")
+    episode_length: int = knob(1000, "time limit; reaching it truncates (bootstraps), never terminates")
+    action_repeat: int = knob(1, "physics steps per action")
+    backend: str = knob("mjx", "Brax physics backend; mjx is MuJoCo XLA")
     # Brax uses 1 and 4 for ant and humanoid; halfcheetah keeps 4 and 50, which cost 8.5 times as
     # much per step at 1,024 envs on an H200 (experiments/results/env_step.md).
-    solver_iterations: int = 0
-    ls_iterations: int = 0
+    solver_iterations: int = knob(0, "MJX constraint-solver iterations (0: the env's own)")
+    ls_iterations: int = knob(0, "MJX solver line-search steps (0: the env's own)")
 
 
 @dataclasses.dataclass(frozen=True)
 class NoiseConfig:
-    kind: str = "adaptive"        # none | gaussian | ou | adaptive
-    sigma: float = 0.2            # action-noise std (gaussian, ou), or initial parameter-noise std
-    ou_theta: float = 0.15        # OU mean reversion
-    ou_dt: float = 1e-2           # OU time step
-    ou_mu: float = 0.0            # OU mean
-    delta: float = 0.2            # adaptive: desired action-space distance
-    adapt_every: int = 50         # adaptive: adapt sigma every this many updates
-    adapt_factor: float = 1.01    # adaptive: sigma *= factor below delta, /= factor above
+    kind: str = knob("adaptive", "none | gaussian | ou | adaptive (set it with the noise= group)")
+    sigma: float = knob(0.2, "action-noise std in the unit box (gaussian, ou), or initial parameter-noise std",
+                        traced=True, kinds=("gaussian", "ou", "adaptive"))
+    ou_theta: float = knob(0.15, "OU mean reversion", traced=True, kinds=("ou",))
+    ou_dt: float = knob(1e-2, "OU time step", traced=True, kinds=("ou",))
+    ou_mu: float = knob(0.0, "OU mean", traced=True, kinds=("ou",))
+    delta: float = knob(0.2, "desired action-space distance of the perturbed policy", traced=True,
+                        kinds=("adaptive",))
+    adapt_every: int = knob(50, "adapt the parameter-noise sigma every this many updates", kinds=("adaptive",))
+    adapt_factor: float = knob(1.01, "sigma *= factor below delta, /= factor above", kinds=("adaptive",))
 
 
 @dataclasses.dataclass(frozen=True)
 class ReplayConfig:
-    prioritized: bool = True      # False: plain DDPG with uniform replay
-    capacity: int = 1_000_000
-    alpha: float = 0.6            # prioritization exponent; 0 is uniform
-    beta0: float = 0.4            # initial IS exponent, annealed linearly to 1 over training
-    eps: float = 1e-6             # priority = |td| + eps
-    method: str = "cumsum"        # cumsum+searchsorted (faster on an H100) or sum "tree"
+    prioritized: bool = knob(True, "proportional prioritized replay; false: i.i.d. uniform replay (DDPG)")
+    capacity: int = knob(1_000_000, "transitions kept (a ring: the oldest is overwritten)")
+    alpha: float = knob(0.6, "prioritization exponent; 0 is stratified uniform with unit weights", traced=True)
+    beta0: float = knob(0.4, "initial IS-weight exponent, annealed linearly to 1 over training", traced=True)
+    eps: float = knob(1e-6, "priority = |td| + eps")
+    method: str = knob("cumsum", "cumsum (prefix sums, faster on an H100) or tree (sum tree)")
 
 
 @dataclasses.dataclass(frozen=True)
 class AgentConfig:
-    actor_hidden: tuple[int, ...] = (256, 256)
-    critic_hidden: tuple[int, ...] = (256, 256)
-    activation: str = "relu"
-    layer_norm: bool | None = None  # None: on exactly when parameter noise is used
+    actor_hidden: tuple[int, ...] = knob((256, 256), "actor hidden layer sizes")
+    critic_hidden: tuple[int, ...] = knob((256, 256), "critic hidden layer sizes")
+    activation: str = knob("relu", "relu | tanh | elu | gelu | swish")
+    layer_norm: bool | None = knob(None, "LayerNorm after every hidden Dense (null: exactly when noise=adaptive)")
     # gamma 0.97 and actor lr 3e-5 (baselines: 0.99, 1e-4): with these, ant learns without the
     # collapse that 0.99 / 1e-4 showed (experiments/results/train.md, the sweep on an H200).
-    gamma: float = 0.97
-    tau: float = 0.005
-    actor_lr: float = 3e-5
-    critic_lr: float = 1e-3
-    critic_l2: float = 0.0        # L2 penalty on critic weights (baselines used 1e-2)
-    reward_scale: float = 1.0
-    normalize_observations: bool = True
-    obs_clip: float = 5.0         # normalised observations are clipped to [-obs_clip, obs_clip]
-    max_grad_norm: float = 0.0    # 0 disables gradient clipping
+    gamma: float = knob(0.97, "discount", traced=True)
+    tau: float = knob(0.005, "soft target-update rate", traced=True)
+    actor_lr: float = knob(3e-5, "actor Adam learning rate", traced=True)
+    critic_lr: float = knob(1e-3, "critic Adam learning rate", traced=True)
+    critic_l2: float = knob(0.0, "critic L2 penalty: critic_l2 * sum(W^2) over critic kernels", traced=True)
+    reward_scale: float = knob(1.0, "rewards are multiplied by this in the TD target", traced=True)
+    normalize_observations: bool = knob(True, "normalise observations by running mean and std")
+    obs_clip: float = knob(5.0, "normalised observations are clipped to [-obs_clip, obs_clip]")
+    max_grad_norm: float = knob(0.0, "clip gradients to this global norm (0: no clipping)")
 
 
 @dataclasses.dataclass(frozen=True)
 class TrainConfig:
-    total_steps: int = 60_000_000  # env steps over all envs (about 10 minutes of ant on an H100)
-    num_envs: int = 1024
-    updates_per_iteration: int = 8  # U: gradient updates after each vectorised env step
-    batch_size: int = 4096
-    learning_starts: int = 100_000  # random actions (and no updates) until this many transitions
-    iterations_per_chunk: int = 100  # one jitted run_chunk call scans this many iterations
-    num_eval_envs: int = 16
-    eval_every_chunks: int = 20       # evaluate the clean actor every this many chunks
-    epoch_steps: int = 2000           # the paper's epoch, for its two reward curves
-    devices: int = 0                  # CLI: split the envs over this many devices (0: all local)
+    total_steps: int = knob(60_000_000, "env steps over all envs, rounded up to whole chunks")
+    num_envs: int = knob(1024, "parallel training envs")
+    updates_per_iteration: int = knob(8, "U: gradient updates after each vectorised env step")
+    batch_size: int = knob(4096, "transitions per update")
+    learning_starts: int = knob(100_000, "random actions and no updates until this many transitions")
+    iterations_per_chunk: int = knob(100, "one jitted run_chunk call scans this many iterations")
+    num_eval_envs: int = knob(16, "evaluation episodes (one per env) of the deterministic actor")
+    eval_every_chunks: int = knob(20, "evaluate every this many chunks (and after the last)")
+    epoch_steps: int = knob(2000, "the paper's epoch (env steps), the x axis of its curves")
 
 
-@struct.dataclass
-class Hyperparams:
-    """Scalar hyperparameters as arrays: part of the training state, so vmappable and saved."""
-    gamma: jnp.ndarray
-    tau: jnp.ndarray
-    actor_lr: jnp.ndarray
-    critic_lr: jnp.ndarray
-    critic_l2: jnp.ndarray
-    reward_scale: jnp.ndarray
-    alpha: jnp.ndarray
-    beta0: jnp.ndarray
-    sigma: jnp.ndarray
-    delta: jnp.ndarray
-    ou_theta: jnp.ndarray
-    ou_dt: jnp.ndarray
-    ou_mu: jnp.ndarray
+def _fields_of(cls, attribute: str) -> dict[str, dataclasses.Field]:
+    return {f.name: f for f in dataclasses.fields(cls) if f.metadata.get(attribute)}
 
 
 SECTIONS = {"env": EnvConfig, "noise": NoiseConfig, "replay": ReplayConfig,
             "agent": AgentConfig, "train": TrainConfig}
+
+# Where each traced hyperparameter lives in the config (`section.field`); sweeps may vary these
+# inside one compiled program, everything else (sizes, U, noise kind...) is static.
+TRACED_FIELDS = {name: f"{section}.{name}" for section, cls in SECTIONS.items() for name in _fields_of(cls, "traced")}
+
+Hyperparams = struct.dataclass(type("Hyperparams", (), {
+    "__annotations__": {name: "jax.Array" for name in TRACED_FIELDS},
+    "__module__": __name__,
+    "__doc__": "The traced scalars of a Config (one float32 array per field marked traced): part of the "
+               "training state, so vmappable and saved. Fields: " + ", ".join(TRACED_FIELDS) + "."}))
+
+
+def noise_fields(kind: str) -> tuple[str, ...]:
+    """The noise.* fields that noise kind `kind` uses."""
+    return tuple(name for name, f in _fields_of(NoiseConfig, "kinds").items() if kind in f.metadata["kinds"])
 
 
 @dataclasses.dataclass(frozen=True)
@@ -125,7 +139,7 @@ class Config:
     replay: ReplayConfig = ReplayConfig()
     agent: AgentConfig = AgentConfig()
     train: TrainConfig = TrainConfig()
-    seed: int = 0
+    seed: int = knob(0, "the run's seed: PRNGKey(seed) makes every random stream")
 
     def __post_init__(self):
         # Shorthands for the library: Config(env="ant", noise="ou", replay={"alpha": 0.5}).
@@ -140,11 +154,6 @@ class Config:
         validate(self)
 
     @property
-    def layer_norm(self) -> bool:
-        ln = self.agent.layer_norm
-        return self.noise.kind == "adaptive" if ln is None else bool(ln)
-
-    @property
     def num_iterations(self) -> int:
         """Vectorised env steps, rounded up to whole chunks."""
         t = self.train
@@ -156,8 +165,18 @@ class Config:
         return self.num_iterations // self.train.iterations_per_chunk
 
     @property
+    def layer_norm(self) -> bool:
+        ln = self.agent.layer_norm
+        return self.noise.kind == "adaptive" if ln is None else bool(ln)
+
+    @property
     def total_updates(self) -> int:
         return self.num_iterations * self.train.updates_per_iteration
+
+    def evaluation_due(self, chunk):
+        """Whether the clean actor is evaluated after chunk `chunk` (0-based; an int or a traced
+        array): every `eval_every_chunks` chunks and after the last."""
+        return ((chunk + 1) % self.train.eval_every_chunks == 0) | (chunk == self.num_chunks - 1)
 
     def replace(self, **sections: Mapping[str, Any]) -> "Config":
         """Config.replace(train={"num_envs": 8}) returns a copy with those fields changed."""
@@ -196,8 +215,7 @@ def from_dict(cls, values: Mapping[str, Any], prefix: str = ""):
         path = f"{prefix}.{key}" if prefix else key
         if key not in fields:
             raise ConfigError(f"unknown key {path!r}; valid keys: {', '.join(fields)}")
-        default = getattr(cls(), key) if cls is not Config else None
-        kwargs[key] = _coerce(path, value, default)
+        kwargs[key] = _coerce(path, value, fields[key].default)
     return cls(**kwargs)
 
 
@@ -226,23 +244,30 @@ def _coerce(path: str, value: Any, default: Any):
     if isinstance(default, int):
         if isinstance(value, bool):
             raise bad("an integer")
-        if isinstance(value, (int, float)) and float(value).is_integer():
-            return int(value)
+        number = value
         if isinstance(value, str):
             try:
-                f = float(value)
-                if f.is_integer():
-                    return int(f)
+                number = float(value)
             except ValueError:
-                pass
-        raise bad("an integer")
+                raise bad("an integer") from None
+        if isinstance(number, float) and (not math.isfinite(number) or not number.is_integer()):
+            raise bad("an integer")
+        if not isinstance(number, (int, float)):
+            raise bad("an integer")
+        number = int(number)
+        if abs(number) > INT32_MAX:
+            raise ConfigError(f"{path}={value!r} is too large (at most {INT32_MAX:,})")
+        return number
     if isinstance(default, float):
         if isinstance(value, bool) or not isinstance(value, (int, float, str)):
             raise bad("a number")
         try:
-            return float(value)
+            number = float(value)
         except ValueError:
             raise bad("a number") from None
+        if not math.isfinite(number):
+            raise bad("a finite number")
+        return number
     if isinstance(default, tuple):
         if isinstance(value, (list, tuple)) and all(isinstance(v, int) and not isinstance(v, bool) for v in value):
             return tuple(value)
@@ -259,10 +284,12 @@ def _check(ok: bool, message: str):
         raise ConfigError(message)
 
 
+def _one_of(path: str, value, valid):
+    _check(value in valid, f"{path}={value!r} is not valid; valid: {', '.join(valid)}")
+
+
 def validate(cfg: Config) -> None:
     """Raises ConfigError naming the first out-of-range field and its allowed range."""
-    from pddpg_jax.envs import ENV_NAMES  # late: envs imports brax, config must stay light
-
     e, n, r, a, t = cfg.env, cfg.noise, cfg.replay, cfg.agent, cfg.train
     if isinstance(e.name, str):
         _check(e.name in ENV_NAMES, f"env={e.name!r} is not a known environment; valid: {', '.join(ENV_NAMES)}")
@@ -281,12 +308,12 @@ def validate(cfg: Config) -> None:
     _check(n.delta > 0, f"noise.delta={n.delta} must be > 0")
     _check(n.adapt_every > 0, f"noise.adapt_every={n.adapt_every} must be > 0")
     _check(n.adapt_factor > 1, f"noise.adapt_factor={n.adapt_factor} must be > 1")
-    _check(r.capacity > 0, f"replay.capacity={r.capacity} must be > 0")
+    _check(0 < r.capacity <= 2**30, f"replay.capacity={r.capacity} must be in [1, {2**30:,}]")
     _check(0 <= r.alpha <= 1, f"replay.alpha={r.alpha} must be in [0, 1]")
     _check(0 <= r.beta0 <= 1, f"replay.beta0={r.beta0} must be in [0, 1]")
     _check(r.eps > 0, f"replay.eps={r.eps} must be > 0")
-    _check(r.method in REPLAY_METHODS, f"replay.method={r.method!r} is not valid; valid: {', '.join(REPLAY_METHODS)}")
-    _check(a.activation in ACTIVATIONS, f"agent.activation={a.activation!r} is not valid; valid: {', '.join(ACTIVATIONS)}")
+    _one_of("replay.method", r.method, REPLAY_METHODS)
+    _one_of("agent.activation", a.activation, ACTIVATIONS)
     _check(len(a.actor_hidden) > 0 and min(a.actor_hidden) > 0, f"agent.actor_hidden={list(a.actor_hidden)} needs positive sizes")
     _check(len(a.critic_hidden) > 0 and min(a.critic_hidden) > 0, f"agent.critic_hidden={list(a.critic_hidden)} needs positive sizes")
     _check(0 <= a.gamma < 1, f"agent.gamma={a.gamma} must be in [0, 1)")
@@ -308,17 +335,13 @@ def validate(cfg: Config) -> None:
     _check(t.num_eval_envs > 0, f"train.num_eval_envs={t.num_eval_envs} must be > 0")
     _check(t.eval_every_chunks > 0, f"train.eval_every_chunks={t.eval_every_chunks} must be > 0")
     _check(t.epoch_steps > 0, f"train.epoch_steps={t.epoch_steps} must be > 0")
-    _check(t.devices >= 0, f"train.devices={t.devices} must be >= 0 (0: all local devices)")
-    _check(cfg.seed >= 0, f"seed={cfg.seed} must be >= 0")
-
-
-# Where each traced hyperparameter lives in the config (`section.field`); sweeps may vary these
-# inside one compiled program, everything else (sizes, U, noise kind...) is static.
-TRACED_FIELDS = {
-    "gamma": "agent.gamma", "tau": "agent.tau", "actor_lr": "agent.actor_lr", "critic_lr": "agent.critic_lr",
-    "critic_l2": "agent.critic_l2", "reward_scale": "agent.reward_scale", "alpha": "replay.alpha",
-    "beta0": "replay.beta0", "sigma": "noise.sigma", "delta": "noise.delta", "ou_theta": "noise.ou_theta",
-    "ou_dt": "noise.ou_dt", "ou_mu": "noise.ou_mu"}
+    # The device counts env steps and updates in int32: the whole run, rounded up to whole chunks, must fit.
+    run_steps = cfg.num_iterations * t.num_envs
+    _check(run_steps <= INT32_MAX, f"train.total_steps={t.total_steps} is too large: the run's {run_steps:,} env steps "
+                                   f"(whole chunks) must be at most {INT32_MAX:,}")
+    _check(cfg.total_updates <= INT32_MAX, f"train.updates_per_iteration={t.updates_per_iteration} makes "
+                                           f"{cfg.total_updates:,} updates; at most {INT32_MAX:,}")
+    _check(0 <= cfg.seed <= INT32_MAX, f"seed={cfg.seed} must be in [0, {INT32_MAX:,}]")
 
 
 def hyperparams(cfg: Config) -> Hyperparams:

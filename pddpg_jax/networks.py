@@ -1,10 +1,19 @@
-"""Flax actor and critic. Both act in the unit action box [-1, 1]; envs.to_env_action scales."""
+"""Flax actor and critic, and the policy as an env sees it.
+
+Both networks act in the unit action box [-1, 1]; `Policy` adds what surrounds the actor on
+every path that acts (training, evaluation, rendering): observation normalisation before it and
+the map onto the env's control range after it.
+"""
 from __future__ import annotations
 
-from typing import Callable, Sequence
+from typing import Callable, NamedTuple, Sequence
 
 import flax.linen as nn
+import jax
 import jax.numpy as jnp
+import numpy as np
+
+from pddpg_jax import normalization
 
 ACTIVATIONS: dict[str, Callable] = {
     "relu": nn.relu, "tanh": nn.tanh, "elu": nn.elu, "gelu": nn.gelu, "swish": nn.swish}
@@ -57,3 +66,41 @@ def _centred(scale):
     """Uniform(-scale, scale) initialiser (flax's uniform is on [0, scale))."""
     base = nn.initializers.uniform(2 * scale)
     return lambda key, shape, dtype=jnp.float32: base(key, shape, dtype) - scale
+
+
+class Networks(NamedTuple):
+    actor: Actor
+    critic: Critic
+
+
+def make_networks(cfg, action_size: int) -> Networks:
+    """The actor and critic a Config describes (`cfg.agent`, and `cfg.layer_norm`)."""
+    a = cfg.agent
+    return Networks(actor=Actor(action_size, a.actor_hidden, a.activation, cfg.layer_norm),
+                    critic=Critic(a.critic_hidden, a.activation, cfg.layer_norm))
+
+
+class Policy(NamedTuple):
+    """mu(s) as the env sees it: raw observation -> normalised -> actor -> the env's control range."""
+    actor: Actor
+    obs_clip: float
+    normalize_observations: bool
+    low: np.ndarray            # the env's control range, per action dimension
+    high: np.ndarray
+
+    def normalize(self, stats: normalization.RunningStats, obs: jax.Array) -> jax.Array:
+        """The actor's (and critic's) input for raw observations."""
+        return normalization.normalize(stats, obs, self.obs_clip, self.normalize_observations)
+
+    def to_env(self, unit_action: jax.Array) -> jax.Array:
+        """Maps an action in [-1, 1] (what the actor outputs) onto the env's control range."""
+        return self.low + (unit_action + 1.0) * 0.5 * (self.high - self.low)
+
+    def __call__(self, params, stats: normalization.RunningStats, obs: jax.Array) -> jax.Array:
+        """The clean deterministic action, in the env's units."""
+        return self.to_env(self.actor.apply(params, self.normalize(stats, obs)))
+
+
+def make_policy(cfg, actor: Actor, action_bounds: tuple[np.ndarray, np.ndarray]) -> Policy:
+    low, high = action_bounds
+    return Policy(actor, cfg.agent.obs_clip, cfg.agent.normalize_observations, low, high)

@@ -1,5 +1,9 @@
 """Exploration: Gaussian and Ornstein-Uhlenbeck action noise, and adaptive parameter-space noise.
 
+Each kind is a component, like a replay buffer: `make(kind, actor_apply, num_envs, action_size)`
+returns an `Exploration`, a NamedTuple of pure functions over that kind's own state pytree, so the
+training loop names no noise kind and a new kind is one new constructor below.
+
 Parameter noise (Plappert et al., 2018) keeps, per env, a perturbation direction eps of the actor's
 shape; that env acts with mu_{theta + sigma * eps}(s). eps is resampled when that env's episode
 starts; sigma adapts so that the perturbed policy stays about `delta` away from the clean one in
@@ -9,19 +13,106 @@ about 76k parameters, 0.3 MB per env, 1.2 GB for 4096 envs).
 """
 from __future__ import annotations
 
-from typing import Any, Callable
+from typing import Any, Callable, NamedTuple
 
 import jax
 import jax.numpy as jnp
 from flax import struct
 
 
+class Exploration(NamedTuple):
+    """One exploration mode as pure functions of its state (`obs` is the actor's normalised input):
+
+    init(key, actor_params, hp) -> state
+    act(state, key, actor_params, obs, hp) -> (actions in [-1, 1] for every env, state)
+    on_episode_end(state, key, actor_params, done, hp) -> state   (envs with done > 0 start anew)
+    adapt(state, key, actor_params, obs, hp, update) -> state     (after gradient update number `update`)
+    metrics(state) -> {name: scalar}                              (logged per chunk)
+    """
+    init: Callable
+    act: Callable
+    on_episode_end: Callable
+    adapt: Callable
+    metrics: Callable
+
+
 @struct.dataclass
-class NoiseState:
-    ou: jax.Array | None             # (num_envs, action_size) OU process values, for kind "ou"
-    perturbation: Any | None         # actor-shaped pytree with a leading num_envs axis, for "adaptive"
-    param_sigma: jax.Array           # current parameter-noise std (adaptive)
-    param_distance: jax.Array        # last measured action-space distance (adaptive)
+class ParamNoiseState:
+    perturbation: Any     # actor-shaped pytree with a leading num_envs axis
+    sigma: jax.Array      # current parameter-noise std
+    distance: jax.Array   # last measured action-space distance
+
+
+def make(kind: str, actor_apply: Callable, num_envs: int, action_size: int, adapt_every: int = 50,
+         adapt_factor: float = 1.01) -> Exploration:
+    """The exploration of noise kind `kind` (none | gaussian | ou | adaptive) for `num_envs` envs."""
+    if kind not in KINDS:
+        raise ValueError(f"noise kind {kind!r} is not valid; valid: {', '.join(KINDS)}")
+    return KINDS[kind](actor_apply=actor_apply, num_envs=num_envs, action_size=action_size,
+                       adapt_every=adapt_every, adapt_factor=adapt_factor)
+
+
+def _unchanged(state, *_):
+    return state
+
+
+def _no_metrics(state) -> dict:
+    return {}
+
+
+def no_noise(actor_apply, **_) -> Exploration:
+    """The clean actor."""
+    return Exploration(init=lambda key, params, hp: (),
+                       act=lambda state, key, params, obs, hp: (actor_apply(params, obs), state),
+                       on_episode_end=_unchanged, adapt=_unchanged, metrics=_no_metrics)
+
+
+def gaussian_noise(actor_apply, **_) -> Exploration:
+    """Uncorrelated N(0, sigma^2) action noise, clipped to the unit box."""
+    def act(state, key, params, obs, hp):
+        return gaussian(key, actor_apply(params, obs), hp.sigma), state
+    return Exploration(init=lambda key, params, hp: (), act=act, on_episode_end=_unchanged, adapt=_unchanged,
+                       metrics=_no_metrics)
+
+
+def ou_noise(actor_apply, num_envs, action_size, **_) -> Exploration:
+    """Ornstein-Uhlenbeck action noise, one process per env, restarted at mu with each episode."""
+    def act(x, key, params, obs, hp):
+        x = ou_step(key, x, hp.ou_theta, hp.ou_mu, hp.sigma, hp.ou_dt)
+        return jnp.clip(actor_apply(params, obs) + x, -1.0, 1.0), x
+    return Exploration(init=lambda key, params, hp: jnp.full((num_envs, action_size), hp.ou_mu), act=act,
+                       on_episode_end=lambda x, key, params, done, hp: ou_reset_where(x, done, hp.ou_mu),
+                       adapt=_unchanged, metrics=_no_metrics)
+
+
+def adaptive_parameter_noise(actor_apply, num_envs, adapt_every, adapt_factor, **_) -> Exploration:
+    """Per-env perturbed actors; sigma adapts every `adapt_every` updates towards distance hp.delta."""
+    def init(key, params, hp):
+        return ParamNoiseState(sample_perturbations(key, params, num_envs), hp.sigma, jnp.zeros(()))
+
+    def act(state, key, params, obs, hp):
+        perturbed = perturb(params, state.perturbation, state.sigma)
+        return jax.vmap(actor_apply)(perturbed, obs), state
+
+    def on_episode_end(state, key, params, done, hp):
+        return state.replace(perturbation=resample_where(key, state.perturbation, params, done))
+
+    def adapt(state, key, params, obs, hp, update):
+        def measure(state):
+            distance = action_distance(actor_apply, params, sample_perturbation(key, params), state.sigma, obs)
+            return state.replace(sigma=adapt_sigma(state.sigma, distance, hp.delta, adapt_factor), distance=distance)
+        return jax.lax.cond(update % adapt_every == 0, measure, lambda state: state, state)
+
+    return Exploration(init=init, act=act, on_episode_end=on_episode_end, adapt=adapt,
+                       metrics=lambda state: {"param_noise_sigma": state.sigma, "param_noise_distance": state.distance})
+
+
+KINDS: dict[str, Callable[..., Exploration]] = {
+    "none": no_noise, "gaussian": gaussian_noise, "ou": ou_noise, "adaptive": adaptive_parameter_noise}
+
+
+# ----------------------------------------------------------------------------
+# The pieces, each a pure function.
 
 
 def gaussian(key, action, sigma):

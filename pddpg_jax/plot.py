@@ -3,7 +3,7 @@ from __future__ import annotations
 
 import os
 
-from pddpg_jax.logging import read_jsonl
+from pddpg_jax.metrics_log import read_jsonl
 
 
 def learning_curve(run_dir: str, title: str = "") -> str:

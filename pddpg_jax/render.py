@@ -15,16 +15,11 @@ import jax
 
 def policy_trajectory(cfg, trainer, state, steps: int, seed: int = 0) -> tuple:
     """(env, pipeline states of one episode of the clean deterministic actor in a single env)."""
-    from pddpg_jax import envs, normalization
+    from pddpg_jax import envs
 
     env = envs.make_env(cfg.env.name, cfg.env.backend, cfg.env.solver_iterations, cfg.env.ls_iterations)
-    low, high = envs.action_bounds(env)
     reset, step = jax.jit(env.reset), jax.jit(env.step)
-
-    @jax.jit
-    def act(obs):
-        obs = normalization.normalize(state.normalizer, obs, cfg.agent.obs_clip, cfg.agent.normalize_observations)
-        return envs.to_env_action(trainer.networks.actor.apply(state.agent.actor, obs), low, high)
+    act = jax.jit(lambda obs: trainer.policy(state.agent.actor, state.normalizer, obs))
 
     s = reset(jax.random.PRNGKey(seed))
     trajectory = [s.pipeline_state]
@@ -46,8 +41,8 @@ def main(argv=None) -> int:
     p.add_argument("--width", type=int, default=320)
     p.add_argument("--height", type=int, default=240)
     args = p.parse_args(argv)
-    from pddpg_jax.checkpoint import restore_run_or_exit
-    cfg, trainer, state, step = restore_run_or_exit(args.run_dir, args.step)
+    from pddpg_jax.rundir import restore_or_exit
+    cfg, trainer, state, step = restore_or_exit(args.run_dir, args.step)
     if not isinstance(cfg.env.name, str) or cfg.env.name == "fast":
         print(f"error: env {cfg.env.name!r} has no MuJoCo model to render", file=sys.stderr)
         return 2

@@ -29,7 +29,7 @@ def make_mesh(devices: Sequence | int | None = None, axis: str = "d") -> Mesh:
         devices = jax.devices()
     elif isinstance(devices, int):
         if devices > len(jax.devices()):
-            raise ValueError(f"train.devices={devices} but only {len(jax.devices())} devices are visible")
+            raise ValueError(f"run.devices={devices} but only {len(jax.devices())} devices are visible")
         devices = jax.devices()[:devices]
     return Mesh(np.asarray(devices), (axis,))
 

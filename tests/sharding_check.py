@@ -11,7 +11,7 @@ import numpy as np  # noqa: E402
 
 import pddpg_jax as pj  # noqa: E402
 from pddpg_jax import sharding  # noqa: E402
-from test_train import small_config  # noqa: E402
+from helpers import small_config  # noqa: E402
 
 
 def close(a, b, other=None):

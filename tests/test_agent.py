@@ -6,6 +6,7 @@ import pytest
 
 import pddpg_jax as pj
 from pddpg_jax import agent, normalization
+from pddpg_jax.networks import make_networks
 
 OBS, ACT, HIDDEN = 3, 2, 4
 
@@ -17,7 +18,7 @@ def setup():
                                          gamma=0.9, tau=0.1, actor_lr=1e-4, critic_lr=1e-3,
                                          normalize_observations=False))
     hp = pj.hyperparams(cfg)
-    nets = agent.make_networks(cfg, ACT)
+    nets = make_networks(cfg, ACT)
     state = agent.init(jax.random.PRNGKey(3), cfg, hp, nets, OBS, ACT)
     # Move the last layers away from their near-zero init so every term matters.
     rng = np.random.default_rng(0)
@@ -96,7 +97,7 @@ def _numeric_grad(f, params, h=1e-6):
 def test_update_is_one_adam_step_on_the_hand_gradients(setup):
     import jax.flatten_util  # noqa: F401
     cfg, hp, nets, state, batch, weights = setup
-    new, td_abs, metrics = agent.update(state, batch, weights, normalization.init(OBS), cfg, hp, nets)
+    new, td_abs, metrics = agent.update(state, batch, weights, cfg, hp, nets)
 
     # Critic: gradient of the hand loss by finite differences; Adam's first step is -lr * g / (|g| + eps).
     def critic_loss_of(p):
@@ -132,7 +133,7 @@ def test_soft_update_math(setup):
 
 def test_update_targets_move_by_tau_towards_new_online(setup):
     cfg, hp, nets, state, batch, weights = setup
-    new, _, _ = agent.update(state, batch, weights, normalization.init(OBS), cfg, hp, nets)
+    new, _, _ = agent.update(state, batch, weights, cfg, hp, nets)
     for t, o, n in zip(jax.tree.leaves(state.target_actor), jax.tree.leaves(new.actor), jax.tree.leaves(new.target_actor)):
         np.testing.assert_allclose(n, 0.9 * np.asarray(t) + 0.1 * np.asarray(o), rtol=1e-5, atol=1e-7)
 

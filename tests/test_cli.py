@@ -1,5 +1,4 @@
 """The command line as a user drives it: subprocesses, exit codes, files, signals, resume."""
-import os
 import signal
 import subprocess
 import sys
@@ -9,8 +8,8 @@ import jax
 import numpy as np
 import pytest
 
-from pddpg_jax import checkpoint, run
-from pddpg_jax.logging import read_jsonl
+from pddpg_jax import rundir, run
+from pddpg_jax.metrics_log import read_jsonl
 
 # A run of 30 chunks x 400 env steps on the physics-free `fast` env: seconds on a CPU.
 TINY = ["env=fast", "noise=adaptive", "train.total_steps=12000", "train.num_envs=8", "train.iterations_per_chunk=50",
@@ -36,7 +35,7 @@ def wait_for(predicate, timeout=240):
 
 
 def final_state(run_dir):
-    _, _, state, step = checkpoint.restore_run(str(run_dir))
+    _, _, state, step = rundir.restore(str(run_dir))
     return state, step
 
 
@@ -205,11 +204,11 @@ def test_render_writes_a_gif_or_says_why_not(tmp_path):
 
 
 def test_a_full_disk_is_one_clear_error(tmp_path, capsys, monkeypatch):
-    from pddpg_jax import logging as metrics_logging
+    from pddpg_jax import metrics_log
 
     def no_space(self, metrics):
         raise OSError(28, "No space left on device")
-    monkeypatch.setattr(metrics_logging.MetricsLog, "write", no_space)
+    monkeypatch.setattr(metrics_log.MetricsLog, "write", no_space)
     code = run.main([*TINY, f"run.dir={tmp_path / 'run'}"])
     err = capsys.readouterr().err
     assert code == 1 and err.strip() == f"error: writing to {str(tmp_path / 'run')!r} failed: No space left on device"

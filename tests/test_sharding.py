@@ -7,6 +7,7 @@ import jax
 import numpy as np
 
 import pddpg_jax as pj
+from helpers import small_config
 from pddpg_jax import checkpoint
 
 
@@ -17,8 +18,6 @@ def test_sharded_seeds_and_envs_equal_single_device_runs_and_checkpoints_restore
     assert "seeds: ok" in proc.stdout and "envs: ok" in proc.stdout and "saved: ok" in proc.stdout
 
     # Saved by a run sharded over 2 devices, restored here on 1.
-    sys.path.insert(0, os.path.dirname(__file__))
-    from test_train import small_config
     trainer = pj.make_trainer(small_config("adaptive", total_steps=160, iterations_per_chunk=10))
     abstract = jax.eval_shape(trainer.init, jax.random.PRNGKey(0))
     state, step, has_buffer = checkpoint.restore(checkpoint.manager(str(tmp_path), 1), abstract)

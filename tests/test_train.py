@@ -7,27 +7,13 @@ import numpy as np
 import pytest
 
 import pddpg_jax as pj
+from helpers import leaves_close, small_config
 from pddpg_jax import replay
-
-
-def small_config(noise="adaptive", prioritized=True, **train):
-    t = dict(total_steps=640, num_envs=8, updates_per_iteration=2, batch_size=16, learning_starts=64,
-             iterations_per_chunk=20, num_eval_envs=2, eval_every_chunks=2)
-    t.update(train)
-    return pj.Config(env=pj.EnvConfig(name="fast", episode_length=12), noise=pj.NoiseConfig(kind=noise),
-                     replay=pj.ReplayConfig(capacity=512, prioritized=prioritized),
-                     agent=pj.AgentConfig(actor_hidden=(16,), critic_hidden=(16,)),
-                     train=pj.TrainConfig(**t))
 
 
 @pytest.fixture(scope="module")
 def adaptive_trainer():
     return pj.make_trainer(small_config("adaptive"))
-
-
-def leaves_close(a, b, **kw):
-    for x, y in zip(jax.tree.leaves(a), jax.tree.leaves(b)):
-        np.testing.assert_allclose(x, y, **kw)
 
 
 def test_vmap_over_two_seeds_equals_two_single_runs():
@@ -61,8 +47,8 @@ def test_the_loop_counts_steps_updates_and_learns_something(adaptive_trainer):
     assert np.isnan(m["eval_return"][0]) and np.isfinite(m["eval_return"][1])  # evaluated every 2nd chunk
     assert np.all(np.isfinite(m["critic_loss"])) and np.all(m["beta"][1:] > m["beta"][:-1])
     # Parameter noise adapted away from its initial sigma and measured a distance.
-    assert float(state.noise.param_sigma) != pytest.approx(0.2)
-    assert float(state.noise.param_distance) > 0
+    assert float(state.noise.sigma) != pytest.approx(0.2)
+    assert float(state.noise.distance) > 0
 
 
 def test_scalar_hyperparameters_vmap_in_one_program():
@@ -110,7 +96,7 @@ def test_every_exploration_mode_runs_and_action_noise_is_off_in_evaluation(kind)
     state, m = jax.jit(trainer.train)(jax.random.PRNGKey(5))
     assert np.all(np.isfinite(m["critic_loss"]))
     if kind == "ou":
-        assert state.noise.ou.shape == (8, 1) and float(jnp.abs(state.noise.ou).max()) > 0
+        assert state.noise.shape == (8, 1) and float(jnp.abs(state.noise).max()) > 0
     # Evaluation is deterministic: the same key gives the same return twice, whatever the exploration.
     ev = jax.jit(trainer.evaluate)
     a, b = ev(state, jax.random.PRNGKey(0)), ev(state, jax.random.PRNGKey(0))

@@ -1,3 +1,3 @@
 # @package noise
+# Its options and their defaults: pddpg_jax/config.py, NoiseConfig (--help lists them).
 kind: gaussian
-sigma: 0.2          # std of N(0, sigma^2) in the unit action box

@@ -1,2 +1,3 @@
 # @package noise
+# Its options and their defaults: pddpg_jax/config.py, NoiseConfig (--help lists them).
 kind: none

@@ -1,6 +1,3 @@
 # @package noise
+# Its options and their defaults: pddpg_jax/config.py, NoiseConfig (--help lists them).
 kind: ou
-sigma: 0.2
-ou_theta: 0.15
-ou_dt: 0.01
-ou_mu: 0.0

@@ -1,0 +1,132 @@
+"""A run directory: its layout, its saved config, and restoring or resuming a run from it.
+
+    runs/<env>-<algo>-<noise>-<timestamp>/     (or run.dir=...)
+      config.yaml            the resolved config the run started with, and the config groups chosen
+      metrics.jsonl, .csv    one row per chunk (metrics_log.py)
+      tensorboard/           the same scalars for TensorBoard
+      checkpoints/<step>/    orbax checkpoints of the whole training state (checkpoint.py)
+      learning_curve.png     plot.py
+
+Only `run.*` options (how to run, not what) may change when a run is resumed.
+"""
+from __future__ import annotations
+
+import os
+import sys
+
+import yaml
+
+from pddpg_jax import checkpoint
+from pddpg_jax.cli_config import GROUPS, RunOptions, UsageError, compose_onto, split
+from pddpg_jax.config import Config
+
+CONFIG = "config.yaml"
+METRICS = "metrics.jsonl"
+CHECKPOINTS = "checkpoints"
+
+
+class RunDirError(Exception):
+    """A run directory that cannot be used (exists, unwritable): one line, and the exit code."""
+
+    def __init__(self, message: str, code: int):
+        super().__init__(message)
+        self.code = code
+
+
+def default_path(cfg: Config, now: str) -> str:
+    algo = "pddpg" if cfg.replay.prioritized else "ddpg"
+    return os.path.join("runs", f"{cfg.env.name}-{algo}-{cfg.noise.kind}-{now}")
+
+
+def create(path: str, resolved: dict) -> None:
+    """Makes a new run directory holding the resolved config; refuses a non-empty one (exit 2)
+    and says so in one line if it cannot be written (exit 1)."""
+    if os.path.isdir(path) and os.listdir(path):
+        raise RunDirError(f"run directory {path!r} exists and is not empty; "
+                          f"resume it with resume={path} or choose run.dir=...", 2)
+    try:
+        os.makedirs(path, exist_ok=True)
+        with open(os.path.join(path, CONFIG), "w") as f:
+            yaml.safe_dump({**resolved, "resume": None, "run": {**resolved.get("run", {}), "dir": path}},
+                           f, sort_keys=False)
+    except OSError as e:
+        raise RunDirError(f"cannot write run directory {path!r}: {e.strerror or e}", 1) from None
+
+
+def saved_config(path: str) -> dict:
+    """The resolved config a run directory was started with (its config.yaml)."""
+    file = os.path.join(path, CONFIG)
+    if not os.path.isfile(file):
+        raise FileNotFoundError(f"{path!r} is not a run directory (no {CONFIG})")
+    with open(file) as f:
+        return yaml.safe_load(f)
+
+
+def checkpoints(path: str, keep: int = 10**9):
+    return checkpoint.manager(os.path.join(path, CHECKPOINTS), keep)
+
+
+def rows(path: str) -> list[dict]:
+    from pddpg_jax.metrics_log import read_jsonl
+    return read_jsonl(os.path.join(path, METRICS))
+
+
+def resume_config(path: str, overrides: list[str]) -> tuple[Config, RunOptions, dict]:
+    """The saved config of a run with `run.*` overrides applied; any other override must repeat
+    the saved value (a config group its saved choice), else a UsageError names what differs."""
+    try:
+        saved = saved_config(path)
+    except FileNotFoundError as e:
+        raise UsageError(f"resume={e}") from None
+    overrides = [o for o in overrides if not o.startswith("resume=")]
+    groups = [o.split("=", 1) for o in overrides if o.split("=", 1)[0] in GROUPS]
+    choices = saved.get("choices") or {}
+    conflicts = [group for group, value in groups if choices.get(group) != value]
+    resolved = compose_onto(saved, [o for o in overrides if o.split("=", 1)[0] not in GROUPS])
+    saved_cfg, opts, _ = split(saved)
+    new_cfg, opts, _ = split(resolved)
+    conflicts += _changed_keys(saved_cfg, new_cfg)
+    if conflicts:
+        raise UsageError(f"cannot resume {path!r} with a different config ({', '.join(sorted(set(conflicts)))}); "
+                         "only run.* options may change on resume")
+    resolved = {**resolved, "run": {**resolved["run"], "dir": path}, "resume": path}
+    return saved_cfg, split(resolved)[1], resolved
+
+
+def _changed_keys(a: Config, b: Config) -> list[str]:
+    flat_a, flat_b = _flat(a.to_dict()), _flat(b.to_dict())
+    return [k for k in flat_a if flat_a[k] != flat_b[k]]
+
+
+def _flat(d: dict, prefix: str = "") -> dict:
+    out = {}
+    for k, v in d.items():
+        if isinstance(v, dict):
+            out.update(_flat(v, f"{prefix}{k}."))
+        else:
+            out[f"{prefix}{k}"] = v
+    return out
+
+
+def restore(path: str, step: int | None = None):
+    """(config, trainer, state, step) of a run directory's latest (or given) checkpoint."""
+    import jax
+    from pddpg_jax.train import make_trainer
+
+    cfg, _, _ = split(saved_config(path))
+    trainer = make_trainer(cfg)
+    mgr = checkpoints(path)
+    if step is not None and step not in mgr.all_steps():
+        raise FileNotFoundError(f"no checkpoint at step {step} in {path!r}; available: {sorted(mgr.all_steps())}")
+    abstract = jax.eval_shape(trainer.init, jax.random.PRNGKey(cfg.seed))
+    state, step, _ = checkpoint.restore(mgr, abstract, step)
+    return cfg, trainer, state, step
+
+
+def restore_or_exit(path: str, step: int | None = None):
+    """restore() for the command-line tools: a missing run or step is one line and exit 2."""
+    try:
+        return restore(path, step)
+    except FileNotFoundError as e:
+        print(f"error: {e}", file=sys.stderr)
+        raise SystemExit(2) from None
