@@ -1,9 +1,20 @@
 """Brax/MJX environments, vectorised, with auto-reset that keeps the true final observation.
 
-Brax's own AutoResetWrapper overwrites the observation of a finished episode with the reset
-observation, so a learner cannot bootstrap through a time limit. `AutoReset` below does the same
-reset but first keeps the real last observation in `state.info["final_obs"]`, and the transition
-builder separates `terminated` (no bootstrap) from time-limit `truncation` (bootstrap).
+`vectorize` batches an env with Brax's EpisodeWrapper (time limit, step counter) and, unless
+auto_reset=False, wraps it in `AutoReset`: an env whose episode ends (termination or time limit) is
+reset inside the same step. The real last observation is kept in `state.info["final_obs"]`, and
+`step_outputs` separates `terminated` (no bootstrap) from time-limit `truncation` (bootstrap);
+Brax's own AutoResetWrapper overwrites that observation with the reset one.
+
+Two reset modes (RESET_MODES):
+- "fresh" (default): the next episode starts from a fresh random initial state (and, for reacher, a
+  fresh goal), drawn by the env's own reset with a per-env key that the state carries in
+  `state.info["reset_key"]`, so a run stays reproducible from its reset key and resumable from a
+  checkpointed state.
+- "first": the next episode starts from the state of the very first reset, kept in
+  `state.info["first_pipeline_state"]` / `["first_obs"]`, as in Brax's AutoResetWrapper: each env
+  replays one initial state (one reacher goal) for the whole run, but no reset runs after the first.
+The costs are in AutoReset's docstring.
 """
 from __future__ import annotations
 
@@ -77,37 +88,101 @@ def strong_types(tree):
     return jax.tree.map(lambda x: jax.lax.convert_element_type(x, x.dtype) if isinstance(x, jax.Array) else x, tree)
 
 
+RESET_MODES = ("fresh", "first")
+
+# info entries that the wrappers manage, not the base env: EpisodeWrapper's record of the episode
+# (its step counter restarts on the next step, in both modes) and AutoReset's own.
+_WRAPPER_INFO = frozenset({"steps", "truncation", "episode_done", "episode_metrics",
+                           "final_obs", "reset_key", "first_pipeline_state", "first_obs"})
+_RESET_STREAM = 0x5E5E7  # folded into the reset key: the per-env fresh-reset keys, apart from the first reset's
+
+
+def _where_done(done: jax.Array, new, old):
+    """Per env (leading axis), `new` where done, else `old`, leaf by leaf, in old's dtype."""
+    def pick(n, o):
+        return jnp.where(done.reshape(done.shape + (1,) * (o.ndim - done.ndim)), n, o).astype(o.dtype)
+    return jax.tree.map(pick, new, old)
+
+
 class AutoReset(Wrapper):
-    """Resets finished envs to their first state, keeping the pre-reset obs in info['final_obs']."""
+    """Resets finished envs within the step, keeping the pre-reset obs in info["final_obs"].
+
+    `env` is batched over a leading axis of keys: reset(keys) with keys of shape (num_envs, ...)
+    (Brax's VmapWrapper without a batch_size). reset(key) splits `key` into num_envs keys, exactly
+    as VmapWrapper(batch_size=num_envs) does, so both modes start from the same states.
+
+    mode="fresh": the state carries one PRNG key per env, info["reset_key"] (num_envs keys, drawn
+      from fold_in(key, _RESET_STREAM)); every step splits each, and runs a full reset of all
+      num_envs envs with the split-off keys, taken (jnp.where) only where an episode just ended:
+      pipeline_state, obs and the base env's own info entries (a goal, a last action, a counter:
+      whatever its reset makes) become the new episode's; reward, done, metrics, final_obs and
+      EpisodeWrapper's truncation / episode_metrics stay those of the step that ended it.
+      Cost per step: one vmapped env.reset of every env (for MJX: the reset's random draws,
+      mjx.make_data and one mjx.forward, about the cost of one of the n_frames physics substeps
+      the step itself runs, 5 for ant and humanoid), one select over the pipeline state (as in
+      "first"), and a split of num_envs keys. It is paid whether or not any env is done, so the
+      rate does not depend on how often episodes end (experiments/bench_train.py --reset fresh
+      first measures it). Memory: the state keeps one key per env (8 bytes for a raw uint32
+      key) instead of a copy of the first state, so it is half the size of a "first" state (ant
+      12.2 instead of 24.2 KB an env, humanoid 20.4 instead of 39.7 KB); the reset's output is a
+      temporary of one pipeline state per env inside the step.
+      Not done: resetting only when some env is done (lax.cond). Under vmap over seeds a cond
+      becomes a select that runs both branches; on GPU, XLA's conditional copies its predicate
+      to the host and waits, every step; and with thousands of envs and early terminations
+      (ant, humanoid) some env is done on almost every step. It would save time only for envs
+      that end by the time limit alone (all envs of a batch then end on the same step).
+    mode="first": Brax's behaviour: the first reset's pipeline state and obs are kept in
+      info["first_pipeline_state"] / ["first_obs"] (one extra pipeline state per env) and a
+      finished env is put back to them with one select per step; no reset runs after the
+      first. The base env's own info entries are not reset (as in Brax).
+    """
+
+    def __init__(self, env: Env, num_envs: int, mode: str = "fresh"):
+        super().__init__(env)
+        if mode not in RESET_MODES:
+            raise ValueError(f"reset={mode!r} is not a reset mode; valid: {', '.join(RESET_MODES)}")
+        self.num_envs, self.mode = num_envs, mode
 
     def reset(self, rng: jax.Array) -> State:
-        state = self.env.reset(rng)
-        state.info["first_pipeline_state"] = state.pipeline_state
-        state.info["first_obs"] = state.obs
-        state.info["final_obs"] = state.obs
-        return strong_types(state)
+        state = self.env.reset(jax.random.split(rng, self.num_envs))
+        info = dict(state.info, final_obs=state.obs)
+        if self.mode == "fresh":
+            info["reset_key"] = jax.random.split(jax.random.fold_in(rng, _RESET_STREAM), self.num_envs)
+        else:
+            info.update(first_pipeline_state=state.pipeline_state, first_obs=state.obs)
+        return strong_types(state.replace(info=info))
 
     def step(self, state: State, action: jax.Array) -> State:
-        if "steps" in state.info:
-            state.info["steps"] = jnp.where(state.done, 0, state.info["steps"])
-        state = self.env.step(state.replace(done=jnp.zeros_like(state.done)), action)
-
-        def where_done(first, current):
-            done = state.done.reshape(state.done.shape + (1,) * (current.ndim - state.done.ndim))
-            return jnp.where(done, first, current)
-
-        state.info["final_obs"] = state.obs
-        pipeline_state = jax.tree.map(where_done, state.info["first_pipeline_state"], state.pipeline_state)
-        obs = where_done(state.info["first_obs"], state.obs)
-        return strong_types(state.replace(pipeline_state=pipeline_state, obs=obs))
+        info = dict(state.info)
+        if "steps" in info:
+            info["steps"] = jnp.where(state.done, 0, info["steps"])
+        if self.mode == "fresh":
+            keys = jax.vmap(jax.random.split)(info["reset_key"])  # (num_envs, 2, ...)
+            info["reset_key"], reset_keys = keys[:, 0], keys[:, 1]
+        state = self.env.step(state.replace(done=jnp.zeros_like(state.done), info=info), action)
+        done, info = state.done, dict(state.info, final_obs=state.obs)
+        if self.mode == "fresh":
+            new = self.env.reset(reset_keys)
+            own = {k: v for k, v in new.info.items() if k not in _WRAPPER_INFO and k in info}
+            info.update(_where_done(done, own, {k: info[k] for k in own}))
+            new_pipeline_state, new_obs = new.pipeline_state, new.obs
+        else:
+            new_pipeline_state, new_obs = info["first_pipeline_state"], info["first_obs"]
+        return strong_types(state.replace(pipeline_state=_where_done(done, new_pipeline_state, state.pipeline_state),
+                                          obs=_where_done(done, new_obs, state.obs), info=info))
 
 
 def vectorize(env: Env, num_envs: int, episode_length: int, action_repeat: int = 1,
-              auto_reset: bool = True) -> Env:
-    """Batched env: reset(key) gives num_envs states; step takes actions of shape (num_envs, A)."""
+              auto_reset: bool = True, reset: str = "fresh") -> Env:
+    """Batched env: reset(key) gives num_envs states; step takes actions of shape (num_envs, A).
+    With auto_reset, a finished env is reset within the step, from a fresh random initial state
+    (reset="fresh") or from its first one (reset="first"); see AutoReset for what each costs."""
+    if reset not in RESET_MODES:
+        raise ValueError(f"reset={reset!r} is not a reset mode; valid: {', '.join(RESET_MODES)}")
     env = EpisodeWrapper(env, episode_length, action_repeat)
-    env = VmapWrapper(env, batch_size=num_envs)  # reset(key) splits the key into num_envs
-    return AutoReset(env) if auto_reset else env
+    if not auto_reset:
+        return VmapWrapper(env, batch_size=num_envs)  # reset(key) splits the key into num_envs
+    return AutoReset(VmapWrapper(env), num_envs, reset)  # AutoReset splits the key
 
 
 def observation_size(env: Env) -> int:

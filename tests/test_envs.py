@@ -1,10 +1,13 @@
-"""Vectorised envs: auto-reset keeps the real final observation; termination and truncation stay apart."""
+"""Vectorised envs: auto-reset keeps the real final observation; termination and truncation stay apart;
+by default a finished env starts its next episode from a fresh random initial state."""
 import copy
 
 import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
+
+from brax.envs.base import Env, State
 
 from pddpg_jax import envs
 
@@ -14,10 +17,11 @@ def test_unknown_env_names_the_valid_ones():
         envs.make_env("antt")
 
 
-def test_truncation_bootstraps_with_the_true_final_observation():
+@pytest.mark.parametrize("reset", envs.RESET_MODES)
+def test_truncation_bootstraps_with_the_true_final_observation(reset):
     base = envs.make_env("fast")
-    env = envs.vectorize(base, num_envs=3, episode_length=4)
-    state = jax.jit(env.reset)(jax.random.PRNGKey(0))
+    env = envs.vectorize(base, num_envs=3, episode_length=4, reset=reset)
+    state = first = jax.jit(env.reset)(jax.random.PRNGKey(0))
     step = jax.jit(env.step)
     action = jnp.ones((3, 1))
     for t in range(1, 5):
@@ -32,13 +36,14 @@ def test_truncation_bootstraps_with_the_true_final_observation():
     np.testing.assert_array_equal(out["terminated"], 0)
     # ... the stored next_obs is where the episode really ended, while the env has moved on to a reset.
     assert not np.allclose(out["next_obs"], state.obs)
-    np.testing.assert_array_equal(state.obs, state.info["first_obs"])
+    np.testing.assert_array_equal(state.obs, first.obs)  # fast always starts at 0
     assert np.all(np.asarray(out["next_obs"])[:, 0] > np.asarray(prev_obs)[:, 0])  # fast moves right on a > 0
 
 
-def test_termination_is_not_truncation():
+@pytest.mark.parametrize("reset", envs.RESET_MODES)
+def test_termination_is_not_truncation(reset):
     base = envs.make_env("inverted_pendulum")
-    env = envs.vectorize(base, num_envs=2, episode_length=1000)
+    env = envs.vectorize(base, num_envs=2, episode_length=1000, reset=reset)
     low, high = envs.action_bounds(base)
     np.testing.assert_array_equal(low, [-3.0])
     np.testing.assert_array_equal(high, [3.0])
@@ -63,14 +68,125 @@ def test_action_scaling_maps_the_unit_box_onto_the_control_range():
                                [[-3, 0], [0, 0.5], [3, 1]])
 
 
-def test_stepping_state_keeps_its_types_so_jitted_loops_do_not_recompile():
+@pytest.mark.parametrize("reset", envs.RESET_MODES)
+def test_stepping_state_keeps_its_types_so_jitted_loops_do_not_recompile(reset):
     base = envs.make_env("fast")
-    env = envs.vectorize(base, num_envs=2, episode_length=3)
+    env = envs.vectorize(base, num_envs=2, episode_length=3, reset=reset)
     rollout = jax.jit(lambda s: jax.lax.scan(lambda s, _: (env.step(s, jnp.ones((2, 1))), None), s, None, length=4)[0])
     state = jax.jit(env.reset)(jax.random.PRNGKey(0))
     for _ in range(3):
         state = rollout(state)
     assert rollout._cache_size() == 1  # Brax's weak types would make it 2: a silent full recompile
+    reset_state = jax.eval_shape(env.reset, jax.random.PRNGKey(0))
+    assert jax.tree.structure(reset_state) == jax.tree.structure(state)
+    assert all(a.dtype == b.dtype and a.shape == b.shape and not b.weak_type
+               for a, b in zip(jax.tree.leaves(reset_state), jax.tree.leaves(state)))
+
+
+def test_an_unknown_reset_mode_names_the_valid_ones():
+    assert envs.RESET_MODES == ("fresh", "first")
+    with pytest.raises(ValueError, match=r"reset='last' is not a reset mode; valid: fresh, first"):
+        envs.vectorize(envs.make_env("fast"), num_envs=2, episode_length=3, reset="last")
+
+
+def _episode_starts(name, reset, num_envs=2, episode_length=3, episodes=3, seed=0):
+    """(q, obs) of each env at the start of each of `episodes` episodes (zero actions, so only the
+    time limit ends them): arrays of shape (episodes, num_envs, ...)."""
+    env = envs.vectorize(envs.make_env(name), num_envs, episode_length, reset=reset)
+
+    @jax.jit
+    def rollout(state):
+        def step(state, _):
+            state = env.step(state, jnp.zeros((num_envs, env.action_size)))
+            return state, (state.pipeline_state.q, state.obs, state.done)
+        return jax.lax.scan(step, state, None, length=episode_length * (episodes - 1))[1]
+
+    state = jax.jit(env.reset)(jax.random.PRNGKey(seed))
+    q, obs, done = map(np.asarray, rollout(state))
+    ends = np.arange(episode_length - 1, len(done), episode_length)
+    np.testing.assert_array_equal(np.flatnonzero(done[:, 0]), ends)  # truncations only
+    return (np.concatenate([np.asarray(state.pipeline_state.q)[None], q[ends]]),
+            np.concatenate([np.asarray(state.obs)[None], obs[ends]]))
+
+
+def _all_differ(x):
+    """Every pair of rows of x (axis 0) differs in every env (axis 1)."""
+    return all(np.abs(x[i] - x[j]).reshape(x.shape[1], -1).max(-1).min() > 1e-6
+               for i in range(len(x)) for j in range(i))
+
+
+@pytest.mark.parametrize("reset", envs.RESET_MODES)
+def test_reacher_chases_a_fresh_goal_every_episode_or_the_first_one_forever(reset):
+    # Brax's reacher keeps its goal in the state: the target body's two slide joints, q[2:4]
+    # (obs[4:6]), drawn in a disc of radius 0.2 by reset.
+    q, obs = _episode_starts("reacher", reset)
+    goals = q[..., 2:4]
+    np.testing.assert_array_equal(obs[..., 4:6], goals)  # the observation shows the episode's goal
+    assert np.all(np.linalg.norm(goals, axis=-1) <= 0.2 + 1e-6)
+    assert _all_differ(goals[0][:, None])  # the envs of one batch chase different goals
+    if reset == "fresh":
+        assert _all_differ(goals), goals
+        q_again, _ = _episode_starts("reacher", reset)  # the key stream is a function of the reset key
+        np.testing.assert_array_equal(q_again, q)
+    else:
+        np.testing.assert_array_equal(goals, np.broadcast_to(goals[:1], goals.shape))
+
+
+@pytest.mark.parametrize("reset", envs.RESET_MODES)
+def test_each_episode_starts_from_a_fresh_random_state_or_the_first_one(reset):
+    base = envs.make_env("inverted_pendulum")
+    q, obs = _episode_starts("inverted_pendulum", reset)
+    np.testing.assert_array_less(np.abs(q - np.asarray(base.sys.init_q)), 0.01 + 1e-6)  # reset's noise
+    if reset == "fresh":
+        assert _all_differ(q), q
+        assert _all_differ(obs), obs
+    else:
+        np.testing.assert_array_equal(q, np.broadcast_to(q[:1], q.shape))
+        np.testing.assert_array_equal(obs, np.broadcast_to(obs[:1], obs.shape))
+
+
+class _Counter(Env):
+    """No physics: obs = (a uniform draw made by reset, steps so far), the steps also in info["t"]."""
+
+    def reset(self, rng):
+        obs = jnp.stack([jax.random.uniform(rng), 0.0])
+        return State(None, obs, jnp.zeros(()), jnp.zeros(()), {}, {"t": jnp.zeros((), jnp.int32)})
+
+    def step(self, state, action):
+        t = state.info["t"] + 1
+        return state.replace(obs=state.obs.at[1].set(t), reward=action.sum(), info={**state.info, "t": t})
+
+    observation_size = property(lambda self: 2)
+    action_size = property(lambda self: 1)
+    backend = property(lambda self: "none")
+
+
+def test_fresh_reset_restarts_the_base_envs_own_info_and_its_key_stream_is_reproducible():
+    env = envs.vectorize(_Counter(), num_envs=3, episode_length=2, reset="fresh")
+
+    @jax.jit
+    def rollout(state):
+        def step(state, _):
+            state = env.step(state, jnp.ones((3, 1)))
+            return state, (state.obs, state.info["final_obs"], state.info["t"], state.done, state.info["steps"])
+        return jax.lax.scan(step, state, None, length=6)
+
+    state = jax.jit(env.reset)(jax.random.PRNGKey(3))
+    end, (obs, final_obs, t, done, steps) = rollout(state)
+    np.testing.assert_array_equal(done[:, 0], [0, 1, 0, 1, 0, 1])
+    np.testing.assert_array_equal(t[:, 0], [1, 0, 1, 0, 1, 0])  # the env's own counter restarts too
+    np.testing.assert_array_equal(obs[:, 0, 1], [1, 0, 1, 0, 1, 0])
+    np.testing.assert_array_equal(final_obs[:, 0, 1], [1, 2, 1, 2, 1, 2])  # the real last obs, t = 2
+    np.testing.assert_array_equal(steps[:, 0], [1, 2, 1, 2, 1, 2])  # EpisodeWrapper's counter restarts
+    draws = np.concatenate([np.asarray(state.obs)[None, :, 0], obs[1::2, :, 0]])  # each episode's draw
+    assert len(np.unique(draws)) == draws.size  # fresh in every episode and every env
+    np.testing.assert_array_equal(final_obs[1::2, :, 0], draws[:-1])  # an episode keeps its draw
+    # Deterministic given the reset key, and resumable: the key stream lives in the state.
+    jax.tree.map(np.testing.assert_array_equal, rollout(state), (end, (obs, final_obs, t, done, steps)))
+    half = jax.jit(lambda s: jax.lax.scan(lambda s, _: (env.step(s, jnp.ones((3, 1))), None), s, None, length=3)[0])
+    jax.tree.map(np.testing.assert_array_equal, half(half(state)), end)
+    other = rollout(jax.jit(env.reset)(jax.random.PRNGKey(4)))[1][0]
+    assert not np.any(np.asarray(other)[1::2, :, 0] == obs[1::2, :, 0])
 
 
 @pytest.mark.parametrize("name", ["fast", "inverted_pendulum"])
