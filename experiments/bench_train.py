@@ -2,12 +2,14 @@
 
 Sections (all by default):
   env    raw env steps/s with random actions, lax.scan of --steps steps, per env and num_envs
+         (with --reset fresh first: per auto-reset mode too, side by side)
   train  full PDDPG iterations (act, store, U updates) per env, num_envs (--train-sizes) and U; ratio to raw
   ratio  cost of one update, PDDPG (prioritized, cumsum) vs DDPG (uniform), from chunks with U=16 and U=0
   seeds  1, 8, 32 vmapped seeds x 1024 envs: wall time per chunk relative to one seed
 
     python experiments/bench_train.py --out experiments/results/train_bench.md
     python experiments/bench_train.py --quick            # tiny CPU smoke run of every section
+    python experiments/bench_train.py --section env --envs ant humanoid --sizes 1024 32768 --reset fresh first
 
 The programs are compiled --workers at a time, concurrently in a thread pool (XLA compiles without
 the GIL), since compiling a dozen MJX training loops one by one takes longer than timing them; each
@@ -50,9 +52,10 @@ class Job:
     compile_s: float = 0.0
 
 
-def raw_env_job(name, num_envs, steps, solver=(0, 0), episode_length=1000) -> Job:
+def raw_env_job(name, num_envs, steps, solver=(0, 0), episode_length=1000, reset=None) -> Job:
+    """reset: an envs.RESET_MODES mode, or None for vectorize's default."""
     base = envs.make_env(name, "mjx", *solver)
-    env = envs.vectorize(base, num_envs, episode_length)
+    env = envs.vectorize(base, num_envs, episode_length, **({} if reset is None else {"reset": reset}))
     low, high = envs.action_bounds(base)
 
     def rollout(carry):
@@ -65,7 +68,7 @@ def raw_env_job(name, num_envs, steps, solver=(0, 0), episode_length=1000) -> Jo
         return state, key
 
     init = jax.jit(lambda key: (env.reset(key), jax.random.fold_in(key, 1)))
-    return Job(("env", name, num_envs), jax.jit(rollout, donate_argnums=0), init, (jax.random.PRNGKey(0),))
+    return Job(("env", name, num_envs, reset), jax.jit(rollout, donate_argnums=0), init, (jax.random.PRNGKey(0),))
 
 
 def make_config(name, num_envs, updates, steps, batch, capacity, prioritized=True, noise="adaptive", solver=(0, 0)):
@@ -135,6 +138,9 @@ def main():
     p.add_argument("--solver", nargs=2, type=int, default=[0, 0], metavar=("ITERATIONS", "LS_ITERATIONS"),
                    help="MJX constraint solver settings for every env (0 0: each env's own)")
     p.add_argument("--workers", type=int, default=os.cpu_count() or 1, help="concurrent compilations")
+    p.add_argument("--reset", nargs="+", default=None, choices=envs.RESET_MODES,
+                   help="env section: time raw stepping under each of these auto-reset modes, side by side "
+                        "(default: vectorize's default only)")
     p.add_argument("--out", default=None, help="also write the markdown report here")
     p.add_argument("--quick", action="store_true", help="tiny sizes on the `fast` env (CPU smoke test)")
     args = p.parse_args()
@@ -161,10 +167,11 @@ def main():
     train_grid = [(name, n, u) for name in args.envs for n in args.train_sizes or args.sizes for u in args.updates]
     solver = tuple(args.solver)
     if "env" in args.section or "train" in args.section:
-        env_sizes = {(name, n) for name in args.envs for n in args.sizes} if "env" in args.section else set()
-        env_sizes |= {(name, n) for name, n, _ in train_grid} if "train" in args.section else set()
-        for name, n in sorted(env_sizes, key=lambda x: (args.envs.index(x[0]), x[1])):
-            jobs[("env", name, n)] = raw_env_job(name, n, args.steps, solver)
+        modes = args.reset or [None]
+        env_sizes = {(name, n, m) for name in args.envs for n in args.sizes for m in modes} if "env" in args.section else set()
+        env_sizes |= {(name, n, None) for name, n, _ in train_grid} if "train" in args.section else set()
+        for name, n, m in sorted(env_sizes, key=lambda x: (args.envs.index(x[0]), x[1], (modes + [None]).index(x[2]))):
+            jobs[("env", name, n, m)] = raw_env_job(name, n, args.steps, solver, reset=m)
     if "train" in args.section:
         for name, n, u in train_grid:
             add_chunk(("train", name, n, u, True), make_config(name, n, u, args.steps, args.batch, args.capacity, solver=solver))
@@ -193,13 +200,20 @@ def main():
             job.compiled = job.compiled_init = job.lowered = job.lowered_init = None  # frees host and device memory
 
     if "env" in args.section:
-        lines += ["## Raw env stepping (random actions)", "",
-                  "| env | num_envs | env steps/s | ms per vectorised step | compile s |", "|---|---|---|---|---|"]
-        for label in [l for l in jobs if l[0] == "env"]:
-            _, name, n = label
+        if not args.reset:
+            lines += ["## Raw env stepping (random actions)", "",
+                      "| env | num_envs | env steps/s | ms per vectorised step | compile s |", "|---|---|---|---|---|"]
+        else:  # the same table with the mode, and each rate relative to the first mode's
+            lines += ["## Raw env stepping (random actions) by auto-reset mode", "",
+                      f"| env | num_envs | reset | env steps/s | ms per vectorised step | compile s | rate vs {args.reset[0]} |",
+                      "|---|---|---|---|---|---|---|"]
+        for label in [l for l in jobs if l[0] == "env" and l[3] in (args.reset or [None])]:
+            _, name, n, m = label
             seconds = time_of(label)
-            lines.append(f"| {name} | {n} | {n * args.steps / seconds:,.0f} | {seconds / args.steps * 1e3:.2f} | "
-                         f"{jobs[label].compile_s:.1f} |")
+            cells = f"| {name} | {n} | " + (f"{m} | " if args.reset else "")
+            lines.append(cells + f"{n * args.steps / seconds:,.0f} | {seconds / args.steps * 1e3:.2f} | "
+                         f"{jobs[label].compile_s:.1f} |" +
+                         (f" {time_of(('env', name, n, args.reset[0])) / seconds:.2f} |" if args.reset else ""))
             print(lines[-1], flush=True)
         lines.append("")
 
@@ -209,7 +223,7 @@ def main():
                   "|---|---|---|---|---|---|---|---|"]
         for name, n, u in train_grid:
             label = ("train", name, n, u, True)
-            seconds, raw = time_of(label), time_of(("env", name, n))
+            seconds, raw = time_of(label), time_of(("env", name, n, None))
             lines.append(f"| {name} | {n} | {u} | {n * args.steps / seconds:,.0f} | {u * args.steps / seconds:,.0f} | "
                          f"{seconds / args.steps * 1e3:.2f} | {raw / seconds:.2f} | {jobs[label].compile_s:.1f} |")
             print(lines[-1], flush=True)

@@ -12,6 +12,8 @@
 #                   variants, and what one MJX step compiles to
 #   solver ~3 min   bench_env_step: halfcheetah under its own solver settings vs Brax's ant ones (1 iteration,
 #                   4 line-search steps), env step and training (U=4) at 1024 and 32768 envs
+#   reset  ~3 min   bench_train: raw env rate with auto-reset "fresh" (a fresh random reset every step) vs
+#                   "first" (Brax's: back to the first state), ant and humanoid at 1024 and 32768 envs
 #   noise  ~1 min   bench_noise: parameter-noise resampling before/now at 1024-32768 envs
 #   noise_seeds ~2 min  the same for 8 and 32 vmapped seeds x 1024 envs
 #   learn           the default `env=ant noise=adaptive` run, stopped by SIGTERM at LEARN_SECONDS
@@ -39,6 +41,8 @@ part() {
              --variants default no_command_buffer command_buffer_while --out "$OUT/flags.md" ;;
     solver) run_part solver 270 python3 experiments/bench_env_step.py --env halfcheetah --num-envs 1024 32768 --train \
              --steps 20 --variants default solver_1_4 --out "$OUT/solver.md" ;;
+    reset) run_part reset 270 python3 experiments/bench_train.py --section env --envs ant humanoid --sizes 1024 32768 \
+             --reset fresh first --steps 20 --repeats 3 --out "$OUT/reset.md" ;;
     noise) run_part noise 150 python3 experiments/bench_noise.py --seeds 1 --out "$OUT/noise.md" ;;
     noise_seeds) run_part noise_seeds 120 python3 experiments/bench_noise.py --num-envs 1024 --seeds 8 32 --starts 0 3 32 \
              --out "$OUT/noise_seeds.md" ;;
@@ -49,7 +53,7 @@ part() {
     sweep) local seconds=${SWEEP_SECONDS:-420}
            run_part sweep $((seconds + 90)) python3 experiments/sweep.py env=ant noise=adaptive \
              ${SWEEP_GRID:---grid agent.critic_l2=0,1e-2 agent.critic_lr=1e-3,3e-4} --seconds "$seconds" --out "$OUT/sweep" ;;
-    *) echo "unknown part $1 (replay bench envs goals flags solver noise noise_seeds learn sweep)"; exit 2 ;;
+    *) echo "unknown part $1 (replay bench envs goals flags solver reset noise noise_seeds learn sweep)"; exit 2 ;;
   esac
 }
 parts=("$@"); ((${#parts[@]})) || parts=(replay bench)
