@@ -35,6 +35,7 @@ import jax.numpy as jnp
 import pddpg_jax as pj
 import provenance
 from pddpg_jax import envs
+from pddpg_jax.networks import to_env_action
 
 
 @dataclasses.dataclass
@@ -62,7 +63,7 @@ def raw_env_job(name, num_envs, steps, solver=(0, 0), episode_length=1000, reset
         state, key = carry
         def step(state, k):
             a = jax.random.uniform(k, (num_envs, base.action_size), minval=-1.0, maxval=1.0)
-            return env.step(state, envs.to_env_action(a, low, high)), None
+            return env.step(state, to_env_action(a, low, high)), None
         key, k = jax.random.split(key)
         state, _ = jax.lax.scan(step, state, jax.random.split(k, steps))
         return state, key

@@ -50,15 +50,19 @@ def td_target(nets: Networks, target_actor, target_critic, reward, next_obs, ter
     return reward + gamma * (1.0 - terminated) * next_q
 
 
-def _kernel_l2(params):
+def kernel_l2(params):
+    """sum(W^2) / 2 over every Dense kernel (biases and LayerNorm excluded): TensorFlow's
+    l2_regularizer without its scale, on the variables baselines' DDPG regularises (ddpg.py:
+    critic variables with 'kernel' and without 'output' in their name; models.py names no layer
+    'output', so every critic kernel)."""
     leaves = jax.tree_util.tree_leaves_with_path(params)
-    return sum(jnp.sum(jnp.square(x)) for path, x in leaves if "kernel" in str(path[-1]))
+    return sum(jnp.sum(jnp.square(x)) for path, x in leaves if "kernel" in jax.tree_util.keystr(path)) / 2
 
 
 def critic_loss(critic_params, nets: Networks, obs, action, target, weights, l2):
-    """mean(w * (y - Q)^2) + l2 * |W|^2; also returns the TD errors for the new priorities."""
+    """mean(w * (y - Q)^2) + l2 * sum(W^2) / 2; also returns the TD errors (for the new priorities)."""
     td = target - nets.critic.apply(critic_params, obs, action)
-    return jnp.mean(weights * jnp.square(td)) + l2 * _kernel_l2(critic_params), td
+    return jnp.mean(weights * jnp.square(td)) + l2 * kernel_l2(critic_params), td
 
 
 def actor_loss(actor_params, critic_params, nets: Networks, obs):
@@ -83,7 +87,10 @@ def update(agent: AgentState, batch: dict, weights, cfg: Config, hp: Hyperparams
     c_updates, critic_opt = critic_tx.update(c_grads, agent.critic_opt, agent.critic)
     critic = optax.apply_updates(agent.critic, c_updates)
 
-    a_loss, a_grads = jax.value_and_grad(actor_loss)(agent.actor, critic, nets, obs)
+    # The actor climbs the just-updated critic, or (baselines' DDPG, which computes both gradients
+    # in one session run) the critic the batch started with.
+    a_loss, a_grads = jax.value_and_grad(actor_loss)(
+        agent.actor, critic if cfg.agent.actor_after_critic else agent.critic, nets, obs)
     a_updates, actor_opt = actor_tx.update(a_grads, agent.actor_opt, agent.actor)
     actor = optax.apply_updates(agent.actor, a_updates)
 

@@ -26,6 +26,7 @@ from pddpg_jax import noise
 ENV_NAMES = ("ant", "halfcheetah", "hopper", "humanoid", "humanoidstandup", "inverted_pendulum",
              "inverted_double_pendulum", "pusher", "reacher", "swimmer", "walker2d", "fast")
 NOISE_KINDS = tuple(noise.KINDS)  # none, gaussian, ou, adaptive
+RESET_MODES = ("fresh", "first")  # envs.AutoReset: a new random initial state per episode, or the first one
 ACTIVATIONS = ("relu", "tanh", "elu", "gelu", "swish")
 REPLAY_METHODS = ("tree", "cumsum")
 INT32_MAX = 2**31 - 1  # counters (env steps, updates) are int32 on the device
@@ -47,6 +48,8 @@ class EnvConfig:
     episode_length: int = knob(1000, "time limit; reaching it truncates (bootstraps), never terminates")
     action_repeat: int = knob(1, "physics steps per action")
     backend: str = knob("mjx", "Brax physics backend; mjx is MuJoCo XLA")
+    reset: str = knob("fresh", "fresh: each episode starts from a new random state (and goal); first: from the first "
+                               "one, as Brax's AutoResetWrapper")
     # Brax uses 1 and 4 for ant and humanoid; halfcheetah keeps 4 and 50, which cost 8.5 times as
     # much per step at 1,024 envs on an H200 (experiments/results/env_step.md).
     solver_iterations: int = knob(0, "MJX constraint-solver iterations (0: the env's own)")
@@ -72,7 +75,7 @@ class ReplayConfig:
     prioritized: bool = knob(True, "proportional prioritized replay; false: i.i.d. uniform replay (DDPG)")
     capacity: int = knob(1_000_000, "transitions kept (a ring: the oldest is overwritten)")
     alpha: float = knob(0.6, "prioritization exponent; 0 is stratified uniform with unit weights", traced=True)
-    beta0: float = knob(0.4, "initial IS-weight exponent, annealed linearly to 1 over training", traced=True)
+    beta0: float = knob(0.4, "initial IS-weight exponent, annealed linearly to 1 at the last update", traced=True)
     eps: float = knob(1e-6, "priority = |td| + eps")
     method: str = knob("cumsum", "cumsum (prefix sums, faster on an H100) or tree (sum tree)")
 
@@ -81,15 +84,19 @@ class ReplayConfig:
 class AgentConfig:
     actor_hidden: tuple[int, ...] = knob((256, 256), "actor hidden layer sizes")
     critic_hidden: tuple[int, ...] = knob((256, 256), "critic hidden layer sizes")
+    critic_action_layer: int = knob(0, "hidden layer at which the action joins the critic (0: the input; baselines: 1)")
     activation: str = knob("relu", "relu | tanh | elu | gelu | swish")
-    layer_norm: bool | None = knob(None, "LayerNorm after every hidden Dense (null: exactly when noise=adaptive)")
+    layer_norm: bool = knob(True, "LayerNorm after every hidden Dense, whatever the noise (as baselines)")
     # gamma 0.97 and actor lr 3e-5 (baselines: 0.99, 1e-4): with these, ant learns without the
     # collapse that 0.99 / 1e-4 showed (experiments/results/train.md, the sweep on an H200).
+    actor_after_critic: bool = knob(True, "the actor's gradient goes through the just-updated critic "
+                                          "(false: the batch's starting critic, as baselines)")
     gamma: float = knob(0.97, "discount", traced=True)
     tau: float = knob(0.005, "soft target-update rate", traced=True)
     actor_lr: float = knob(3e-5, "actor Adam learning rate", traced=True)
     critic_lr: float = knob(1e-3, "critic Adam learning rate", traced=True)
-    critic_l2: float = knob(0.0, "critic L2 penalty: critic_l2 * sum(W^2) over critic kernels", traced=True)
+    critic_l2: float = knob(0.0, "critic L2: critic_l2 * sum(W^2) / 2 over its kernels (TF's l2_regularizer)",
+                            traced=True)
     reward_scale: float = knob(1.0, "rewards are multiplied by this in the TD target", traced=True)
     normalize_observations: bool = knob(True, "normalise observations by running mean and std")
     obs_clip: float = knob(5.0, "normalised observations are clipped to [-obs_clip, obs_clip]")
@@ -165,13 +172,16 @@ class Config:
         return self.num_iterations // self.train.iterations_per_chunk
 
     @property
-    def layer_norm(self) -> bool:
-        ln = self.agent.layer_norm
-        return self.noise.kind == "adaptive" if ln is None else bool(ln)
+    def learning_iterations(self) -> int:
+        """Iterations that make updates: those that end with >= learning_starts transitions stored."""
+        t = self.train
+        first = max(1, math.ceil(t.learning_starts / t.num_envs))  # 1-based index of the first one
+        return max(0, self.num_iterations - first + 1)
 
     @property
     def total_updates(self) -> int:
-        return self.num_iterations * self.train.updates_per_iteration
+        """Gradient updates the run makes (warm-up iterations make none): beta reaches 1 at the last."""
+        return self.learning_iterations * self.train.updates_per_iteration
 
     def evaluation_due(self, chunk):
         """Whether the clean actor is evaluated after chunk `chunk` (0-based; an int or a traced
@@ -233,9 +243,7 @@ def _coerce(path: str, value: Any, default: Any):
     """Accepts what a YAML or command line gives (2e6 for an int, a list for a tuple)."""
     def bad(kind):
         return ConfigError(f"{path}={value!r} is not {kind}")
-    if isinstance(default, bool) or path == "agent.layer_norm":
-        if value is None and path == "agent.layer_norm":
-            return None
+    if isinstance(default, bool):
         if isinstance(value, bool):
             return value
         if isinstance(value, str) and value.lower() in ("true", "false"):
@@ -295,6 +303,7 @@ def validate(cfg: Config) -> None:
         _check(e.name in ENV_NAMES, f"env={e.name!r} is not a known environment; valid: {', '.join(ENV_NAMES)}")
     _check(e.episode_length > 0, f"env.episode_length={e.episode_length} must be > 0")
     _check(e.action_repeat > 0, f"env.action_repeat={e.action_repeat} must be > 0")
+    _one_of("env.reset", e.reset, RESET_MODES)
     _check(e.solver_iterations >= 0, f"env.solver_iterations={e.solver_iterations} must be >= 0 (0: the env's own)")
     _check(e.ls_iterations >= 0, f"env.ls_iterations={e.ls_iterations} must be >= 0 (0: the env's own)")
     if e.solver_iterations or e.ls_iterations:
@@ -316,6 +325,9 @@ def validate(cfg: Config) -> None:
     _one_of("agent.activation", a.activation, ACTIVATIONS)
     _check(len(a.actor_hidden) > 0 and min(a.actor_hidden) > 0, f"agent.actor_hidden={list(a.actor_hidden)} needs positive sizes")
     _check(len(a.critic_hidden) > 0 and min(a.critic_hidden) > 0, f"agent.critic_hidden={list(a.critic_hidden)} needs positive sizes")
+    _check(0 <= a.critic_action_layer < len(a.critic_hidden),
+           f"agent.critic_action_layer={a.critic_action_layer} must be in [0, {len(a.critic_hidden) - 1}] "
+           f"(a hidden layer of agent.critic_hidden={list(a.critic_hidden)})")
     _check(0 <= a.gamma < 1, f"agent.gamma={a.gamma} must be in [0, 1)")
     _check(0 < a.tau <= 1, f"agent.tau={a.tau} must be in (0, 1]")
     _check(a.actor_lr > 0, f"agent.actor_lr={a.actor_lr} must be > 0")

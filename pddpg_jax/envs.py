@@ -28,15 +28,14 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from pddpg_jax.config import ENV_NAMES, RESET_MODES  # noqa: F401 (re-exported)
+
 # MJX prints "Failed to import warp" when its optional Warp backend is absent; it is not used here.
 with warnings.catch_warnings(), contextlib.redirect_stdout(io.StringIO()):
     warnings.simplefilter("ignore")
     from brax import envs as brax_envs
     from brax.envs.base import Env, PipelineEnv, State, Wrapper
     from brax.envs.wrappers.training import EpisodeWrapper, VmapWrapper
-
-ENV_NAMES = ("ant", "halfcheetah", "hopper", "humanoid", "humanoidstandup", "inverted_pendulum",
-             "inverted_double_pendulum", "pusher", "reacher", "swimmer", "walker2d", "fast")
 
 
 def make_env(name_or_env: Any, backend: str = "mjx", solver_iterations: int = 0, ls_iterations: int = 0) -> Env:
@@ -87,8 +86,6 @@ def strong_types(tree):
     compiled signature and the whole program is silently compiled again on the next call."""
     return jax.tree.map(lambda x: jax.lax.convert_element_type(x, x.dtype) if isinstance(x, jax.Array) else x, tree)
 
-
-RESET_MODES = ("fresh", "first")
 
 # info entries that the wrappers manage, not the base env: EpisodeWrapper's record of the episode
 # (its step counter restarts on the next step, in both modes) and AutoReset's own.
@@ -204,11 +201,6 @@ def action_bounds(env: Env) -> tuple[np.ndarray, np.ndarray]:
         low = np.where(limited, ranges[:, 0], low).astype(np.float32)
         high = np.where(limited, ranges[:, 1], high).astype(np.float32)
     return low, high
-
-
-def to_env_action(unit_action: jax.Array, low, high) -> jax.Array:
-    """Maps an action in [-1, 1] (what the actor outputs) onto the env's control range."""
-    return low + (unit_action + 1.0) * 0.5 * (high - low)
 
 
 def step_outputs(state: State) -> dict[str, jax.Array]:

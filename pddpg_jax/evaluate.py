@@ -24,7 +24,7 @@ def make_evaluate(env, policy: Policy, num_envs: int, episode_length: int, actio
         def step(carry, _):
             state, returns, alive = carry
             state = eval_env.step(state, policy(actor_params, normalizer, state.obs))
-            returns = returns + alive * state.reward
+            returns = returns + jnp.where(alive > 0, state.reward, 0.0)  # a NaN after the end must not count
             return (state, returns, alive * (1.0 - state.done)), None
 
         init = (eval_env.reset(key), jnp.zeros(num_envs), jnp.ones(num_envs))

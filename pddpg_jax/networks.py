@@ -51,14 +51,21 @@ class Actor(nn.Module):
 
 
 class Critic(nn.Module):
-    """Q(s, a) for a unit-box action; returns shape (...,)."""
+    """Q(s, a) for a unit-box action; returns shape (...,). The action joins the hidden layers at
+    layer `action_layer` (0: with the observation at the input; baselines' DDPG: 1, after the
+    first hidden layer)."""
     hidden: Sequence[int] = (256, 256)
     activation: str = "relu"
     layer_norm: bool = False
+    action_layer: int = 0
 
     @nn.compact
     def __call__(self, obs, action):
-        x = MLP(self.hidden, self.activation, self.layer_norm)(jnp.concatenate([obs, action], axis=-1))
+        k = self.action_layer
+        x = obs if k else jnp.concatenate([obs, action], axis=-1)
+        if k:
+            x = jnp.concatenate([MLP(self.hidden[:k], self.activation, self.layer_norm)(x), action], axis=-1)
+        x = MLP(self.hidden[k:], self.activation, self.layer_norm)(x)
         return nn.Dense(1, kernel_init=_centred(3e-3), bias_init=_centred(3e-3))(x)[..., 0]
 
 
@@ -74,10 +81,10 @@ class Networks(NamedTuple):
 
 
 def make_networks(cfg, action_size: int) -> Networks:
-    """The actor and critic a Config describes (`cfg.agent`, and `cfg.layer_norm`)."""
+    """The actor and critic `cfg.agent` describes: the same for every noise kind."""
     a = cfg.agent
-    return Networks(actor=Actor(action_size, a.actor_hidden, a.activation, cfg.layer_norm),
-                    critic=Critic(a.critic_hidden, a.activation, cfg.layer_norm))
+    return Networks(actor=Actor(action_size, a.actor_hidden, a.activation, a.layer_norm),
+                    critic=Critic(a.critic_hidden, a.activation, a.layer_norm, a.critic_action_layer))
 
 
 class Policy(NamedTuple):
@@ -93,12 +100,16 @@ class Policy(NamedTuple):
         return normalization.normalize(stats, obs, self.obs_clip, self.normalize_observations)
 
     def to_env(self, unit_action: jax.Array) -> jax.Array:
-        """Maps an action in [-1, 1] (what the actor outputs) onto the env's control range."""
-        return self.low + (unit_action + 1.0) * 0.5 * (self.high - self.low)
+        return to_env_action(unit_action, self.low, self.high)
 
     def __call__(self, params, stats: normalization.RunningStats, obs: jax.Array) -> jax.Array:
         """The clean deterministic action, in the env's units."""
         return self.to_env(self.actor.apply(params, self.normalize(stats, obs)))
+
+
+def to_env_action(unit_action: jax.Array, low, high) -> jax.Array:
+    """Maps an action in [-1, 1] (what the actor outputs) onto the control range [low, high]."""
+    return low + (unit_action + 1.0) * 0.5 * (high - low)
 
 
 def make_policy(cfg, actor: Actor, action_bounds: tuple[np.ndarray, np.ndarray]) -> Policy:

@@ -14,8 +14,8 @@ def learning_curve(run_dir: str, title: str = "") -> str:
     rows = read_jsonl(os.path.join(run_dir, "metrics.jsonl"))
     fig, (ax_steps, ax_time) = plt.subplots(1, 2, figsize=(11, 4))
     for key, label in (("eval_return", "eval return (deterministic actor)"), ("train_return", "train episode return"),
-                       ("overall_reward", "overall reward (running avg of epochs)"),
-                       ("reward_history", "reward history (last 100 epochs)")):
+                       ("overall_reward", "overall reward (mean of all training episodes)"),
+                       ("reward_history", "reward history (mean of the last 100)")):
         pts = [(r["env_steps"], r.get("wall_time"), r[key]) for r in rows if r.get(key) is not None]
         if pts:
             ax_steps.plot([p[0] for p in pts], [p[2] for p in pts], label=label, marker="o" if key == "eval_return" else None)

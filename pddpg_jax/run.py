@@ -113,8 +113,8 @@ class Session:
 
         cfg, opts = self.cfg, self.opts
         self.mgr = rundir.checkpoints(self.dir, opts.keep_checkpoints)
-        key = jax.random.PRNGKey(cfg.seed)
-        self.eval_key = jax.random.fold_in(key, 1)
+        from pddpg_jax.train import run_keys
+        key, self.eval_key = run_keys(jax.random.PRNGKey(cfg.seed))
         self.wall_offset, start_chunk = 0.0, 0
         if self.resume and self.mgr.latest_step() is not None:
             abstract = jax.eval_shape(self.trainer.init, key)

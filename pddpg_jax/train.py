@@ -23,7 +23,7 @@ import jax.numpy as jnp
 from flax import struct
 
 from pddpg_jax import agent as agent_lib
-from pddpg_jax import envs, epochs, noise, normalization, replay
+from pddpg_jax import curves, envs, noise, normalization, replay
 from pddpg_jax.config import Config, Hyperparams, hyperparams
 from pddpg_jax.evaluate import make_evaluate
 from pddpg_jax.networks import Networks, Policy, make_networks, make_policy
@@ -38,7 +38,7 @@ class TrainState:
     env_state: Any
     noise: Any                  # the exploration's own state (noise.Exploration.init)
     episode_return: jax.Array   # running return of each env's current episode
-    epochs: epochs.EpochStats
+    episodes: curves.EpisodeStats   # the paper's two curves (baselines' definitions)
     key: jax.Array
     env_steps: jax.Array        # total env steps so far (all envs)
     updates: jax.Array          # gradient updates so far
@@ -87,7 +87,7 @@ def init(parts: Parts, key, hparams: Hyperparams | None = None) -> TrainState:
         hparams=hp, agent=agent_state, normalizer=normalization.init(parts.obs_size),
         replay=make_buffer(cfg, hp).init(example), env_state=parts.env.reset(k_env),
         noise=parts.exploration.init(k_noise, agent_state.actor, hp),
-        episode_return=jnp.zeros(cfg.train.num_envs), epochs=epochs.init(), key=key,
+        episode_return=jnp.zeros(cfg.train.num_envs), episodes=curves.init(), key=key,
         env_steps=jnp.zeros((), jnp.int32), updates=jnp.zeros((), jnp.int32)))
 
 
@@ -115,7 +115,7 @@ def act_and_store(parts: Parts, state: TrainState, k_random, k_explore, k_noise)
         normalizer=normalization.update(state.normalizer, transition["obs"]),
         noise=parts.exploration.on_episode_end(noise_state, k_noise, state.agent.actor, done, hp),
         episode_return=jnp.where(done > 0, 0.0, returns),
-        epochs=epochs.update(state.epochs, ended_returns, jnp.sum(done), num_envs, cfg.train.epoch_steps),
+        episodes=curves.update(state.episodes, returns, done),
         env_steps=state.env_steps + num_envs)
     return state, {"episodes": jnp.sum(done), "episode_return_sum": ended_returns}
 
@@ -123,14 +123,15 @@ def act_and_store(parts: Parts, state: TrainState, k_random, k_explore, k_noise)
 def learn(parts: Parts, state: TrainState, key) -> tuple[TrainState, dict]:
     """U gradient updates, each on a fresh prioritized (or uniform) batch; metrics averaged."""
     cfg, policy = parts.cfg, parts.policy
-    total_updates = max(cfg.total_updates, 1)
 
     def one_update(state: TrainState, key):
         k_sample, k_adapt = jax.random.split(key)
         hp = state.hparams
         buffer = make_buffer(cfg, hp)
-        progress = jnp.minimum(state.updates / total_updates, 1.0)
-        beta = hp.beta0 + (1.0 - hp.beta0) * progress
+        # Linear from beta0 at the first update to exactly 1 at the last one the run makes.
+        last = cfg.total_updates - 1
+        progress = jnp.minimum(state.updates / last, 1.0) if last > 0 else 1.0
+        beta = 1.0 - (1.0 - hp.beta0) * (1.0 - progress)
         batch, indices, weights = buffer.sample(state.replay, k_sample, cfg.train.batch_size, beta)
         inputs = {**batch, "obs": policy.normalize(state.normalizer, batch["obs"]),
                   "next_obs": policy.normalize(state.normalizer, batch["next_obs"])}
@@ -164,8 +165,9 @@ def run_chunk(parts: Parts, state: TrainState):
     metrics.update(
         env_steps=state.env_steps, updates=state.updates, episodes=episodes,
         train_return=jnp.where(episodes > 0, m["episode_return_sum"].sum() / jnp.maximum(episodes, 1), jnp.nan),
-        overall_reward=epochs.overall_reward(state.epochs),
-        reward_history=epochs.reward_history(state.epochs),
+        epoch=state.env_steps / parts.cfg.train.epoch_steps,  # the paper's x axis
+        overall_reward=curves.overall_reward(state.episodes),
+        reward_history=curves.reward_history(state.episodes),
         finite=jnp.all(jnp.stack([jnp.all(jnp.isfinite(x)) for x in jax.tree.leaves(state.agent)])),
         **parts.exploration.metrics(state.noise))
     return state, metrics
@@ -175,9 +177,16 @@ def evaluate(parts: Parts, state: TrainState, key):
     return parts.evaluate_params(state.agent.actor, state.normalizer, key)
 
 
+def run_keys(key) -> tuple[jax.Array, jax.Array]:
+    """(init key, evaluation key) of a run's key; the CLI and `train` both use these, so a seed
+    gives the same run either way. Evaluation after chunk i uses fold_in(evaluation key, i)."""
+    k_init, k_eval = jax.random.split(key)
+    return k_init, k_eval
+
+
 def train(parts: Parts, key, hparams: Hyperparams | None = None):
     cfg = parts.cfg
-    k_init, k_eval = jax.random.split(key)
+    k_init, k_eval = run_keys(key)
     state = init(parts, k_init, hparams)
     nan_eval = {"eval_return": jnp.full((), jnp.nan), "eval_return_std": jnp.full((), jnp.nan)}
 
@@ -198,7 +207,8 @@ def make_trainer(cfg: Config, env=None) -> Trainer:
     nets = make_networks(cfg, action_size)
     policy = make_policy(cfg, nets.actor, envs.action_bounds(base_env))
     parts = Parts(
-        cfg=cfg, env=envs.vectorize(base_env, t.num_envs, e.episode_length, e.action_repeat), nets=nets,
+        cfg=cfg, env=envs.vectorize(base_env, t.num_envs, e.episode_length, e.action_repeat, reset=e.reset),
+        nets=nets,
         policy=policy,
         exploration=noise.make(n.kind, nets.actor.apply, t.num_envs, action_size, n.adapt_every, n.adapt_factor),
         obs_size=envs.observation_size(base_env), action_size=action_size,

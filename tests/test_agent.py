@@ -11,16 +11,24 @@ from pddpg_jax.networks import make_networks
 OBS, ACT, HIDDEN = 3, 2, 4
 
 
-@pytest.fixture(scope="module")
-def setup():
+# Two learners: the default (LayerNorm, the action at the critic's input, the actor after the critic
+# step) and baselines' (the action joins after the first hidden layer; both gradients from the same
+# parameters).
+ARCHITECTURES = {"default": dict(actor_hidden=(HIDDEN,), critic_hidden=(HIDDEN,)),
+                 "baselines": dict(actor_hidden=(HIDDEN, 3), critic_hidden=(HIDDEN, 3), critic_action_layer=1,
+                                   actor_after_critic=False)}
+
+
+@pytest.fixture(scope="module", params=list(ARCHITECTURES))
+def setup(request):
     cfg = pj.Config(env="fast", noise="none",
-                    agent=pj.AgentConfig(actor_hidden=(HIDDEN,), critic_hidden=(HIDDEN,), critic_l2=0.01,
-                                         gamma=0.9, tau=0.1, actor_lr=1e-4, critic_lr=1e-3,
-                                         normalize_observations=False))
+                    agent=pj.AgentConfig(**ARCHITECTURES[request.param], critic_l2=0.01, gamma=0.9, tau=0.1,
+                                         actor_lr=1e-4, critic_lr=1e-3, normalize_observations=False))
+    assert cfg.agent.layer_norm  # the default, for every noise
     hp = pj.hyperparams(cfg)
     nets = make_networks(cfg, ACT)
     state = agent.init(jax.random.PRNGKey(3), cfg, hp, nets, OBS, ACT)
-    # Move the last layers away from their near-zero init so every term matters.
+    # Move every parameter away from its init (LayerNorm's 1 and 0, the near-zero last layers) so every term matters.
     rng = np.random.default_rng(0)
     bump = lambda p: jax.tree.map(lambda x: jnp.asarray(rng.normal(size=x.shape) * 0.5, jnp.float32), p)
     state = state.replace(actor=bump(state.actor), critic=bump(state.critic),
@@ -38,14 +46,25 @@ def np_params(p):
     return jax.tree.map(lambda x: np.asarray(x, np.float64), p)["params"]
 
 
+def np_mlp(p, x):
+    """Dense -> LayerNorm (flax: eps 1e-6, biased variance) -> relu, for each layer of p."""
+    for i in range(sum(k.startswith("Dense_") for k in p)):
+        x = x @ p[f"Dense_{i}"]["kernel"] + p[f"Dense_{i}"]["bias"]
+        ln = p[f"LayerNorm_{i}"]
+        x = (x - x.mean(-1, keepdims=True)) / np.sqrt(x.var(-1, keepdims=True) + 1e-6) * ln["scale"] + ln["bias"]
+        x = np.maximum(x, 0)
+    return x
+
+
 def np_actor(p, obs):
-    h = np.maximum(obs @ p["MLP_0"]["Dense_0"]["kernel"] + p["MLP_0"]["Dense_0"]["bias"], 0)
-    return np.tanh(h @ p["Dense_0"]["kernel"] + p["Dense_0"]["bias"])
+    return np.tanh(np_mlp(p["MLP_0"], obs) @ p["Dense_0"]["kernel"] + p["Dense_0"]["bias"])
 
 
 def np_critic(p, obs, act):
-    x = np.concatenate([obs, act], -1)
-    h = np.maximum(x @ p["MLP_0"]["Dense_0"]["kernel"] + p["MLP_0"]["Dense_0"]["bias"], 0)
+    if "MLP_1" in p:  # the action joins after the first MLP
+        h = np_mlp(p["MLP_1"], np.concatenate([np_mlp(p["MLP_0"], obs), act], -1))
+    else:
+        h = np_mlp(p["MLP_0"], np.concatenate([obs, act], -1))
     return (h @ p["Dense_0"]["kernel"] + p["Dense_0"]["bias"])[:, 0]
 
 
@@ -55,7 +74,10 @@ def np_losses(state, batch, weights, gamma, l2):
     b = {k: np.asarray(v, np.float64) for k, v in batch.items()}
     y = b["reward"] + gamma * (1 - b["terminated"]) * np_critic(tc, b["next_obs"], np_actor(ta, b["next_obs"]))
     td = y - np_critic(c, b["obs"], b["action"])
-    l2_term = l2 * (np.sum(c["MLP_0"]["Dense_0"]["kernel"] ** 2) + np.sum(c["Dense_0"]["kernel"] ** 2))
+    # TF's l2_regularizer (sum w^2 / 2) on every critic kernel, as baselines' DDPG.
+    kernels = [c["Dense_0"]["kernel"]] + [layer["kernel"] for name, mlp in c.items() if name.startswith("MLP")
+                                          for layer in mlp.values() if "kernel" in layer]
+    l2_term = l2 * sum(np.sum(k ** 2) for k in kernels) / 2
     critic_loss = np.mean(weights * td ** 2) + l2_term
     return critic_loss, td
 
@@ -83,9 +105,16 @@ def test_terminated_transitions_do_not_bootstrap(setup):
 
 
 def _numeric_grad(f, params, h=1e-6):
-    """Central differences in float64 over every parameter."""
-    flat, unravel = jax.flatten_util.ravel_pytree(jax.tree.map(lambda x: np.asarray(x, np.float64), params))
-    flat = np.asarray(flat, np.float64)
+    """Central differences over every parameter, in float64 throughout (NumPy arrays: JAX would
+    round the perturbed parameters back to float32), in the order of ravel_pytree."""
+    leaves, treedef = jax.tree.flatten(jax.tree.map(lambda x: np.asarray(x, np.float64), params))
+    sizes = [x.size for x in leaves]
+    flat = np.concatenate([x.ravel() for x in leaves])
+
+    def unravel(v):
+        parts = np.split(v, np.cumsum(sizes)[:-1])
+        return jax.tree.unflatten(treedef, [p.reshape(x.shape) for p, x in zip(parts, leaves)])
+
     grad = np.zeros_like(flat)
     for i in range(flat.size):
         e = np.zeros_like(flat)
@@ -107,8 +136,8 @@ def test_update_is_one_adam_step_on_the_hand_gradients(setup):
     c1, _ = jax.flatten_util.ravel_pytree(new.critic)
     np.testing.assert_allclose(c1, np.asarray(c0) - cfg.agent.critic_lr * g_c / (np.abs(g_c) + 1e-8), atol=2e-6)
 
-    # Actor: -mean Q(s, mu(s)) under the *updated* critic.
-    c_new = np_params(new.critic)
+    # Actor: -mean Q(s, mu(s)) under the updated critic (baselines: the critic the step started with).
+    c_new = np_params(new.critic if cfg.agent.actor_after_critic else state.critic)
     def actor_loss_of(p):
         obs = np.asarray(batch["obs"], np.float64)
         return -np.mean(np_critic(c_new, obs, np_actor(p["params"], obs)))
@@ -116,6 +145,8 @@ def test_update_is_one_adam_step_on_the_hand_gradients(setup):
     a0, _ = jax.flatten_util.ravel_pytree(state.actor)
     a1, _ = jax.flatten_util.ravel_pytree(new.actor)
     np.testing.assert_allclose(a1, np.asarray(a0) - cfg.agent.actor_lr * g_a / (np.abs(g_a) + 1e-8), atol=2e-7)
+    # Adam's first step shows only the gradient's signs; the loss shows which critic the actor saw.
+    np.testing.assert_allclose(metrics["actor_loss"], actor_loss_of({"params": np_params(state.actor)}), rtol=1e-5)
 
     np.testing.assert_allclose(td_abs, np.abs(np_losses(state, batch, weights, 0.9, 0.01)[1]), rtol=1e-5, atol=1e-6)
     np.testing.assert_allclose(metrics["critic_loss"], np_losses(state, batch, weights, 0.9, 0.01)[0], rtol=1e-5)

@@ -68,6 +68,18 @@ def test_end_to_end_writes_config_metrics_checkpoints_tensorboard_and_plot(full_
     assert (d / "metrics.csv").read_text().count("\n") == 31
 
 
+def test_a_seed_gives_the_same_run_from_the_cli_and_from_make_train(full_run):
+    import pddpg_jax as pj
+    d, _ = full_run
+    cfg, _, cli_state, _ = rundir.restore(str(d))
+    state, metrics = jax.jit(pj.make_train(cfg))(jax.random.PRNGKey(cfg.seed))
+    for x, y in zip(jax.tree.leaves(cli_state.agent), jax.tree.leaves(state.agent)):
+        np.testing.assert_allclose(x, y, rtol=1e-5, atol=1e-6)
+    cli_evals = [r["eval_return"] for r in read_jsonl(str(d / "metrics.jsonl")) if r["eval_return"] is not None]
+    evals = np.asarray(metrics["eval_return"])
+    np.testing.assert_allclose(cli_evals, evals[~np.isnan(evals)], rtol=1e-5)
+
+
 def test_evaluate_a_saved_run(full_run):
     d, _ = full_run
     proc = cli(str(d), module="pddpg_jax.evaluate")

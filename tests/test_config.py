@@ -23,7 +23,13 @@ def test_shorthands_and_replace():
     cfg = pj.Config(env="hopper", noise="ou", train={"num_envs": 8})
     assert cfg.env == pj.EnvConfig(name="hopper") and cfg.noise.kind == "ou" and cfg.train.num_envs == 8
     assert cfg.replace(replay={"alpha": 0.3}).replay.alpha == 0.3
-    assert cfg.layer_norm is False and pj.Config(noise="adaptive").layer_norm is True
+    assert cfg.replace(env={"reset": "first"}).env.reset == "first"
+
+
+def test_every_noise_kind_gets_the_same_networks():
+    from pddpg_jax.networks import make_networks
+    nets = {kind: make_networks(pj.Config(noise=kind), action_size=3) for kind in ("none", "gaussian", "ou", "adaptive")}
+    assert len(set(nets.values())) == 1 and nets["none"].actor.layer_norm and nets["none"].critic.layer_norm
 
 
 @pytest.mark.parametrize("kwargs, message", [
@@ -36,6 +42,8 @@ def test_shorthands_and_replace():
     (dict(train={"num_envs": 2.5}), "train.num_envs=2.5 is not an integer"),
     (dict(env={"name": "fast", "solver_iterations": 1}), "env.solver_iterations / env.ls_iterations set the MJX solver"),
     (dict(env={"name": "ant", "ls_iterations": -1}), r"env.ls_iterations=-1 must be >= 0"),
+    (dict(env={"reset": "last"}), "env.reset='last' is not valid; valid: fresh, first"),
+    (dict(agent={"critic_action_layer": 2}), r"agent.critic_action_layer=2 must be in \[0, 1\]"),
 ])
 def test_validation_messages(kwargs, message):
     with pytest.raises(pj.ConfigError, match=message):

@@ -10,6 +10,7 @@ import pytest
 from brax.envs.base import Env, State
 
 from pddpg_jax import envs
+from pddpg_jax.networks import to_env_action
 
 
 def test_unknown_env_names_the_valid_ones():
@@ -51,7 +52,7 @@ def test_termination_is_not_truncation(reset):
     @jax.jit
     def rollout(state):
         def step(state, _):
-            state = env.step(state, envs.to_env_action(jnp.ones((2, 1)), low, high))
+            state = env.step(state, to_env_action(jnp.ones((2, 1)), low, high))
             return state, envs.step_outputs(state)
         return jax.lax.scan(step, state, None, length=60)[1]
     out = rollout(jax.jit(env.reset)(jax.random.PRNGKey(0)))
@@ -64,7 +65,7 @@ def test_termination_is_not_truncation(reset):
 
 def test_action_scaling_maps_the_unit_box_onto_the_control_range():
     low, high = np.array([-3.0, 0.0]), np.array([3.0, 1.0])
-    np.testing.assert_allclose(envs.to_env_action(jnp.array([[-1.0, -1.0], [0.0, 0.0], [1.0, 1.0]]), low, high),
+    np.testing.assert_allclose(to_env_action(jnp.array([[-1.0, -1.0], [0.0, 0.0], [1.0, 1.0]]), low, high),
                                [[-3, 0], [0, 0.5], [3, 1]])
 
 

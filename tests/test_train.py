@@ -127,3 +127,53 @@ def test_bring_your_own_env():
     state, m = jax.jit(pj.make_train(cfg))(jax.random.PRNGKey(6))
     assert int(state.env_steps) == 160
     assert pj.Config(env=custom).env.name is custom
+
+
+def test_beta_anneals_from_beta0_at_the_first_update_to_exactly_1_at_the_last():
+    # One update per iteration and per chunk, so each chunk's beta is one update's. Warm-up
+    # iterations make no update and must not count (8 of the 20 iterations here).
+    cfg = small_config("none", total_steps=160, iterations_per_chunk=1, updates_per_iteration=1, learning_starts=64)
+    state, m = jax.jit(pj.make_train(cfg))(jax.random.PRNGKey(7))
+    made = np.diff(np.concatenate([[0], np.asarray(m["updates"])])) > 0
+    betas = np.asarray(m["beta"])[made]
+    assert int(state.updates) == cfg.total_updates == len(betas) == 13
+    assert betas[0] == pytest.approx(cfg.replay.beta0, rel=1e-6) and betas[-1] == 1.0
+    np.testing.assert_allclose(np.diff(betas), (1 - cfg.replay.beta0) / 12, rtol=1e-5)
+
+
+def test_every_random_stream_of_a_run_is_its_own():
+    from pddpg_jax.train import run_keys
+    k_init, k_eval = run_keys(jax.random.PRNGKey(3))
+    streams = [*jax.random.split(k_init, 4), *(jax.random.fold_in(k_eval, i) for i in range(4))]
+    data = {tuple(np.asarray(jax.random.key_data(k) if jnp.issubdtype(k.dtype, jax.dtypes.prng_key) else k).ravel())
+            for k in streams}
+    assert len(data) == len(streams)
+
+
+def test_evaluation_ignores_what_an_env_reports_after_its_episode_ended():
+    from brax.envs.base import Wrapper
+    from pddpg_jax import envs
+
+    class EndsAfterThreeSteps(Wrapper):  # reward 1 per step, then done, then NaN rewards
+        def reset(self, rng):
+            state = self.env.reset(rng)
+            return state.replace(info={**state.info, "t": jnp.zeros(())})
+
+        def step(self, state, action):
+            t = state.info["t"] + 1
+            state = self.env.step(state, action)
+            return state.replace(reward=jnp.where(t > 3, jnp.nan, 1.0), done=(t >= 3).astype(jnp.float32),
+                                 info={**state.info, "t": t})
+
+    trainer = pj.make_trainer(small_config("none", total_steps=160), env=EndsAfterThreeSteps(envs.make_env("fast")))
+    state = jax.jit(trainer.init)(jax.random.PRNGKey(0))
+    result = jax.jit(trainer.evaluate)(state, jax.random.PRNGKey(1))
+    assert float(result["eval_return"]) == 3.0 and float(result["eval_return_std"]) == 0.0
+
+
+@pytest.mark.parametrize("mode, kept", [("fresh", "reset_key"), ("first", "first_obs")])
+def test_env_reset_mode_reaches_the_training_envs(mode, kept):
+    cfg = small_config("none", total_steps=160)
+    trainer = pj.make_trainer(cfg.replace(env={"reset": mode}))
+    state = jax.eval_shape(trainer.init, jax.random.PRNGKey(0))
+    assert kept in state.env_state.info and ({"reset_key", "first_obs"} - {kept}).isdisjoint(state.env_state.info)
