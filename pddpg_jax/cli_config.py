@@ -15,7 +15,7 @@ from typing import Sequence
 from pddpg_jax.config import SECTIONS, Config, ConfigError, config_from_dict, from_dict, knob, noise_fields
 
 CONF_DIR = pathlib.Path(__file__).parent / "conf"
-GROUPS = ("env", "noise", "algo")
+GROUPS = ("env", "noise", "algo", "preset")
 
 
 class UsageError(Exception):

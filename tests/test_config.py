@@ -74,3 +74,23 @@ def test_an_env_object_is_recognised_without_evaluating_its_properties():
     env = CountingEnv()
     assert pj.Config(env=env).env.name is env
     assert CountingEnv.calls == 0
+
+
+def test_preset_paper_is_baselines_ddpg_on_every_env():
+    from pddpg_jax.config import ENV_NAMES
+    lengths = {"reacher": 50, "pusher": 100}
+    configs = {env: split(compose([f"env={env}", "preset=paper"]))[0] for env in ENV_NAMES if env != "fast"}
+    for env, cfg in configs.items():
+        assert cfg.env.episode_length == lengths.get(env, 1000), env
+        # Nothing an env group sets survives the preset: all else is the same for every env.
+        same = cfg.replace(env={"name": "ant", "episode_length": 1000})
+        assert same == configs["ant"], env
+    a, t, r, n = (getattr(configs["ant"], k) for k in ("agent", "train", "replay", "noise"))
+    assert (a.actor_hidden, a.critic_hidden, a.critic_action_layer, a.layer_norm) == ((64, 64), (64, 64), 1, True)
+    assert (a.gamma, a.tau, a.actor_lr, a.critic_lr, a.critic_l2) == (0.99, 0.01, 1e-4, 1e-3, 1e-2)
+    assert (a.obs_clip, a.actor_after_critic, n.sigma, n.adapt_every, t.batch_size) == (5.0, False, 0.2, 50, 64)
+    assert (r.alpha, r.beta0, r.eps, r.capacity) == (0.6, 0.4, 1e-6, 1_000_000)
+    assert t.updates_per_iteration / t.num_envs == 50 / 100  # baselines: 50 updates per 100 env steps
+    assert t.num_envs * t.iterations_per_chunk == t.epoch_steps == 2000  # one chunk is one epoch
+    assert t.total_steps == 1000 * t.epoch_steps and t.learning_starts == 0
+    assert split(compose(["env=hopper", "preset=paper", "algo=ddpg"]))[0].replay.prioritized is False
