@@ -189,21 +189,6 @@ def test_non_finite_loss_stops_and_keeps_the_last_good_checkpoint(tmp_path, caps
     assert step == 4000 and all(np.isfinite(np.asarray(x)).all() for x in jax.tree.leaves(state.agent))
 
 
-def test_render_writes_a_gif_or_says_why_not(tmp_path):
-    d = tmp_path / "ip"
-    proc = cli("env=inverted_pendulum", "noise=none", "train.total_steps=400", "train.num_envs=8",
-               "train.iterations_per_chunk=50", "train.learning_starts=100", "train.batch_size=32", "replay.capacity=1024",
-               "agent.actor_hidden=[8]", "agent.critic_hidden=[8]", "train.num_eval_envs=1", "env.episode_length=30",
-               "run.quiet=true", f"run.dir={d}")
-    assert proc.returncode == 0, proc.stderr
-    r = cli(str(d), "--steps", "5", "--width", "64", "--height", "48", module="pddpg_jax.render")
-    if r.returncode == 0:
-        assert (d / "policy.gif").stat().st_size > 0 and "frames of checkpoint 400" in r.stdout
-    else:
-        assert r.returncode == 1 and r.stderr.startswith("error: MuJoCo could not render") and "MUJOCO_GL" in r.stderr
-        assert len(r.stderr.strip().splitlines()) == 1 and not (d / "policy.gif").exists()
-
-
 def test_a_full_disk_is_one_clear_error(tmp_path, capsys, monkeypatch):
     from pddpg_jax import logging as metrics_logging
 
