@@ -1,11 +1,15 @@
-"""Orbax save/restore of the whole training state (optionally without the replay buffer).
+"""Orbax save/restore of the whole training state, the replay buffer as an item of its own.
 
 Orbax writes each step into a temporary directory and renames it when complete, so a process
 killed mid-save leaves the previous checkpoints intact; unfinished directories are ignored.
+Which checkpoints keep the buffer (BUFFER_MODES): all, only the newest ("last": resume is still
+exact, since it starts from the newest, whose buffer is dropped from the older ones only after the
+newest is complete), or none (resume then refills the buffer and is no longer exact).
 """
 from __future__ import annotations
 
 import os
+import shutil
 
 import jax
 import jax.numpy as jnp
@@ -33,10 +37,20 @@ def _from_arrays(abstract, arrays: dict):
                                         for i, a in enumerate(leaves)])
 
 
-def save(mgr: ocp.CheckpointManager, step: int, state, with_buffer: bool) -> None:
-    items = {k: _to_arrays(v) for k, v in _split(state, with_buffer).items()}
+BUFFER_MODES = ("all", "last", "none")
+
+
+def save(mgr: ocp.CheckpointManager, step: int, state, buffer: str = "all") -> None:
+    """Saves `state` as checkpoint `step`, with the replay buffer per `buffer` (BUFFER_MODES)."""
+    if buffer not in BUFFER_MODES:
+        raise ValueError(f"buffer={buffer!r} is not valid; valid: {', '.join(BUFFER_MODES)}")
+    items = {k: _to_arrays(v) for k, v in _split(state, buffer != "none").items()}
     mgr.save(step, args=ocp.args.Composite(**{k: ocp.args.StandardSave(v) for k, v in items.items()}))
     mgr.wait_until_finished()
+    if buffer == "last":
+        for older in mgr.all_steps():
+            if older != step:
+                shutil.rmtree(os.path.join(str(mgr.directory), str(older), "replay"), ignore_errors=True)
 
 
 def buffer_bytes(state) -> int:

@@ -30,11 +30,16 @@ class RunOptions:
     devices: int = knob(0, "split the envs over this many local devices (0: all of them)")
     checkpoint_every: int = knob(25_000_000, "env steps between checkpoints (0: only at the end)")
     keep_checkpoints: int = knob(3, "checkpoints kept")
-    save_buffer: bool = knob(True, "include the replay buffer in checkpoints (exact resume)")
+    save_buffer: str = knob("last", "which checkpoints hold the replay buffer: all | last (the newest: resume stays "
+                                    "exact) | none (resume refills it)")
     tensorboard: bool = knob(True, "write TensorBoard scalars")
     plot: bool = knob(True, "write learning_curve.png at the end")
 
     def __post_init__(self):
+        # true / false, the old boolean form: every checkpoint / none.
+        object.__setattr__(self, "save_buffer", {"true": "all", "false": "none"}.get(self.save_buffer, self.save_buffer))
+        if self.save_buffer not in ("all", "last", "none"):
+            raise ConfigError(f"run.save_buffer={self.save_buffer!r} is not valid; valid: all, last, none")
         if self.devices < 0:
             raise ConfigError(f"run.devices={self.devices} must be >= 0 (0: all local devices)")
         if self.checkpoint_every < 0:

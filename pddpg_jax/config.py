@@ -281,6 +281,8 @@ def _coerce(path: str, value: Any, default: Any):
             return tuple(value)
         raise bad("a list of integers like [256,256]")
     if isinstance(default, str):
+        if isinstance(value, bool):  # YAML reads true / false as booleans
+            return str(value).lower()
         if not isinstance(value, str):
             raise bad("a string")
         return value

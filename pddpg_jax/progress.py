@@ -1,4 +1,9 @@
-"""Live progress for a run (rich), or one plain line per evaluation in quiet mode."""
+"""Progress of a run: a live bar on a terminal (rich), one plain line per chunk elsewhere (logs,
+nohup, CI), or one line per evaluation with run.quiet.
+
+The ETA comes from the average rate since the first chunk that trained throughout: the chunks
+before it compile or only collect random warm-up steps, which run far faster than training.
+"""
 from __future__ import annotations
 
 import sys
@@ -8,11 +13,12 @@ from rich.progress import BarColumn, MofNCompleteColumn, Progress as RichProgres
 
 
 class Progress:
-    def __init__(self, total_steps: int, start_steps: int = 0, quiet: bool = False):
+    def __init__(self, total_steps: int, start_steps: int = 0, quiet: bool = False, terminal: bool | None = None):
         self.total = total_steps
-        self.first = None  # (time, steps) after the first chunk, which includes compilation
+        self.quiet = quiet
+        self.since = None  # (time, steps) at the end of the first chunk that trained throughout
         self.bar = None
-        if not quiet:
+        if not quiet and (sys.stdout.isatty() if terminal is None else terminal):
             self.bar = RichProgress(
                 TextColumn("[bold]env steps"), BarColumn(), MofNCompleteColumn(),
                 TextColumn("{task.fields[rate]}"), TextColumn("ETA {task.fields[eta]}"),
@@ -32,25 +38,31 @@ class Progress:
         if self.bar is not None:
             self.bar.stop()
 
-    def remaining_seconds(self, steps: int, chunk_rate: float) -> float:
-        """From the average rate since the first chunk (evaluations and checkpoints included)."""
+    def remaining_seconds(self, steps: int, chunk_rate: float, trained: bool = True) -> float:
+        """Seconds left at the average rate since the first chunk that trained throughout (with
+        evaluations and checkpoints); that chunk's own rate until a second one ends; NaN before."""
+        if not trained:
+            return float("nan")
         now = time.perf_counter()
-        if self.first is None:
-            self.first = (now, steps)
-        t1, s1 = self.first
+        if self.since is None:
+            self.since = (now, steps)
+        t1, s1 = self.since
         rate = (steps - s1) / (now - t1) if steps > s1 and now > t1 else chunk_rate
         return (self.total - steps) / rate if rate > 0 else float("nan")
 
-    def update(self, steps: int, row: dict):
+    def update(self, steps: int, row: dict, trained: bool = True):
+        """After a chunk: `row` is its logged metrics; `trained`: every iteration of it made updates."""
         rate = row.get("env_steps_per_s") or 0.0
-        remaining = self.remaining_seconds(steps, rate)
+        remaining = self.remaining_seconds(steps, rate, trained)
         info = f"eval {row['eval_return']:.1f}" if row.get("eval_return") is not None else ""
         if row.get("train_return") is not None:
             info += f"  train {row['train_return']:.1f}"
+        if not trained:
+            info += "  (warm-up: random actions)"
         if self.bar is not None:
             self.bar.update(self.task, completed=steps, rate=f"{rate:,.0f} steps/s", eta=_hms(remaining), info=info.strip())
             return
-        if row.get("eval_return") is not None or steps >= self.total:
+        if not self.quiet or row.get("eval_return") is not None or steps >= self.total:
             print(f"step {steps:,}/{self.total:,}  {rate:,.0f} steps/s  ETA {_hms(remaining)}  {info.strip()}",
                   file=sys.stdout, flush=True)
 

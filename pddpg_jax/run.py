@@ -1,20 +1,24 @@
 """The command line: `python -m pddpg_jax.run env=ant noise=adaptive [key=value ...]`.
 
 Lifecycle: resolve and validate the config (bad input: one line, exit 2, nothing written), build
-and compile the programs, create the run directory (or reopen it with `resume=<run dir>`), then
-loop `run_chunk` on device and, between chunks, log metrics, evaluate, checkpoint and update the
-progress display. SIGINT/SIGTERM stop after the current chunk with a checkpoint (exit 130); a
-non-finite loss or parameter stops the run keeping the last good checkpoint (exit 3).
+the programs and check that the training state fits the device's memory, create the run directory
+(or reopen it with `resume=<run dir>`), then loop `run_chunk` on device and, between chunks, log
+metrics, evaluate, checkpoint and update the progress display. The first SIGINT/SIGTERM says at
+once that the run stops after the current chunk with a checkpoint (exit 130); a second one stops at
+once, without a checkpoint (exit 130; resume continues from the last one). A non-finite loss or
+parameter stops the run keeping the last good checkpoint (exit 3).
 """
 from __future__ import annotations
 
 import contextlib
 import datetime
 import math
+import os
 import signal
 import sys
 import time
 
+import jax
 import yaml
 
 from pddpg_jax import rundir
@@ -81,13 +85,14 @@ class Session:
             for sig, handler in previous.items():
                 signal.signal(sig, handler)
             self.log.close()
+        if code in (0, EXIT_INTERRUPTED):
+            self.plot()
         if code == 0:
             self.finish(state)
         return code
 
     def build(self):
         """The trainer and its jitted programs (sharded over the devices if there are several)."""
-        import jax
         import pddpg_jax as pj
 
         trainer = pj.make_trainer(self.cfg)
@@ -104,10 +109,21 @@ class Session:
             except ValueError as e:
                 raise RunError(str(e), EXIT_USAGE) from None
         self.evaluate = jax.jit(trainer.evaluate)
+        self.state_shape = jax.eval_shape(trainer.init, jax.random.PRNGKey(0))
+        self.check_memory()
+
+    def check_memory(self):
+        """The training state (replay buffer, env states, perturbations...) must fit the device."""
+        need = _nbytes(self.state_shape)
+        free = available_memory(jax.local_devices()[0])
+        if free is not None and need > free:
+            buffer = _nbytes(self.state_shape.replay)
+            raise RunError(f"the training state needs {need / 2**30:,.1f} GiB (replay buffer {buffer / 2**30:,.1f} GiB "
+                           f"for replay.capacity={self.cfg.replay.capacity:,}) but {jax.local_devices()[0].platform} "
+                           f"has {free / 2**30:,.1f} GiB available; lower replay.capacity or train.num_envs", EXIT_USAGE)
 
     def start_or_resume(self):
         """(state, first chunk to run): a fresh state, or the latest checkpoint's; opens the logs."""
-        import jax
         from pddpg_jax import checkpoint
         from pddpg_jax.metrics_log import MetricsLog
 
@@ -116,7 +132,11 @@ class Session:
         from pddpg_jax.train import run_keys
         key, self.eval_key = run_keys(jax.random.PRNGKey(cfg.seed))
         self.wall_offset, start_chunk = 0.0, 0
-        if self.resume and self.mgr.latest_step() is not None:
+        if self.resume and self.mgr.latest_step() is None:
+            print(f"{self.dir} has no checkpoint yet: starting its run from the beginning", flush=True)
+            self.log = MetricsLog(self.dir, opts.tensorboard, resume_from_step=0)
+            state = self.init(key)
+        elif self.resume:
             abstract = jax.eval_shape(self.trainer.init, key)
             state, step, has_buffer = checkpoint.restore(self.mgr, abstract)
             state = self.place(state)
@@ -132,33 +152,43 @@ class Session:
             state = self.init(key)
             self.log = MetricsLog(self.dir, opts.tensorboard)
         if not opts.quiet:
-            buffer_mb = checkpoint.buffer_bytes(state) / 2**20
-            print(f"run directory: {self.dir}\nreplay buffer: {buffer_mb:,.1f} MiB "
-                  f"({'saved' if opts.save_buffer else 'not saved'} in checkpoints); "
-                  f"{cfg.num_chunks} chunks of {self.steps_per_chunk:,} env steps on {jax.devices()[0].platform}")
+            kept = {"all": "in every checkpoint", "last": "in the newest checkpoint", "none": "not in checkpoints"}
+            print(f"run directory: {self.dir}\nreplay buffer: {_nbytes(self.state_shape.replay) / 2**20:,.1f} MiB "
+                  f"({kept[opts.save_buffer]}); {cfg.num_chunks} chunks of {self.steps_per_chunk:,} env steps "
+                  f"on {jax.devices()[0].platform}", flush=True)
         return state, start_chunk
 
     def on_signal(self, signum, frame):
-        if self.stop_signal is not None:  # a second Ctrl-C: stop now
-            raise KeyboardInterrupt
-        self.stop_signal = signal.Signals(signum).name
+        name = signal.Signals(signum).name
+        if self.stop_signal is None:
+            self.stop_signal = name
+            print(f"{name}: stopping after this chunk, with a checkpoint (again: stop at once, without one)",
+                  flush=True)
+            return
+        # The second one: now. os._exit also ends the XLA computation in flight, which would
+        # otherwise run to the end of the chunk; every log row is already on disk.
+        self.progress.stop()
+        last = self.mgr.latest_step()
+        where = (f"resume={self.dir} continues from env step {last:,}" if last is not None
+                 else f"no checkpoint yet: resume={self.dir} starts the run over")
+        print(f"{name} again: stopped at once, without a checkpoint; {where}", file=sys.stderr, flush=True)
+        os._exit(EXIT_INTERRUPTED)
 
     def loop(self, state, start_chunk: int):
         """Runs chunks until the end, a stop signal (130) or a non-finite loss (3): (state, code)."""
-        import jax
         from pddpg_jax import checkpoint
         from pddpg_jax.progress import Progress
 
         cfg, opts = self.cfg, self.opts
         last_saved = start_chunk * self.steps_per_chunk
         last_good = self.mgr.latest_step()
-        progress = Progress(cfg.num_chunks * self.steps_per_chunk, last_saved, quiet=opts.quiet)
+        progress = self.progress = Progress(cfg.num_chunks * self.steps_per_chunk, last_saved, quiet=opts.quiet)
         t0 = time.perf_counter() - self.wall_offset
         with progress:
             for chunk in range(start_chunk, cfg.num_chunks):
                 tc = time.perf_counter()
                 state, metrics = self.run_chunk(state)
-                metrics = jax.device_get(metrics)
+                metrics = jax.device_get(wait_for(metrics))
                 steps = int(metrics["env_steps"])
                 if not (bool(metrics["finite"]) and math.isfinite(metrics["critic_loss"])
                         and math.isfinite(metrics["actor_loss"])):
@@ -174,7 +204,7 @@ class Session:
                 if cfg.evaluation_due(chunk):
                     metrics.update(jax.device_get(self.evaluate(state, jax.random.fold_in(self.eval_key, chunk))))
                 metrics["wall_time"] = time.perf_counter() - t0
-                progress.update(steps, self.log.write(metrics))
+                progress.update(steps, self.log.write(metrics), trained=bool(metrics["trained"]))
                 last_chunk = chunk == cfg.num_chunks - 1
                 if last_chunk or self.stop_signal or (opts.checkpoint_every and steps - last_saved >= opts.checkpoint_every):
                     checkpoint.save(self.mgr, steps, state, opts.save_buffer)
@@ -186,7 +216,8 @@ class Session:
                     return state, EXIT_INTERRUPTED
         return state, 0
 
-    def finish(self, state):
+    def plot(self):
+        """learning_curve.png from the logged rows (a plot must never cost the run)."""
         from pddpg_jax import plot
 
         cfg = self.cfg
@@ -194,9 +225,38 @@ class Session:
             with contextlib.suppress(Exception):
                 plot.learning_curve(self.dir, f"{cfg.env.name} {'PDDPG' if cfg.replay.prioritized else 'DDPG'} "
                                               f"noise={cfg.noise.kind}")
+
+    def finish(self, state):
         final = [r for r in rundir.rows(self.dir) if r.get("eval_return") is not None]
         summary = f", final eval return {final[-1]['eval_return']:.1f}" if final else ""
         print(f"done: {int(state.env_steps):,} env steps{summary}; results in {self.dir}")
+
+
+def wait_for(tree, poll: float = 0.05):
+    """`tree` once computed. Waits in short sleeps rather than inside XLA, so that Python runs a
+    signal handler at once (a blocking wait would hold a Ctrl-C until the chunk ends)."""
+    leaves = [x for x in jax.tree.leaves(tree) if hasattr(x, "is_ready")]
+    while not all(x.is_ready() for x in leaves):
+        time.sleep(poll)
+    return tree
+
+
+def _nbytes(tree) -> int:
+    return sum(x.size * x.dtype.itemsize for x in jax.tree.leaves(tree))
+
+
+def available_memory(device) -> int | None:
+    """Bytes a new allocation can take on `device`: an accelerator's free memory, or on a CPU the
+    system's available memory (None where neither is known)."""
+    stats = device.memory_stats() if hasattr(device, "memory_stats") else None
+    if stats and "bytes_limit" in stats:
+        return stats["bytes_limit"] - stats.get("bytes_in_use", 0)
+    try:
+        with open("/proc/meminfo") as f:
+            fields = dict(line.split(":", 1) for line in f)
+        return int(fields["MemAvailable"].split()[0]) * 1024
+    except (OSError, KeyError, ValueError):
+        return None
 
 
 if __name__ == "__main__":

@@ -163,7 +163,7 @@ def run_chunk(parts: Parts, state: TrainState):
     episodes = m["episodes"].sum()
     metrics = {k: jnp.sum(m[k] * m["learned"]) / learned for k in LEARNER_METRICS}
     metrics.update(
-        env_steps=state.env_steps, updates=state.updates, episodes=episodes,
+        env_steps=state.env_steps, updates=state.updates, episodes=episodes, trained=jnp.all(m["learned"] > 0),
         train_return=jnp.where(episodes > 0, m["episode_return_sum"].sum() / jnp.maximum(episodes, 1), jnp.nan),
         epoch=state.env_steps / parts.cfg.train.epoch_steps,  # the paper's x axis
         overall_reward=curves.overall_reward(state.episodes),

@@ -61,6 +61,6 @@ print("envs: ok")
 if len(sys.argv) > 1:
     from pddpg_jax import checkpoint
     a = jax.block_until_ready(a)
-    checkpoint.save(checkpoint.manager(sys.argv[1], 1), int(a.env_steps), a, with_buffer=True)
+    checkpoint.save(checkpoint.manager(sys.argv[1], 1), int(a.env_steps), a, buffer="all")
     np.save(os.path.join(sys.argv[1], "actor_kernel.npy"), np.asarray(a.agent.actor["params"]["Dense_0"]["kernel"]))
     print("saved: ok")

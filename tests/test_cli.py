@@ -1,4 +1,5 @@
 """The command line as a user drives it: subprocesses, exit codes, files, signals, resume."""
+import os
 import signal
 import subprocess
 import sys
@@ -22,9 +23,9 @@ def cli(*args, cwd=None, module="pddpg_jax.run", timeout=300):
     return subprocess.run([sys.executable, "-m", module, *args], capture_output=True, text=True, cwd=cwd, timeout=timeout)
 
 
-def start(*args, cwd=None):
-    return subprocess.Popen([sys.executable, "-m", "pddpg_jax.run", *args], stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, text=True, cwd=cwd)
+def start(*args, cwd=None, stdout=subprocess.PIPE):
+    return subprocess.Popen([sys.executable, "-m", "pddpg_jax.run", *args], stdout=stdout, stderr=subprocess.PIPE,
+                            text=True, cwd=cwd, env={**os.environ, "PYTHONUNBUFFERED": "1"})
 
 
 def wait_for(predicate, timeout=240):
@@ -65,6 +66,8 @@ def test_end_to_end_writes_config_metrics_checkpoints_tensorboard_and_plot(full_
         assert rows[-1][key] is not None, key
     steps = sorted(int(p.name) for p in (d / "checkpoints").iterdir() if p.name.isdigit())
     assert steps[-1] == 12000 and len(steps) == 2  # keep_checkpoints=2
+    # run.save_buffer=last (the default): only the newest checkpoint holds the replay buffer.
+    assert [(d / "checkpoints" / str(s) / "replay").is_dir() for s in steps] == [False, True]
     assert (d / "metrics.csv").read_text().count("\n") == 31
 
 
@@ -104,6 +107,21 @@ def test_evaluate_a_saved_run(full_run):
     (["train.batch_size=4096", "replay.capacity=1000"], "train.batch_size=4096 must be <= replay.capacity=1000"),
     (["train.num_envs=0"], "train.num_envs=0 must be > 0"),
     (["train.total_steps"], "argument 'train.total_steps' is not key=value"),
+    (["train.total_steps=1e30"], "train.total_steps=1e+30 is too large (at most 2,147,483,647)"),
+    (["train.total_steps=1e30", "--print-config"], "train.total_steps=1e+30 is too large"),
+    (["train.total_steps=2.1e9", "train.num_envs=1000000", "train.iterations_per_chunk=1000", "replay.capacity=2e6"],
+     "train.total_steps=2100000000 is too large: the run's 3,000,000,000 env steps (whole chunks)"),
+    (["replay.capacity=1e12"], "replay.capacity=1000000000000.0 is too large (at most 2,147,483,647)"),
+    (["replay.capacity=2e9"], "replay.capacity=2000000000 must be in [1, 1,073,741,824]"),
+    (["seed=1e30"], "seed=1e+30 is too large (at most 2,147,483,647)"),
+    (["hydra.run.dir=x"], "hydra.run.dir: Hydra's own options are not used here"),
+    (["+train.extra=1"], "'+train.extra=1': options cannot be added or removed"),
+    (["noise=gaussian", "noise.delta=0.1"],
+     "noise.delta is an option of noise=adaptive, not of noise=gaussian; noise=gaussian takes noise.sigma"),
+    (["noise=none", "noise.sigma=0.1"], "noise.sigma is an option of noise=gaussian|ou|adaptive, not of noise=none"),
+    (["preset=fast"], "preset='fast' is not valid; valid: mjx, paper"),
+    (["run.save_buffer=some"], "run.save_buffer='some' is not valid; valid: all, last, none"),
+    (["env.reset=last"], "env.reset='last' is not valid; valid: fresh, first"),
 ])
 def test_bad_input_is_one_line_exit_2_and_writes_nothing(tmp_path, args, message):
     proc = cli(*args, cwd=tmp_path, timeout=120)
@@ -113,9 +131,23 @@ def test_bad_input_is_one_line_exit_2_and_writes_nothing(tmp_path, args, message
     assert "Traceback" not in proc.stderr and not list(tmp_path.iterdir())
 
 
+def test_a_replay_buffer_larger_than_the_memory_is_refused_before_anything_is_written(tmp_path):
+    proc = cli("env=ant", "replay.capacity=5e8", cwd=tmp_path)
+    lines = proc.stderr.strip().splitlines()
+    assert proc.returncode == 2 and len(lines) == 1 and "Traceback" not in proc.stderr, proc.stderr
+    assert lines[0].startswith("error: the training state needs ") and "replay.capacity=500,000,000" in lines[0]
+    assert "available; lower replay.capacity or train.num_envs" in lines[0] and not list(tmp_path.iterdir())
+
+
 def test_help_and_print_config_do_not_train(tmp_path):
+    import dataclasses
+    from pddpg_jax.cli_config import RunOptions
+    from pddpg_jax.config import SECTIONS
     h = cli("--help", cwd=tmp_path)
-    assert h.returncode == 0 and "noise=adaptive|gaussian|none|ou" in h.stdout and "train.num_envs=" in h.stdout
+    assert h.returncode == 0 and "noise=adaptive|gaussian|none|ou" in h.stdout and "preset=mjx|paper" in h.stdout
+    for section, cls in {**SECTIONS, "run": RunOptions}.items():  # every option, with its default
+        for f in dataclasses.fields(cls):
+            assert f"  {section}.{f.name}=" in h.stdout, f"{section}.{f.name}"
     p = cli("env=hopper", "algo=ddpg", "replay.alpha=0.5", "env.solver_iterations=1", "--print-config", cwd=tmp_path)
     assert p.returncode == 0 and "name: hopper" in p.stdout and "prioritized: false" in p.stdout and "alpha: 0.5" in p.stdout
     assert "solver_iterations: 1" in p.stdout, p.stderr
@@ -152,6 +184,7 @@ def test_sigint_checkpoints_and_resume_matches_an_uninterrupted_run(full_run, tm
     assert "SIGINT: stopped at env step" in out and f"resume={d}" in out
     stopped_at = read_jsonl(str(d / "metrics.jsonl"))[-1]["env_steps"]
     assert stopped_at < 12000 and final_state(d)[1] == stopped_at
+    assert (d / "learning_curve.png").is_file()  # an interrupted run gets its curve too
 
     resumed = cli(f"resume={d}", "run.quiet=true")
     assert resumed.returncode == 0, resumed.stderr
@@ -170,9 +203,10 @@ def test_kill_9_then_resume_finishes_the_same_run(full_run, tmp_path):
     proc = start(*TINY, f"run.dir={d}")
     ckpts = d / "checkpoints"
     wait_for(lambda: ckpts.is_dir() and any(p.name.isdigit() for p in ckpts.iterdir()))
-    time.sleep(0.3)  # land somewhere in the middle of training, possibly inside the next save
-    proc.send_signal(signal.SIGKILL)
+    proc.send_signal(signal.SIGKILL)  # in the middle of training, possibly inside the next save
     proc.wait(timeout=60)
+    assert proc.returncode == -signal.SIGKILL  # killed, not finished
+    assert read_jsonl(str(d / "metrics.jsonl"))[-1]["env_steps"] < 12000 and not (ckpts / "12000").exists()
     resumed = cli(f"resume={d}", "run.quiet=true")
     assert resumed.returncode == 0, resumed.stderr
     a, _ = final_state(d_full)
@@ -180,6 +214,52 @@ def test_kill_9_then_resume_finishes_the_same_run(full_run, tmp_path):
     assert step == 12000
     for x, y in zip(jax.tree.leaves(a.agent), jax.tree.leaves(b.agent)):
         np.testing.assert_allclose(x, y, rtol=1e-6, atol=1e-6)
+
+
+# Chunks of 12,000 env steps: a few seconds each on a CPU, time to press Ctrl-C twice within one.
+LONG = [a for a in TINY if not a.startswith(("train.total_steps", "train.iterations_per_chunk", "run.checkpoint_every",
+                                             "run.quiet"))] + ["train.total_steps=36000", "train.iterations_per_chunk=1500"]
+
+
+def ctrl_c_twice(run_dir, *args, checkpoint=None):
+    """Starts a run, presses Ctrl-C once the first chunk is logged (and `checkpoint` saved) and
+    again once the run says it will stop; returns (seconds from the second Ctrl-C to the exit,
+    exit code, stdout, stderr)."""
+    out = run_dir.parent / "stdout.txt"
+    with open(out, "w") as f:
+        proc = start(*LONG, f"run.dir={run_dir}", *args, stdout=f)
+        wait_for(lambda: read_jsonl(str(run_dir / "metrics.jsonl")))
+        if checkpoint is not None:  # orbax renames it into place when complete
+            wait_for(lambda: (run_dir / "checkpoints" / str(checkpoint)).is_dir())
+        proc.send_signal(signal.SIGINT)
+        wait_for(lambda: "SIGINT: stopping after this chunk" in out.read_text(), timeout=30)
+        assert proc.poll() is None, "the message came only when the chunk had ended"
+        t0 = time.perf_counter()
+        proc.send_signal(signal.SIGINT)
+        proc.wait(timeout=60)
+    return time.perf_counter() - t0, proc.returncode, out.read_text(), proc.stderr.read()
+
+
+def test_a_second_ctrl_c_stops_at_once_and_resume_continues_from_the_last_checkpoint(tmp_path):
+    d = tmp_path / "run"
+    seconds, code, out, err = ctrl_c_twice(d, "run.checkpoint_every=12000", checkpoint=12000)
+    assert code == 130 and seconds < 5, (seconds, err)
+    assert err == f"SIGINT again: stopped at once, without a checkpoint; resume={d} continues from env step 12,000\n"
+    assert [r["env_steps"] for r in read_jsonl(str(d / "metrics.jsonl"))] == [12000]
+    resumed = cli(f"resume={d}", "run.quiet=true")
+    assert resumed.returncode == 0 and f"resuming {d} from env step 12,000" in resumed.stdout, resumed.stderr
+    assert [r["env_steps"] for r in read_jsonl(str(d / "metrics.jsonl"))] == [12000, 24000, 36000]
+
+
+def test_resume_of_a_run_without_a_checkpoint_says_so_and_starts_over_without_duplicate_rows(tmp_path):
+    d = tmp_path / "run"
+    _, code, _, err = ctrl_c_twice(d, "run.checkpoint_every=0")
+    assert code == 130 and err == f"SIGINT again: stopped at once, without a checkpoint; no checkpoint yet: resume={d} starts the run over\n"
+    resumed = cli(f"resume={d}", "run.quiet=true")
+    assert resumed.returncode == 0 and f"{d} has no checkpoint yet: starting its run from the beginning" in resumed.stdout
+    rows = read_jsonl(str(d / "metrics.jsonl"))
+    assert [r["env_steps"] for r in rows] == [12000, 24000, 36000]
+    assert (d / "metrics.csv").read_text().count("\n") == 4  # header and three rows
 
 
 def test_non_finite_loss_stops_and_keeps_the_last_good_checkpoint(tmp_path, capsys):

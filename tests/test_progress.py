@@ -1,4 +1,6 @@
 """The ETA comes from the average rate since the first (compiling) chunk, pauses included."""
+import math
+
 import pytest
 
 from pddpg_jax import progress
@@ -8,6 +10,8 @@ def test_eta_uses_the_average_rate_after_the_first_chunk(monkeypatch, capsys):
     clock = iter([100.0, 110.0, 130.0])  # after the compiling chunk, then two more chunks
     monkeypatch.setattr(progress.time, "perf_counter", lambda: next(clock))
     p = progress.Progress(total_steps=1000, quiet=True)
+    # Warm-up chunks (random actions, far faster than training) give no ETA and do not count.
+    assert math.isnan(p.remaining_seconds(50, chunk_rate=5000.0, trained=False))
     # The first chunk's own rate is all there is: (1000 - 100) / 50.
     assert p.remaining_seconds(100, chunk_rate=50.0) == pytest.approx(18.0)
     # 100 steps in 10 s since then: 10/s, although the last chunk alone claims 1000/s
@@ -15,3 +19,13 @@ def test_eta_uses_the_average_rate_after_the_first_chunk(monkeypatch, capsys):
     assert p.remaining_seconds(200, chunk_rate=1000.0) == pytest.approx(80.0)
     p.update(300, {"env_steps_per_s": 1000.0, "eval_return": 5.0})
     assert "ETA 0:01:45" in capsys.readouterr().out  # 200 steps in 30 s: 700 left take 105 s
+
+
+def test_off_a_terminal_every_chunk_is_one_plain_line(capsys):
+    p = progress.Progress(total_steps=1000, terminal=False)
+    with p:
+        for steps in (250, 500, 750, 1000):
+            p.update(steps, {"env_steps_per_s": 100.0, "train_return": 1.5}, trained=steps > 250)
+    lines = capsys.readouterr().out.splitlines()
+    assert len(lines) == 4 and lines[0].startswith("step 250/1,000") and "warm-up" in lines[0]
+    assert all("\x1b" not in line and len(line) < 120 for line in lines)  # no escape codes, not cut
