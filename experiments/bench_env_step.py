@@ -10,13 +10,12 @@ Each variant runs in its own subprocess (XLA reads XLA_FLAGS once, at start-up).
 from __future__ import annotations
 
 import argparse
-import datetime
+import json
 import os
 import re
 import subprocess
 import sys
-
-import provenance
+import tempfile
 
 # name: (XLA_FLAGS, extra bench_train.py arguments)
 VARIANTS = {
@@ -29,8 +28,24 @@ VARIANTS = {
     "solver_1_8": ("", ("--solver", "1", "8")),
 }
 XLA_VARIANTS = [name for name, (_, extra) in VARIANTS.items() if not extra]
-ENV_ROW = re.compile(r"^\| \S+ \| (\d+) \| ([\d,]+) \| ([\d.]+) \| [\d.]+ \|$", re.M)  # 5 cells
-TRAIN_ROW = re.compile(r"^\| \S+ \| (\d+) \| \d+ \| ([\d,]+) \| [\d,]+ \| ([\d.]+) \|", re.M)  # 8 cells
+
+
+def measure(flags: str, extra: tuple, args) -> list[dict]:
+    """bench_train's env (and train) records for one variant, in a process of its own (XLA reads
+    XLA_FLAGS once, at start-up); a failed run raises with the end of its output."""
+    here = os.path.dirname(os.path.abspath(__file__))
+    env = dict(os.environ, XLA_FLAGS=(os.environ.get("XLA_FLAGS", "") + " " + flags).strip())
+    with tempfile.TemporaryDirectory() as tmp:
+        records = os.path.join(tmp, "records.json")
+        cmd = [sys.executable, os.path.join(here, "bench_train.py"), "--envs", args.env, "--sizes",
+               *map(str, args.num_envs), "--steps", str(args.steps), *extra, "--section", "env",
+               *(["train", "--updates", "4"] if args.train else []), "--json", records]
+        proc = subprocess.run(cmd, env=env, capture_output=True, text=True)
+        if proc.returncode != 0:
+            raise RuntimeError(f"bench_train failed (exit {proc.returncode}) for XLA_FLAGS={flags!r} {extra}:\n"
+                               + "\n".join((proc.stderr or proc.stdout).strip().splitlines()[-20:]))
+        with open(records) as f:
+            return json.load(f)
 
 
 def hlo_stats(env_name: str, num_envs: int) -> str:
@@ -72,39 +87,30 @@ def main():
         print(hlo_stats(args.env, args.num_envs[0]))
         return
 
-    here = os.path.dirname(os.path.abspath(__file__))
     rows = ["| variant | XLA_FLAGS or bench_train arguments | num_envs | env steps/s | ms per vectorised step |"
             + (" training env steps/s (U=4) | ms per training iteration |" if args.train else ""),
             "|---|---|---|---|---|" + ("---|---|" if args.train else "")]
     for name in args.variants:
         flags, extra = VARIANTS[name]
-        env = dict(os.environ, XLA_FLAGS=(os.environ.get("XLA_FLAGS", "") + " " + flags).strip())
-        cmd = [sys.executable, os.path.join(here, "bench_train.py"), "--envs", args.env, "--sizes",
-               *map(str, args.num_envs), "--steps", str(args.steps), *extra, "--section", "env"]
-        cmd += ["train", "--updates", "4"] if args.train else []
-        proc = subprocess.run(cmd, env=env, capture_output=True, text=True)
-        raw = dict((n, (rate, ms)) for n, rate, ms in ENV_ROW.findall(proc.stdout))
-        train = dict((n, (rate, ms)) for n, rate, ms in TRAIN_ROW.findall(proc.stdout))
+        records = measure(flags, extra, args)
+        train = {r["num_envs"]: r for r in records if r["section"] == "train"}
         shown = f"`{flags or ' '.join(extra) or '(none)'}`"
-        if not raw:
-            tail = (proc.stderr or proc.stdout).strip().splitlines()[-1:] or ["no output"]
-            rows.append(f"| {name} | {shown} | - | failed: {tail[0][:120]} | - |" + (" - | - |" if args.train else ""))
-        for n, (rate, ms) in raw.items():
-            cells = f" {' | '.join(train.get(n, ('-', '-')))} |" if args.train else ""
-            rows.append(f"| {name} | {shown} | {n} | {rate} | {ms} |{cells}")
+        for r in (r for r in records if r["section"] == "env"):
+            cells = ""
+            if args.train:
+                t = train[r["num_envs"]]
+                cells = f" {t['env_steps_per_s']:,.0f} | {t['ms_per_iteration']:.2f} |"
+            rows.append(f"| {name} | {shown} | {r['num_envs']} | {r['env_steps_per_s']:,.0f} | {r['ms_per_step']:.2f} |{cells}")
             print(rows[-1], flush=True)
     stats = subprocess.run([sys.executable, os.path.abspath(__file__), "--hlo-only", "--env", args.env,
                             "--num-envs", str(args.num_envs[-1])], capture_output=True, text=True)
-    import jax
-    report = "\n".join([
-        f"# MJX step cost: {datetime.date.today()}, commit {provenance.commit()}, device {jax.devices()[0].device_kind}, "
-        f"jax {jax.__version__}",
-        f"command: python {' '.join(sys.argv)}", "", *rows, "",
-        "## What one compiled vectorised step contains", "", stats.stdout.strip() or stats.stderr.strip()[-500:], ""])
-    print("\n" + report)
-    if args.out:
-        with open(args.out, "w") as f:
-            f.write(report + "\n")
+    if stats.returncode != 0:
+        raise RuntimeError(f"--hlo-only failed:\n{stats.stderr.strip()[-2000:]}")
+    import report
+    lines = [*report.header("MJX step cost"), *rows, "", "## What one compiled vectorised step contains", "",
+             stats.stdout.strip(), ""]
+    print("\n" + "\n".join(lines))
+    report.write(args.out, lines)
 
 
 if __name__ == "__main__":

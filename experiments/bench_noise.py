@@ -15,14 +15,13 @@ runs under vmap (as experiments/sweep.py and vmapped seeds run it):
 from __future__ import annotations
 
 import argparse
-import datetime
 import functools
 import time
 
 import jax
 import jax.numpy as jnp
 
-import provenance
+import report
 from pddpg_jax import noise
 from pddpg_jax.networks import Actor
 
@@ -46,14 +45,22 @@ def starting(num_envs, starts, seeds):
 
 
 def seconds_per_step(run, perturbation, done, steps, repeats):
-    perturbation = jax.tree.map(jnp.copy, perturbation)
-    perturbation = jax.block_until_ready(run(perturbation, done, jax.random.PRNGKey(0)))  # compile
+    """(median seconds per step, the perturbations after the first, compiling call with key 0)."""
+    first = jax.block_until_ready(run(jax.tree.map(jnp.copy, perturbation), done, jax.random.PRNGKey(0)))
+    perturbation = jax.tree.map(jnp.copy, first)
     times = []
     for i in range(repeats):
         t0 = time.perf_counter()
         perturbation = jax.block_until_ready(run(perturbation, done, jax.random.PRNGKey(i + 1)))
         times.append(time.perf_counter() - t0)
-    return sorted(times)[len(times) // 2] / steps
+    return sorted(times)[len(times) // 2] / steps, first
+
+
+def check_same(results: dict, label: str):
+    """Both methods must draw the very same perturbations: a faster wrong one proves nothing."""
+    (a_name, a), (b_name, b) = results.items()
+    if not all(bool(jnp.array_equal(x, y)) for x, y in zip(jax.tree.leaves(a), jax.tree.leaves(b))):
+        raise AssertionError(f"{label}: {a_name} and {b_name} give different perturbations")
 
 
 def main(argv=None):
@@ -70,9 +77,7 @@ def main(argv=None):
     actor = Actor(action_size=8, hidden=(256, 256), layer_norm=True)
     params = actor.init(jax.random.PRNGKey(0), jnp.zeros((1, 27)))
     size = sum(x.size for x in jax.tree.leaves(params))
-    lines = [f"# bench_noise: {datetime.datetime.now(datetime.timezone.utc):%Y-%m-%d %H:%M} UTC, commit {provenance.commit()}",
-             f"device: {jax.devices()[0].device_kind} ({jax.default_backend()}), jax {jax.__version__}; "
-             f"actor of ant's shape, {size:,} parameters", "",
+    lines = [*report.header("bench_noise", f"actor of ant's shape, {size:,} parameters"),
              "| num_envs | seeds (vmapped) | envs starting per step | before: ms per step | now: ms per step | "
              "before / now |", "|---|---|---|---|---|---|"]
     print("\n".join(lines), flush=True)
@@ -84,14 +89,14 @@ def main(argv=None):
                 perturbation = jax.tree.map(lambda x: jnp.stack([x] * seeds), perturbation)
             for starts in [s for s in args.starts if s <= n]:
                 done = starting(n, starts, seeds)
-                t = {m: seconds_per_step(programs[m], perturbation, done, args.steps, args.repeats) for m in METHODS}
+                timed = {m: seconds_per_step(programs[m], perturbation, done, args.steps, args.repeats) for m in METHODS}
+                check_same({m: result for m, (_, result) in timed.items()}, f"{n} envs, {seeds} seeds, {starts} starting")
+                t = {m: seconds for m, (seconds, _) in timed.items()}
                 lines.append(f"| {n} | {seeds} | {starts} | {t['before'] * 1e3:.3f} | {t['now'] * 1e3:.3f} | "
                              f"{t['before'] / t['now']:.1f} |")
                 print(lines[-1], flush=True)
             del perturbation
-    if args.out:
-        with open(args.out, "w") as f:
-            f.write("\n".join(lines) + "\n")
+    report.write(args.out, lines)
 
 
 if __name__ == "__main__":

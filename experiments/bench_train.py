@@ -22,18 +22,16 @@ from __future__ import annotations
 import argparse
 import concurrent.futures
 import dataclasses
-import datetime
+import json
 import os
 import statistics
-import sys
 import time
 from typing import Callable
 
 import jax
-import jax.numpy as jnp
 
 import pddpg_jax as pj
-import provenance
+import report
 from pddpg_jax import envs
 from pddpg_jax.networks import to_env_action
 
@@ -143,17 +141,16 @@ def main():
                    help="env section: time raw stepping under each of these auto-reset modes, side by side "
                         "(default: vectorize's default only)")
     p.add_argument("--out", default=None, help="also write the markdown report here")
+    p.add_argument("--json", default=None, help="also write the env and train rows here, as JSON records")
     p.add_argument("--quick", action="store_true", help="tiny sizes on the `fast` env (CPU smoke test)")
     args = p.parse_args()
     if args.quick:
         args.envs, args.sizes, args.updates, args.seeds = ["fast"], [8, 16], [1, 4], [1, 2]
         args.steps, args.batch, args.capacity, args.repeats = 5, 32, 1024, 1
 
-    lines = [f"# bench_train: {datetime.datetime.now(datetime.timezone.utc):%Y-%m-%d %H:%M UTC}, commit {provenance.commit()}",
-             f"device: {jax.devices()[0].device_kind} ({jax.default_backend()}), jax {jax.__version__}",
-             f"command: python {' '.join(sys.argv)}",
-             *([f"solver: {args.solver[0]} iterations, {args.solver[1]} line-search steps (not the envs' own)"] if any(args.solver) else []),
-             ""]
+    lines = report.header("bench_train", *([f"solver: {args.solver[0]} iterations, {args.solver[1]} line-search "
+                                             "steps (not the envs' own)"] if any(args.solver) else []))
+    records = []  # the same numbers as data, for --json
     print("\n".join(lines), flush=True)
 
     # Every program of the run, keyed by label.
@@ -211,6 +208,8 @@ def main():
         for label in [l for l in jobs if l[0] == "env" and l[3] in (args.reset or [None])]:
             _, name, n, m = label
             seconds = time_of(label)
+            records.append({"section": "env", "env": name, "num_envs": n, "reset": m,
+                            "env_steps_per_s": n * args.steps / seconds, "ms_per_step": seconds / args.steps * 1e3})
             cells = f"| {name} | {n} | " + (f"{m} | " if args.reset else "")
             lines.append(cells + f"{n * args.steps / seconds:,.0f} | {seconds / args.steps * 1e3:.2f} | "
                          f"{jobs[label].compile_s:.1f} |" +
@@ -225,6 +224,8 @@ def main():
         for name, n, u in train_grid:
             label = ("train", name, n, u, True)
             seconds, raw = time_of(label), time_of(("env", name, n, None))
+            records.append({"section": "train", "env": name, "num_envs": n, "updates": u,
+                            "env_steps_per_s": n * args.steps / seconds, "ms_per_iteration": seconds / args.steps * 1e3})
             lines.append(f"| {name} | {n} | {u} | {n * args.steps / seconds:,.0f} | {u * args.steps / seconds:,.0f} | "
                          f"{seconds / args.steps * 1e3:.2f} | {raw / seconds:.2f} | {jobs[label].compile_s:.1f} |")
             print(lines[-1], flush=True)
@@ -252,11 +253,11 @@ def main():
             print(lines[-1], flush=True)
         lines.append("")
 
-    report = "\n".join(lines)
-    print("\n" + report)
-    if args.out:
-        with open(args.out, "w") as f:
-            f.write(report + "\n")
+    print("\n" + "\n".join(lines))
+    report.write(args.out, lines)
+    if args.json:
+        with open(args.json, "w") as f:
+            json.dump(records, f, indent=1)
 
 
 if __name__ == "__main__":

@@ -26,8 +26,12 @@ set -u
 OUT=${OUT:-gpu_out}; mkdir -p "$OUT"
 export PYTHONUNBUFFERED=1 XLA_PYTHON_CLIENT_PREALLOCATE=false
 nvidia-smi --query-gpu=name,memory.total --format=csv,noheader > "$OUT/gpu.txt" 2>&1
-run_part() { local name=$1 limit=$2; shift 2; local t0=$SECONDS
-  timeout -s TERM -k 20 "$limit" "$@" > "$OUT/$name.log" 2>&1; echo "$name: rc=$? in $((SECONDS - t0)) s" | tee -a "$OUT/parts.txt"; }
+failed=()
+# run_part NAME LIMIT [--ok "CODES"] CMD...: runs CMD under a time limit; any exit code but CODES (default 0) is a failure.
+run_part() { local name=$1 limit=$2 ok=0; shift 2; [[ $1 == --ok ]] && { ok=$2; shift 2; }; local t0=$SECONDS rc
+  timeout -s TERM -k 20 "$limit" "$@" > "$OUT/$name.log" 2>&1; rc=$?
+  echo "$name: rc=$rc in $((SECONDS - t0)) s" | tee -a "$OUT/parts.txt"
+  [[ " $ok " == *" $rc "* ]] || failed+=("$name (rc=$rc)"); }
 part() {
   case $1 in
     replay) run_part replay 270 python3 experiments/bench_replay.py --impls cumsum flashbax uniform tree --out "$OUT/replay.md" ;;
@@ -47,7 +51,8 @@ part() {
     noise_seeds) run_part noise_seeds 120 python3 experiments/bench_noise.py --num-envs 1024 --seeds 8 32 --starts 0 3 32 \
              --out "$OUT/noise_seeds.md" ;;
     learn) local dir=/tmp/ant_run; rm -rf "$dir"
-           run_part learn "${LEARN_SECONDS:-480}" python3 -m pddpg_jax.run env=ant noise=adaptive run.quiet=true run.dir="$dir" ${LEARN_ARGS:-}
+           # stopped by the time limit (124: SIGTERM, the run saves a checkpoint) or finished (0)
+           run_part learn "${LEARN_SECONDS:-480}" --ok "0 124" python3 -m pddpg_jax.run env=ant noise=adaptive run.quiet=true run.dir="$dir" ${LEARN_ARGS:-}
            python3 -c "from pddpg_jax import plot; plot.learning_curve('$dir', 'ant PDDPG noise=adaptive')" >> "$OUT/learn.log" 2>&1
            cp "$dir"/metrics.jsonl "$dir"/config.yaml "$dir"/learning_curve.png "$OUT"/ 2>/dev/null ;;
     sweep) local seconds=${SWEEP_SECONDS:-420}
@@ -59,4 +64,5 @@ part() {
 parts=("$@"); ((${#parts[@]})) || parts=(replay bench)
 for p in "${parts[@]}"; do part "$p"; done
 cat "$OUT/gpu.txt" "$OUT/parts.txt"; for p in "${parts[@]}"; do grep '^|' "$OUT/$p.log" 2>/dev/null | awk '!seen[$0]++' | head -60; done
-tail -5 "$OUT/learn.log" 2>/dev/null; true
+tail -5 "$OUT/learn.log" 2>/dev/null
+if ((${#failed[@]})); then echo "FAILED: ${failed[*]}" | tee -a "$OUT/parts.txt"; exit 1; fi

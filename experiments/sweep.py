@@ -26,7 +26,7 @@ import jax.numpy as jnp
 import numpy as np
 
 import pddpg_jax as pj
-import provenance
+import report
 from pddpg_jax.cli_config import UsageError, parse
 from pddpg_jax.config import TRACED_FIELDS, ConfigError
 
@@ -110,11 +110,11 @@ def main(argv=None) -> int:
                   flush=True)
         if last:
             break
-    write_outputs(args.out, rows, [label for label, _ in runs], " ".join(sys.argv))
+    write_outputs(args.out, rows, [label for label, _ in runs])
     return 0
 
 
-def write_outputs(out: str, rows: list[dict], labels: list[str], command: str):
+def write_outputs(out: str, rows: list[dict], labels: list[str]):
     with open(os.path.join(out, "sweep.csv"), "w", newline="") as f:
         writer = csv.DictWriter(f, fieldnames=list(rows[0]))
         writer.writeheader()
@@ -122,9 +122,7 @@ def write_outputs(out: str, rows: list[dict], labels: list[str], command: str):
     steps = sorted({r["env_steps"] for r in rows})
     curve = {label: [float(np.mean([r["eval_return"] for r in rows if r["variant"] == label and r["env_steps"] == s]))
                      for s in steps] for label in labels}
-    lines = [f"# Sweep: {jax.devices()[0].device_kind}, {time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}, "
-             f"commit {provenance.commit()}",
-             f"command: `{command}`", "",
+    lines = [*report.header("Sweep"),
              "| variant | final eval (mean over seeds) | best eval | env steps per run |", "|---|---|---|---|"]
     lines += [f"| {label} | {curve[label][-1]:.1f} | {max(curve[label]):.1f} | {steps[-1]:,} |" for label in labels]
     with open(os.path.join(out, "sweep.md"), "w") as f:

@@ -69,7 +69,7 @@ def np_critic(p, obs, act):
 
 
 def np_losses(state, batch, weights, gamma, l2):
-    a, c = np_params(state.actor), np_params(state.critic)
+    c = np_params(state.critic)
     ta, tc = np_params(state.target_actor), np_params(state.target_critic)
     b = {k: np.asarray(v, np.float64) for k, v in batch.items()}
     y = b["reward"] + gamma * (1 - b["terminated"]) * np_critic(tc, b["next_obs"], np_actor(ta, b["next_obs"]))

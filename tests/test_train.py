@@ -97,10 +97,11 @@ def test_every_exploration_mode_runs_and_action_noise_is_off_in_evaluation(kind)
     assert np.all(np.isfinite(m["critic_loss"]))
     if kind == "ou":
         assert state.noise.shape == (8, 1) and float(jnp.abs(state.noise).max()) > 0
-    # Evaluation is deterministic: the same key gives the same return twice, whatever the exploration.
+    # Evaluation is noise-free: `fast` starts every episode in the same state whatever the key, so
+    # any randomness in the returns of differently keyed evaluations would be exploration noise.
     ev = jax.jit(trainer.evaluate)
-    a, b = ev(state, jax.random.PRNGKey(0)), ev(state, jax.random.PRNGKey(0))
-    assert float(a["eval_return"]) == float(b["eval_return"])
+    returns = [float(ev(state, jax.random.PRNGKey(k))["eval_return"]) for k in range(3)]
+    assert len(set(returns)) == 1 and float(ev(state, jax.random.PRNGKey(0))["eval_return_std"]) == 0.0
 
 
 def test_paper_epoch_curves():
