@@ -1,6 +1,8 @@
 """Tests for pddpg_jax.replay and pddpg_jax.sum_tree (CPU, small capacities)."""
 
 import functools
+import pathlib
+import sys
 import warnings
 
 import jax
@@ -10,6 +12,9 @@ import pytest
 import scipy.stats
 
 from pddpg_jax import replay, sum_tree
+
+sys.path.insert(0, str(pathlib.Path(__file__).parents[1] / "experiments"))
+import replay_accuracy  # noqa: E402  (the float64 reference of the large-capacity test)
 
 METHODS = ["tree", "cumsum"]
 # Test inputs are NumPy arrays: each eager jnp op would compile a small program
@@ -111,6 +116,29 @@ def test_sampling_matches_probabilities_chi_square(method):
     # The test has power: the same counts clearly reject uniform sampling.
     uniform_expected = np.full(stored, counts.sum() / stored)
     assert scipy.stats.chisquare(counts[:stored], uniform_expected).pvalue < 1e-3
+
+
+@pytest.mark.parametrize("method", METHODS)
+def test_sampling_at_2_20_slots_matches_exact_float64_procedure(method):
+    # 2**20 slots full of exponentially distributed |TD| (leaves (|td| + eps) ** 0.6), 40 * 2**20
+    # draws through the public API (163,840 calls of batch 256, vmapped, in one program), compared
+    # with the stratified procedure done exactly in float64 on the same stored leaves. A sampler
+    # that compares float32 targets with float32 prefix sums over the whole buffer quantises every
+    # slot's boundaries to the float32 spacing near the total (~0.06 at a total of ~1e6, a sizeable
+    # part of one leaf's mass): it gave z = +43 (cumsum) and +42 (tree), and left 4,270 and 4,117
+    # slots never drawn where the exact procedure leaves 2,792 +- 44.
+    capacity, batch_size, calls = 2**20, 256, 163_840
+    buf = replay.prioritized(capacity, alpha=replay_accuracy.ALPHA, eps=replay_accuracy.EPS, method=method)
+    got = replay_accuracy.measure(buf, capacity, batch_size, calls)
+    assert got["draws"] == calls * batch_size and got["zero_leaf_draws"] == 0
+    # The chi-square z of the exact procedure has mean exact_z (-0.18 here: stratification makes
+    # counts a little less variable than multinomial ones) and a spread of about 1 (NumPy
+    # simulations of the exact procedure, float64, same leaves: z = +0.08, +0.49). A bound of 5
+    # is a 5-sigma margin for the exact sampler and still 8x below the quantised samplers' +42.
+    assert abs(got["z"] - got["exact_z"]) < 5, got
+    # Never-drawn slots (the smallest leaves): expected 2,792, sd 44 for the exact procedure
+    # (simulated: 2,869 and 2,815); the quantised samplers were 30 sd above it.
+    assert abs(got["never_drawn"] - got["exact_never_drawn"]) < 5 * got["exact_never_drawn_sd"], got
 
 
 def test_uniform_sampling_chi_square():
