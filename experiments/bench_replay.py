@@ -23,9 +23,20 @@ dependency) stores time steps and samples (first, second) pairs, so it is given
 the natural time-step item (obs, action, reward, terminated) and builds
 next_obs from the pair; it returns probabilities, not IS weights.
 
+A last section measures sampling accuracy (experiments/replay_accuracy.py): for the
+prioritized buffers at ``--accuracy-capacities`` (default 2^20 and 2^22), 40 draws per
+slot in batches of 256 from a full buffer of exponentially distributed |TD|, the per-slot
+counts' chi-square z and never-drawn slots against the exact float64 procedure's
+expectations. On CPU it takes ~15 s per buffer at 2^20 and ~1 min at 2^22.
+
+Nothing is caught: an implementation that fails stops the run with a traceback and a
+non-zero exit. Flashbax is run by default only if it is installed; named in ``--impls``,
+it must be.
+
     python experiments/bench_replay.py                # full run (GPU: a few minutes)
     python experiments/bench_replay.py --quick        # tiny CPU smoke test
     python experiments/bench_replay.py --out experiments/results/replay_h100.md
+    python experiments/bench_replay.py --accuracy-only --impls cumsum tree   # accuracy only
 """
 
 from __future__ import annotations
@@ -35,13 +46,13 @@ import datetime
 import shlex
 import sys
 import time
-import traceback
 from typing import Callable
 
 import jax
 import jax.numpy as jnp
 
 import provenance
+import replay_accuracy
 
 try:
     from pddpg_jax import replay
@@ -159,61 +170,58 @@ def bench_flashbax(capacity: int, batches, iters: int, reps: int):
     key = jax.random.key(0)
     results = {}
     for batch in batches:
-        try:
-            buf = flashbax.make_prioritised_flat_buffer(
-                max_length=capacity,
-                min_length=batch,
-                sample_batch_size=batch,
-                add_batch_size=batch,
-                priority_exponent=ALPHA,
-                device=device,
+        buf = flashbax.make_prioritised_flat_buffer(
+            max_length=capacity,
+            min_length=batch,
+            sample_batch_size=batch,
+            add_batch_size=batch,
+            priority_exponent=ALPHA,
+            device=device,
+        )
+
+        def timestep(k, count):
+            item = ant_transitions(k, count)
+            del item["next_obs"]  # a flat buffer pairs consecutive steps
+            return item
+
+        @jax.jit
+        def filled():
+            state = buf.init(jax.tree.map(lambda x: x[0], timestep(key, 1)))
+            new = timestep(key, batch)
+            return jax.lax.fori_loop(
+                0, capacity // batch, lambda _, s: buf.add(s, new), state
             )
 
-            def timestep(k, count):
-                item = ant_transitions(k, count)
-                del item["next_obs"]  # a flat buffer pairs consecutive steps
-                return item
+        state = filled()
+        k_idx, k_td, k_add = jax.random.split(jax.random.fold_in(key, batch), 3)
+        inputs = {
+            "new": timestep(k_add, batch),
+            "indices": jax.random.randint(k_idx, (iters, batch), 0, capacity),
+            "td": jax.random.normal(k_td, (iters, batch)),
+        }
 
-            @jax.jit
-            def filled():
-                state = buf.init(jax.tree.map(lambda x: x[0], timestep(key, 1)))
-                new = timestep(key, batch)
-                return jax.lax.fori_loop(
-                    0, capacity // batch, lambda _, s: buf.add(s, new), state
-                )
+        def add(state, i, inp):
+            return buf.add(state, inp["new"]), jnp.float32(0)
 
-            state = filled()
-            k_idx, k_td, k_add = jax.random.split(jax.random.fold_in(key, batch), 3)
-            inputs = {
-                "new": timestep(k_add, batch),
-                "indices": jax.random.randint(k_idx, (iters, batch), 0, capacity),
-                "td": jax.random.normal(k_td, (iters, batch)),
-            }
+        def sample(state, i, inp):
+            out = buf.sample(state, jax.random.fold_in(key, i))
+            return state, checksum((out.experience, out.indices, out.probabilities))
 
-            def add(state, i, inp):
-                return buf.add(state, inp["new"]), jnp.float32(0)
+        def update(state, i, inp):
+            priorities = jnp.abs(inp["td"][i]) + EPS
+            return buf.set_priorities(state, inp["indices"][i], priorities), jnp.float32(0)
 
-            def sample(state, i, inp):
-                out = buf.sample(state, jax.random.fold_in(key, i))
-                return state, checksum((out.experience, out.indices, out.probabilities))
+        def sample_update(state, i, inp):
+            out = buf.sample(state, jax.random.fold_in(key, i))
+            priorities = jnp.abs(inp["td"][i]) + EPS
+            state = buf.set_priorities(state, out.indices, priorities)
+            return state, checksum((out.experience, out.probabilities))
 
-            def update(state, i, inp):
-                priorities = jnp.abs(inp["td"][i]) + EPS
-                return buf.set_priorities(state, inp["indices"][i], priorities), jnp.float32(0)
-
-            def sample_update(state, i, inp):
-                out = buf.sample(state, jax.random.fold_in(key, i))
-                priorities = jnp.abs(inp["td"][i]) + EPS
-                state = buf.set_priorities(state, out.indices, priorities)
-                return state, checksum((out.experience, out.probabilities))
-
-            row = {}
-            for name, step in zip(OPS, (add, sample, update, sample_update)):
-                row[name], state = time_loop(step, state, inputs, iters, reps, name == "sample")
-            results[batch] = row
-            del state
-        except Exception as error:  # noqa: BLE001 - report and go on
-            results[batch] = {"error": f"{type(error).__name__}: {error}".splitlines()[0][:200]}
+        row = {}
+        for name, step in zip(OPS, (add, sample, update, sample_update)):
+            row[name], state = time_loop(step, state, inputs, iters, reps, name == "sample")
+        results[batch] = row
+        del state
     return results
 
 
@@ -256,9 +264,7 @@ def table(results: dict, capacities, batches, impls) -> str:
             for impl in impls:
                 row = row_of[impl]
                 cells = [f"2^{capacity.bit_length() - 1}", str(batch), impl]
-                if "error" in row:
-                    cells += [f"error: {row['error']}"] + [""] * (len(cols) - 4)
-                elif not row:
+                if not row:  # batch > capacity
                     cells += ["not run"] + [""] * (len(cols) - 4)
                 else:
                     cells += [fmt(row[op]) for op in OPS]
@@ -270,37 +276,105 @@ def table(results: dict, capacities, batches, impls) -> str:
     return "\n".join(lines) + "\n"
 
 
+def accuracy_table(rows: dict) -> str:
+    cols = ["capacity", "impl", "draws", "z", "exact z", "two-level z", "never drawn",
+            "exact never drawn", "two-level never drawn", "zero-leaf draws", "s"]
+    lines = [
+        "## Sampling accuracy",
+        "",
+        "Exponentially distributed |TD| in a full buffer; per-slot counts of the draws against the "
+        "exact stratified procedure in float64 on the same leaves (experiments/replay_accuracy.py): "
+        "chi-square z of the counts against `leaf / total` and its expected value for the exact "
+        "procedure (sd about 1), never-drawn slots and their expected number (+- sd). The sampler "
+        "stratifies over blocks of ~sqrt(capacity) slots, not over slots: the `two-level` columns "
+        "are the expectations of that procedure done exactly; the two agree while the batch is "
+        "small against the number of blocks.",
+        "",
+        "| " + " | ".join(cols) + " |",
+        "|" + "---|" * len(cols),
+    ]
+    for (capacity, impl), r in rows.items():
+        cells = [
+            f"2^{capacity.bit_length() - 1}", impl, f"{r['draws']:,}", f"{r['z']:+.2f}",
+            f"{r['exact_z']:+.2f}", f"{r['two_level_z']:+.2f}", f"{r['never_drawn']:,}",
+            f"{r['exact_never_drawn']:,.0f} +- {r['exact_never_drawn_sd']:.0f}",
+            f"{r['two_level_never_drawn']:,.0f}",
+            str(r["zero_leaf_draws"]), f"{r['seconds']:.1f}",
+        ]
+        lines.append("| " + " | ".join(cells) + " |")
+    return "\n".join(lines) + "\n"
+
+
+def run_accuracy(args, impls, start: float) -> dict:
+    rows = {}
+    for capacity in args.accuracy_capacities:
+        batch = min(args.accuracy_batch, capacity)
+        calls = max(1, round(args.accuracy_draws_per_slot * capacity / batch))
+        for impl in impls:
+            t0 = time.perf_counter()
+            buf = replay.prioritized(capacity, alpha=ALPHA, eps=EPS, method=impl)
+            block = replay.sum_tree.block_size(capacity)
+            row = replay_accuracy.measure(buf, capacity, batch, calls, block=block)
+            row["seconds"] = time.perf_counter() - t0
+            rows[(capacity, impl)] = row
+            print(
+                f"[{time.perf_counter() - start:6.1f}s] accuracy 2^{capacity.bit_length() - 1} "
+                f"{impl}: {row}",
+                file=sys.stderr,
+                flush=True,
+            )
+    return rows
+
+
+def flashbax_installed() -> bool:
+    try:
+        import flashbax  # noqa: F401
+    except ImportError:
+        return False
+    return True
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="tiny sizes, for a CPU smoke test")
     parser.add_argument("--out", help="also write the markdown report to this path")
     parser.add_argument("--capacities", type=int, nargs="+", default=[2**17, 2**20, 2**22])
     parser.add_argument("--batches", type=int, nargs="+", default=[256, 4096])
-    parser.add_argument("--impls", nargs="+", default=["tree", "cumsum", "uniform", "flashbax"])
+    parser.add_argument(
+        "--impls", nargs="+", choices=["tree", "cumsum", "uniform", "flashbax"],
+        help="default: tree cumsum uniform, and flashbax if it is installed (named here, it must be)",
+    )
     parser.add_argument("--iters", type=int, default=100)
     parser.add_argument("--reps", type=int, default=2)
+    parser.add_argument(
+        "--accuracy-capacities", type=int, nargs="*", default=[2**20, 2**22],
+        help="capacities of the sampling-accuracy section (none: skip it)",
+    )
+    parser.add_argument("--accuracy-batch", type=int, default=256)
+    parser.add_argument("--accuracy-draws-per-slot", type=float, default=40.0)
+    parser.add_argument("--accuracy-only", action="store_true", help="skip the timings")
     args = parser.parse_args()
     if args.quick:
         args.capacities, args.batches, args.iters, args.reps = [2**10], [64], 10, 1
+        args.accuracy_capacities = [2**12]
+    if args.impls is None:
+        args.impls = ["tree", "cumsum", "uniform"] + (["flashbax"] if flashbax_installed() else [])
+        if "flashbax" not in args.impls:
+            print("flashbax is not installed: not run", file=sys.stderr, flush=True)
 
     results = {}
     start = time.perf_counter()
-    for capacity in args.capacities:
+    for capacity in [] if args.accuracy_only else args.capacities:
         batches = [b for b in args.batches if b <= capacity]
         for impl in args.impls:
             t0 = time.perf_counter()
-            try:
-                if impl == "flashbax":
-                    per_batch = bench_flashbax(capacity, batches, args.iters, args.reps)
-                elif impl == "uniform":
-                    per_batch = bench_ours(replay.uniform(capacity), capacity, batches, args.iters, args.reps)
-                else:
-                    buf = replay.prioritized(capacity, alpha=ALPHA, eps=EPS, method=impl)
-                    per_batch = bench_ours(buf, capacity, batches, args.iters, args.reps)
-            except Exception as error:  # noqa: BLE001 - keep the other rows
-                traceback.print_exc()
-                message = f"{type(error).__name__}: {error}".splitlines()[0][:200]
-                per_batch = {b: {"error": message} for b in batches}
+            if impl == "flashbax":
+                per_batch = bench_flashbax(capacity, batches, args.iters, args.reps)
+            elif impl == "uniform":
+                per_batch = bench_ours(replay.uniform(capacity), capacity, batches, args.iters, args.reps)
+            else:
+                buf = replay.prioritized(capacity, alpha=ALPHA, eps=EPS, method=impl)
+                per_batch = bench_ours(buf, capacity, batches, args.iters, args.reps)
             for batch, row in per_batch.items():
                 results[(capacity, batch, impl)] = row
             # Each measurement goes out as soon as it exists, so a run cut off by a time limit
@@ -311,8 +385,14 @@ def main() -> None:
                 file=sys.stderr,
                 flush=True,
             )
+    accuracy_impls = [impl for impl in args.impls if impl in ("tree", "cumsum")]
+    accuracy = run_accuracy(args, accuracy_impls, start)
 
-    report = header(args) + table(results, args.capacities, args.batches, args.impls)
+    report = header(args)
+    if not args.accuracy_only:
+        report += table(results, args.capacities, args.batches, args.impls)
+    if accuracy:
+        report += "\n" + accuracy_table(accuracy)
     print(report)
     if args.out:
         with open(args.out, "w") as f:

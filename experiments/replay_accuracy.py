@@ -27,6 +27,7 @@ Used by tests/test_replay.py (2^20 slots) and by ``experiments/bench_replay.py -
 from __future__ import annotations
 
 import functools
+import math
 
 import jax
 import jax.numpy as jnp
@@ -83,11 +84,10 @@ def _counter(buf, batch_size: int, calls_per_step: int, steps: int):
 def count_draws(buf, state, seed: int, batch_size: int, calls: int, calls_per_step: int = 4096):
     """Per-slot counts of ``calls`` independent ``buf.sample`` calls of ``batch_size`` each.
 
-    One jitted program: a ``fori_loop`` over steps of ``calls_per_step`` vmapped calls.
+    One jitted program: a ``fori_loop`` over steps of vmapped calls, as many per step as the
+    largest divisor of ``calls`` that is a power of two <= ``calls_per_step``.
     """
-    calls_per_step = min(calls_per_step, calls)
-    if calls % calls_per_step:
-        raise ValueError(f"calls={calls} must be a multiple of calls_per_step={calls_per_step}")
+    calls_per_step = math.gcd(calls, 1 << (calls_per_step.bit_length() - 1))
     counter = _counter(buf, batch_size, calls_per_step, calls // calls_per_step)
     return np.asarray(counter(state, jax.random.key(seed)))
 
@@ -185,13 +185,16 @@ def simulate_exact(leaves: np.ndarray, batch_size: int, calls: int, seed: int = 
     return counts
 
 
-def measure(buf, capacity: int, batch_size: int, calls: int, seed: int = 0) -> dict:
-    """Fill a buffer (exponential |TD|), draw ``calls * batch_size`` samples, compare with exact."""
+def measure(buf, capacity: int, batch_size: int, calls: int, seed: int = 0, block: int | None = None) -> dict:
+    """Fill a buffer (exponential |TD|), draw ``calls * batch_size`` samples, compare with exact.
+
+    With ``block`` (the sampler's block size), also the exact two-level procedure's expectations.
+    """
     state = filled_state(buf, exponential_td(capacity, seed))
     leaves = stored_leaves(state, capacity)
     counts = count_draws(buf, state, seed + 1, batch_size, calls)
     expected = exact_expectations(leaves, batch_size, calls)
-    return {
+    result = {
         "draws": int(counts.sum()),
         "z": chi_square_z(counts, leaves),
         "never_drawn": int(np.sum((counts == 0) & (leaves > 0))),
@@ -200,3 +203,8 @@ def measure(buf, capacity: int, batch_size: int, calls: int, seed: int = 0) -> d
         "exact_never_drawn": expected["never_drawn"],
         "exact_never_drawn_sd": expected["never_drawn_sd"],
     }
+    if block is not None:
+        two_level = two_level_expectations(leaves, batch_size, calls, block)
+        result["two_level_z"] = two_level["z"]
+        result["two_level_never_drawn"] = two_level["never_drawn"]
+    return result

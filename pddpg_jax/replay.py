@@ -30,8 +30,37 @@ Prioritized replay (Schaul et al., 2016, proportional variant):
 - new items get the largest leaf ever written (1.0 before any update), kept as
   ``state.max_priority`` in leaf (``p ** alpha``) space, so a new item's leaf
   equals that value bit for bit;
-- sampling is stratified: the total mass is cut into ``batch_size`` equal
-  segments and one target is drawn uniformly in each;
+- sampling goes in two levels, so that no float32 number compared on the way
+  spans the whole total: the slots are cut into blocks of ``B`` consecutive
+  slots (``sum_tree.block_size``, a power of two near ``sqrt(capacity)``: 2**10
+  at 2**20 slots, 2**11 at 2**22; the last block padded with zero leaves), the
+  total mass into ``batch_size`` equal segments; one uniform target in each
+  segment chooses the block holding it, by the blocks' sums, then a fresh
+  uniform draw times that block's sum chooses the slot within the block, by the
+  prefix sums inside it. Each draw is slot i with probability ``P(i)``; a batch
+  is stratified over blocks, not over slots within a block, which is the same
+  thing while ``batch_size`` is small against the number of blocks (256 against
+  1024 at 2**20 slots) and leaves per-slot counts a little more variable than
+  stratifying over slots would at larger batches;
+- precision: a block boundary is resolved to the float32 spacing near the
+  total (2**-24 to 2**-23 of it), i.e. to about ``(capacity / B) * 2**-23`` of a
+  mean block's mass (1e-4 at 2**20 slots), and a slot boundary to about 2**-23
+  of its block's sum (the fresh draw is a float32 uniform), i.e. to about
+  ``B * 2**-23`` of a mean leaf (1e-4 at 2**20 slots, 2.4e-4 at 2**22). Only a
+  leaf that small against the mean leaf has its probability visibly quantised
+  (with eps = 1e-6, alpha = 0.6 and |TD| ~ 1 the smallest leaves are ~2.5e-4);
+- measured on CPU (tests/test_replay.py, experiments/replay_accuracy.py), with
+  full buffers of exponentially distributed |TD| and 40 draws per slot in
+  batches of 256, against the exact stratified procedure done in float64 on the
+  same leaves: at 2**20 slots the per-slot counts' chi-square z is +0.91
+  (cumsum) and +0.93 (tree), where the exact procedure expects -0.18 with a
+  spread of ~1, and 2,818 and 2,815 slots were never drawn against 2,792 +- 44
+  expected; at 2**22 slots z = -0.16 and -0.14 against -0.09, 11,153 and 11,146
+  never drawn against 11,063 +- 87. The one-level search this replaced (one
+  float32 target against float32 prefix sums over the whole buffer) gave
+  z = +43 and 4,270 never drawn at 2**20, z = +1,310 and 92,568 at 2**22;
+- a slot whose leaf is 0 (an empty slot) is never drawn, at either level, however
+  float32 rounds;
 - IS weights ``w_i = (N P(i)) ** -beta / max_j (N P(j)) ** -beta`` with the max
   over stored items, computed as ``(leaf_i / min_leaf) ** -beta``, which is the
   same number with one rounding step fewer; ``alpha = 0`` gives exactly uniform
@@ -39,13 +68,15 @@ Prioritized replay (Schaul et al., 2016, proportional variant):
 
 ``method="tree"`` keeps a sum tree and a min tree (:mod:`pddpg_jax.sum_tree`):
 O(log capacity) work per item, but one small kernel per tree level (~22 levels
-at 4M slots) for every add, sample and update. ``method="cumsum"`` keeps only the
-flat leaves and does a prefix sum plus binary search per sample call: O(capacity)
-work in a few large, parallel kernels; add and update are a single scatter. On
-an H100 (experiments/bench_replay.py, jax 0.11.2) cumsum was faster for
-sample+update at every size measured, e.g. 101 vs 182 us at 2**22 slots and
-batch 256, and ~5x faster to add. The tree's descent is more accurate for
-priorities far below the total's float32 ulp.
+at 4M slots) for every add, sample and update; its block sums are the tree's
+nodes ``log2(B)`` levels above the leaves, so sampling descends to the chosen
+block's node and restarts there. ``method="cumsum"`` keeps only the flat leaves
+and, per sample call, takes prefix sums within each block and over the block
+sums, then two binary searches (over blocks, then within the block): O(capacity)
+work in a few large, parallel kernels; add and update are a single scatter.
+On an H100 (experiments/bench_replay.py, jax 0.11.2) the one-level version of
+cumsum was faster than the tree for sample+update at every size measured, e.g.
+101 vs 182 us at 2**22 slots and batch 256, and ~5x faster to add.
 """
 
 from __future__ import annotations
@@ -259,18 +290,33 @@ class _PriorityIndex(NamedTuple):
     sample_slots: Callable[[Any, jax.Array, int], jax.Array]  # (prio, key, n)
 
 
+def _below(values: jax.Array, limit: jax.Array) -> jax.Array:
+    """``values``, moved below ``limit`` where float32 rounding put them at or past it."""
+    return jnp.minimum(values, jnp.nextafter(limit, jnp.zeros_like(limit)))
+
+
 def _stratified_targets(key: jax.Array, batch_size: int, total: jax.Array) -> jax.Array:
     """One uniform draw in each of batch_size equal segments of [0, total)."""
     offsets = jax.random.uniform(key, (batch_size,), jnp.float32)
     targets = (jnp.arange(batch_size, dtype=jnp.float32) + offsets) * (total / batch_size)
     # float32 rounding can put the last draw at or past the total: keep it below.
-    return jnp.minimum(targets, jnp.nextafter(total, jnp.zeros_like(total)))
+    return _below(targets, total)
+
+
+# Both backends sample in two levels, so that no float32 number compared on the way
+# spans the whole total: the stratified targets choose a block of ``block`` consecutive
+# leaves (sum_tree.block_size: ~sqrt(capacity)) by the blocks' sums, then a fresh uniform
+# draw times the chosen block's sum chooses the slot within it.
 
 
 def _tree_index(capacity: int) -> _PriorityIndex:
+    block = sum_tree.block_size(capacity)
+
     def sample_slots(tree, key, batch_size):
-        targets = _stratified_targets(key, batch_size, sum_tree.total(tree))
-        return sum_tree.find(tree, targets)
+        k_block, k_slot = jax.random.split(key)
+        targets = _stratified_targets(k_block, batch_size, sum_tree.total(tree))
+        fractions = jax.random.uniform(k_slot, (batch_size,), jnp.float32)
+        return sum_tree.find_in_blocks(tree, targets, fractions, block)
 
     return _PriorityIndex(
         init=lambda: sum_tree.init(capacity),
@@ -282,23 +328,60 @@ def _tree_index(capacity: int) -> _PriorityIndex:
     )
 
 
+def _prefix_sums_at_positive(values: jax.Array, axis: int) -> jax.Array:
+    """Running sums along ``axis`` that step only at positive values, -inf before the first.
+
+    A parallel prefix sum (CUB on a GPU) adds each prefix in its own order, so in
+    float32 it may rise or dip across a zero value. Holding the running max and
+    stepping only at positive values makes the result sorted and makes every step
+    belong to a positive value, so a search for the first prefix > target can never
+    land on a zero one.
+    """
+    prefix = jnp.where(values > 0, jnp.cumsum(values, axis=axis), -jnp.inf)
+    return jax.lax.cummax(prefix, axis=axis)
+
+
 def _cumsum_index(capacity: int) -> _PriorityIndex:
-    def prefix_sums_at_positive_leaves(leaves):
-        # A parallel prefix sum (CUB on a GPU) adds each prefix in its own order,
-        # so in float32 it may rise or dip across a zero leaf. Holding the
-        # running max and stepping only at positive leaves makes the array
-        # sorted and makes every step belong to a positive leaf, so the search
-        # below (first prefix > target) can never land on an empty slot.
-        prefix = jnp.where(leaves > 0, jnp.cumsum(leaves), -jnp.inf)
-        return jax.lax.cummax(prefix)
+    block = sum_tree.block_size(capacity)
+    num_blocks = -(-capacity // block)
+    inner_levels = block.bit_length() - 1
 
     def sample_slots(leaves, key, batch_size):
-        prefix = prefix_sums_at_positive_leaves(leaves)
-        targets = _stratified_targets(key, batch_size, prefix[-1])
-        # side="right": first slot whose prefix exceeds the target. Unrolled off
-        # CPU: a device-side loop was ~15x slower on an H100 (see sum_tree).
+        if num_blocks * block > capacity:  # static: pad the last block with zero leaves
+            leaves = jnp.pad(leaves, (0, num_blocks * block - capacity))
+        # Prefix sums within each block, flat: slot s's at local[s].
+        local = _prefix_sums_at_positive(leaves.reshape(num_blocks, block), axis=1)
+        # A block's sum is the end of its own local prefix (0 if it holds no positive
+        # leaf), so a target below it always finds a positive leaf inside the block.
+        block_sums = jnp.maximum(local[:, -1], 0.0)
+        block_prefix = _prefix_sums_at_positive(block_sums, axis=0)
+        total = jnp.maximum(block_prefix[-1], 0.0)  # -inf only for an empty buffer
+
+        k_block, k_slot = jax.random.split(key)
+        targets = _stratified_targets(k_block, batch_size, total)
+        # side="right": first block whose prefix exceeds the target, a step of the
+        # running max, hence a block of positive sum. Unrolled off CPU: a device-side
+        # loop was ~15x slower on an H100 (see sum_tree.rolled_loops). The clip only
+        # matters for an empty buffer.
         search = "scan" if sum_tree.rolled_loops() else "scan_unrolled"
-        return jnp.searchsorted(prefix, targets, side="right", method=search)
+        blocks = jnp.searchsorted(block_prefix, targets, side="right", method=search)
+        blocks = jnp.minimum(blocks, num_blocks - 1)
+        mass = block_sums[blocks]
+        inner = _below(jax.random.uniform(k_slot, (batch_size,), jnp.float32) * mass, mass)
+
+        # First slot of the block whose local prefix exceeds ``inner``: a binary search
+        # of log2(block) fixed steps over the block's range of the flat array. The
+        # block's last local prefix is its sum > inner, so it ends inside the block.
+        flat = local.reshape(-1)
+
+        def halve(carry):  # the answer lies in [start, start + 2 * half)
+            start, half = carry
+            start = jnp.where(flat[start + half - 1] <= inner, start + half, start)
+            return start, half // 2
+
+        first = (blocks * block).astype(jnp.int32)
+        slots, _ = sum_tree.repeat(halve, (first, jnp.int32(block // 2)), inner_levels)
+        return slots
 
     def min_leaf(leaves):  # masked like the min tree: empty slots (0) never count
         return jnp.min(jnp.where(leaves > 0, leaves, jnp.inf))
@@ -326,7 +409,8 @@ def prioritized(
       capacity: number of slots (static int). The tree uses the next power of two.
       alpha: priority exponent in [0, 1]; may be traced (checked only if concrete).
       eps: added to |td| so no stored item has zero priority; > 0, may be traced.
-      method: "tree" (sum tree descent) or "cumsum" (prefix sum + binary search).
+      method: "tree" (sum tree descent) or "cumsum" (prefix sums + binary searches),
+        both in two levels (blocks, then a slot within the block; module docstring).
     """
     capacity = _check_capacity(capacity)
     _check_unit_interval("alpha", alpha)

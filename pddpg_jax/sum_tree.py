@@ -18,6 +18,14 @@ one level at a time. Parents are therefore always exactly ``left + right`` in
 float32: the root cannot drift away from the leaves however many updates happen,
 and duplicate indices in one write all compute the same parent value, so they
 are harmless. All functions are pure and work under ``jit`` and ``vmap``.
+
+Searching: :func:`find` descends from the root with one float32 target over
+the whole total, so the leaf boundaries it resolves are quantised to the float32
+spacing near the total (0.06 at a total of 1e6, where a mean leaf is ~1).
+:func:`find_in_blocks`, which the replay buffer samples with, descends only to
+the node of a block of ``block_size`` (~sqrt of the leaf count) leaves and
+restarts there with a fresh target in that block's own sum, so every comparison
+below the block's node is against sums of at most one block.
 """
 
 from __future__ import annotations
@@ -96,7 +104,7 @@ def rolled_loops() -> bool:
     return jax.default_backend() == "cpu"
 
 
-def _repeat(body, carry, count: int):
+def repeat(body, carry, count: int):
     """``carry = body(carry)``, ``count`` (static) times: one step per tree level."""
     if rolled_loops():
         return jax.lax.fori_loop(0, count, lambda _, c: body(c), carry)
@@ -135,21 +143,25 @@ def set_leaves(tree: SumMinTree, positions: jax.Array, values: jax.Array) -> Sum
         return mins[left], mins[right]
 
     carry = write_parents(nodes, sums, tree.mins, leaf_mins)
-    carry = _repeat(lambda c: write_parents(*c, node_mins), carry, _depth(tree) - 1)
+    carry = repeat(lambda c: write_parents(*c, node_mins), carry, _depth(tree) - 1)
     _, sums, mins = carry
     return SumMinTree(sums=sums, mins=mins)
 
 
-def find(tree: SumMinTree, targets: jax.Array) -> jax.Array:
-    """Slot index of the leaf holding prefix-sum mass ``targets`` (vectorised).
+def block_size(capacity: int) -> int:
+    """Leaves per block of the two-level samplers (static): a power of two near
+    ``sqrt(num_leaves(capacity))``, the larger one for an odd number of levels (2**10 at
+    2**20 slots, 2**11 at 2**21 and 2**22), so that neither level sums many more leaves than
+    the other."""
+    depth = num_leaves(capacity).bit_length() - 1
+    return 1 << ((depth + 1) // 2)
 
-    Descends from the root for all targets at once. A child whose sum is 0 is
-    never entered: since each parent is exactly ``left + right``, a positive
-    parent has a positive child, so the descent always ends on a positive leaf,
-    even when float32 rounding pushes a target past its subtree's mass.
-    """
 
-    def descend(carry):
+def _descend(tree: SumMinTree, nodes: jax.Array, targets: jax.Array, levels: int) -> jax.Array:
+    """Walk ``levels`` (static) levels down from ``nodes``, toward the mass ``targets``
+    (measured from each node's left edge). A child whose sum is 0 is never entered."""
+
+    def step(carry):
         nodes, targets = carry
         left = 2 * nodes
         left_sum, right_sum = tree.sums[left], tree.sums[left + 1]
@@ -159,6 +171,47 @@ def find(tree: SumMinTree, targets: jax.Array) -> jax.Array:
             jnp.where(go_right, targets - left_sum, targets),
         )
 
-    start = (jnp.ones(targets.shape, jnp.int32), targets.astype(jnp.float32))
-    nodes, _ = _repeat(descend, start, _depth(tree))
-    return nodes - _num_leaves_of(tree)
+    nodes, _ = repeat(step, (nodes, targets.astype(jnp.float32)), levels)
+    return nodes
+
+
+def find(tree: SumMinTree, targets: jax.Array) -> jax.Array:
+    """Slot index of the leaf holding prefix-sum mass ``targets`` (vectorised).
+
+    One descent from the root for all targets at once. A child whose sum is 0 is
+    never entered: since each parent is exactly ``left + right``, a positive
+    parent has a positive child, so the descent always ends on a positive leaf,
+    even when float32 rounding pushes a target past its subtree's mass.
+
+    Each target is compared with sums over the whole tree, so the leaf boundaries
+    it resolves are quantised to the float32 spacing near the total (~0.06 at a
+    total of 1e6); :func:`find_in_blocks` avoids that.
+    """
+    root = jnp.ones(targets.shape, jnp.int32)
+    return _descend(tree, root, targets, _depth(tree)) - _num_leaves_of(tree)
+
+
+def find_in_blocks(
+    tree: SumMinTree, targets: jax.Array, fractions: jax.Array, block: int
+) -> jax.Array:
+    """Two-level search: ``targets`` (mass in ``[0, total)``) choose a block of ``block``
+    leaves (a power of two <= the leaf count, static), ``fractions`` (in ``[0, 1)``) a leaf
+    within it, in proportion to the leaves. Vectorised over both.
+
+    The block is the subtree node ``log2(block)`` levels above the leaves that the
+    descent of :func:`find` passes through; there the descent restarts with the target
+    ``fractions * sums[node]``, kept below that sum, so no float32 number compared on the
+    way spans more than one block's mass in the lower levels. For uniform ``fractions``,
+    leaf i is drawn with probability ``leaf_i / sums[block]`` times that of its block,
+    each resolved to about 2**-24 of the mass it is compared against. Like :func:`find`,
+    the descent never enters a zero child, so it ends on a positive leaf whenever the
+    total is positive.
+    """
+    inner_levels = block.bit_length() - 1
+    if block < 1 or block != 1 << inner_levels or inner_levels > _depth(tree):
+        raise ValueError(f"block must be a power of two <= {_num_leaves_of(tree)}, got {block}")
+    root = jnp.ones(targets.shape, jnp.int32)
+    nodes = _descend(tree, root, targets, _depth(tree) - inner_levels)
+    mass = tree.sums[nodes]
+    inner = jnp.minimum(fractions.astype(jnp.float32) * mass, jnp.nextafter(mass, jnp.zeros_like(mass)))
+    return _descend(tree, nodes, inner, inner_levels) - _num_leaves_of(tree)

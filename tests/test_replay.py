@@ -141,6 +141,38 @@ def test_sampling_at_2_20_slots_matches_exact_float64_procedure(method):
     assert abs(got["never_drawn"] - got["exact_never_drawn"]) < 5 * got["exact_never_drawn_sd"], got
 
 
+@pytest.mark.parametrize("method", METHODS)
+def test_non_power_of_two_partly_filled_matches_exact_procedure(method):
+    # 3000 slots (blocks of 64, the last padded with 8 zero leaves), 2345 stored: the stored
+    # part ends inside a block and the last 10 blocks are empty. Batch 16, well below the 37
+    # stored blocks, so the exact (one-level) procedure's expectations apply.
+    capacity, stored, batch_size, calls = 3000, 2345, 16, 25_600
+    buf = replay.prioritized(capacity, alpha=replay_accuracy.ALPHA, eps=replay_accuracy.EPS, method=method)
+    state = replay_accuracy.filled_state(buf, replay_accuracy.exponential_td(stored, seed=3))
+    leaves = replay_accuracy.stored_leaves(state, capacity)
+    assert np.all(leaves[:stored] > 0) and np.all(leaves[stored:] == 0)
+    counts = replay_accuracy.count_draws(buf, state, 4, batch_size, calls)
+    assert counts.sum() == batch_size * calls and counts[stored:].sum() == 0
+    exact = replay_accuracy.exact_expectations(leaves, batch_size, calls)
+    # Same bound and reasoning as at 2**20 (z has a spread of about 1 under the exact procedure).
+    assert abs(replay_accuracy.chi_square_z(counts, leaves) - exact["z"]) < 5
+    never = np.sum(counts[:stored] == 0)
+    assert abs(never - exact["never_drawn"]) < 5 * exact["never_drawn_sd"] + 1
+
+
+@pytest.mark.parametrize("method", METHODS)
+def test_capacity_one(method):
+    buf = jitted_buffer(method, 1)
+    state = buf.add(buf.init(EXAMPLE), make_items(7, 1))
+    state = buf.update(state, np.array([0]), np.array([2.5], np.float32))
+    batch, indices, weights = buf.sample(state, jax.random.key(0), 1, np.float32(0.5))
+    assert int(indices[0]) == 0 and float(weights[0]) == 1.0 and float(batch["reward"][0]) == 7.0
+    np.testing.assert_array_equal(buf.probabilities(state), [1.0])
+    state = buf.add(state, make_items(8, 1))  # overwrites the only slot
+    _, indices, weights = draw_many(buf, state, num_batches=4, batch_size=1)
+    assert np.all(np.asarray(indices) == 0) and np.all(np.asarray(weights) == 1.0)
+
+
 def test_uniform_sampling_chi_square():
     capacity, stored = 64, 40
     buf = jitted_buffer("uniform", capacity)
@@ -310,6 +342,67 @@ def test_sum_tree_find_never_lands_on_zero_leaf_at_boundaries():
     found = np.asarray(sum_tree.find(tree, targets))
     assert found.min() >= 0 and found.max() < capacity
     assert np.all(values[found] > 0)
+
+
+@pytest.mark.parametrize("block", [1, 2, 8, 64])
+def test_sum_tree_find_in_blocks_never_lands_on_zero_leaf_at_boundaries(block):
+    capacity = 37  # 64 leaves, the last 27 of them padding
+    rng = np.random.default_rng(0)
+    values = np.where(rng.random(capacity) < 0.5, 0.0, 10.0 ** rng.uniform(-30, 10, capacity))
+    values[8:16] = 0.0  # a whole block of 8 empty
+    values = values.astype(np.float32)
+    tree = sum_tree.set_leaves(sum_tree.init(capacity), np.arange(capacity), values)
+    total = np.float32(sum_tree.total(tree))
+    prefix = np.cumsum(values, dtype=np.float32)
+    targets = np.concatenate(
+        [prefix, np.nextafter(prefix, np.float32(0)), np.nextafter(prefix, np.float32(np.inf)),
+         [0.0, total, np.nextafter(total, np.float32(0)), 2 * total], rng.uniform(0, total, 1000)]
+    ).astype(np.float32)
+    one_below = np.nextafter(np.float32(1), np.float32(0))
+    for fraction in [0.0, 0.5, one_below, 1.0]:  # 1.0 is out of contract but must stay safe
+        fractions = np.full(targets.shape, fraction, np.float32)
+        found = np.asarray(sum_tree.find_in_blocks(tree, targets, fractions, block))
+        assert found.min() >= 0 and found.max() < capacity
+        assert np.all(values[found] > 0)
+    found = np.asarray(sum_tree.find_in_blocks(tree, targets, rng.random(targets.shape), block))
+    assert np.all(values[found] > 0)
+    # block = 64 = all the leaves: the fraction alone picks the leaf, in proportion to them.
+    if block == 64:
+        cdf = np.cumsum(values.astype(np.float64)) / values.sum(dtype=np.float64)
+        fractions = np.linspace(0, 1, 1001, endpoint=False, dtype=np.float32)[1:]
+        found = np.asarray(sum_tree.find_in_blocks(tree, np.zeros_like(fractions), fractions, 64))
+        np.testing.assert_array_equal(found, np.searchsorted(cdf, fractions, side="right"))
+
+
+def test_sum_tree_find_in_blocks_rejects_bad_blocks():
+    tree = sum_tree.init(37)
+    for block in [0, 3, 128]:
+        with pytest.raises(ValueError, match=rf"block must be a power of two <= 64, got {block}"):
+            sum_tree.find_in_blocks(tree, np.zeros(2, np.float32), np.zeros(2, np.float32), block)
+
+
+@pytest.mark.parametrize("method", METHODS)
+def test_whole_empty_blocks_and_padding_never_sampled(method):
+    # 1000 slots: blocks of 32 (sum_tree.block_size), the last one padded with 24 zero leaves;
+    # every other block empty, the rest a mix of zero, huge and tiny leaves.
+    capacity = 1000
+    block = sum_tree.block_size(capacity)
+    assert block == 32
+    rng = np.random.default_rng(2)
+    values = np.where(rng.random(capacity) < 0.5, 0.0, 10.0 ** rng.uniform(-30, 12, capacity))
+    values[(np.arange(capacity) // block) % 2 == 1] = 0.0
+    values[-1] = 0.0
+    values = values.astype(np.float32)
+    buf = jitted_buffer(method, capacity)
+    state = buf.add(buf.init(EXAMPLE), make_items(0, capacity))
+    if method == "tree":
+        priorities = sum_tree.set_leaves(state.priorities, np.arange(capacity), values)
+    else:
+        priorities = values
+    state = state.replace(priorities=priorities)
+    _, indices, weights = draw_many(buf, state, num_batches=64, batch_size=256)
+    assert np.all(values[np.asarray(indices)] > 0)
+    assert np.all(np.isfinite(weights))
 
 
 @pytest.mark.parametrize("method", METHODS)
