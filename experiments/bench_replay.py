@@ -42,8 +42,6 @@ it must be.
 from __future__ import annotations
 
 import argparse
-import datetime
-import shlex
 import sys
 import time
 from typing import Callable
@@ -51,21 +49,10 @@ from typing import Callable
 import jax
 import jax.numpy as jnp
 
-import provenance
+import report
 import replay_accuracy
 
-try:
-    from pddpg_jax import replay
-except ImportError:
-    # The package __init__ pulls in the trainer (Brax, MJX); the buffer needs only
-    # JAX, so on a bare GPU box import its modules without running the __init__.
-    import pathlib
-    import types
-
-    _package = types.ModuleType("pddpg_jax")
-    _package.__path__ = [str(pathlib.Path(__file__).resolve().parents[1] / "pddpg_jax")]
-    sys.modules["pddpg_jax"] = _package
-    from pddpg_jax import replay
+from pddpg_jax import replay  # needs only JAX: the package imports Brax with the trainer, lazily
 
 OBS, ACT = 27, 8
 ALPHA, BETA, EPS = 0.6, 0.4, 1e-6
@@ -230,23 +217,11 @@ def bench_flashbax(capacity: int, batches, iters: int, reps: int):
 
 
 def header(args) -> str:
-    device = jax.devices()[0]
-    return "\n".join(
-        [
-            "# Replay buffer benchmark",
-            "",
-            f"- date: {datetime.datetime.now(datetime.timezone.utc):%Y-%m-%d %H:%M UTC}",
-            f"- jax {jax.__version__}, backend {jax.default_backend()}, "
-            f"device {device.device_kind} (x{jax.device_count()})",
-            f"- git commit: {provenance.commit()}",
-            f"- command: {' '.join(shlex.quote(a) for a in sys.argv)}",
-            f"- {args.iters} iterations per jitted fori_loop, best of {args.reps}; "
-            f"alpha={ALPHA}, beta={BETA}; Ant transition = 64 float32",
-            "- times in microseconds per call; `fbx/this` and `this/uniform` compare "
-            "sample+update",
-            "",
-        ]
-    )
+    return "\n".join(report.header(
+        "Replay buffer benchmark",
+        f"- {args.iters} iterations per jitted fori_loop, best of {args.reps}; alpha={ALPHA}, beta={BETA}; "
+        "Ant transition = 64 float32",
+        "- times in microseconds per call; `fbx/this` and `this/uniform` compare sample+update"))
 
 
 def fmt(value: float) -> str:
@@ -388,15 +363,15 @@ def main() -> None:
     accuracy_impls = [impl for impl in args.impls if impl in ("tree", "cumsum")]
     accuracy = run_accuracy(args, accuracy_impls, start)
 
-    report = header(args)
+    text = header(args) + "\n"
     if not args.accuracy_only:
-        report += table(results, args.capacities, args.batches, args.impls)
+        text += table(results, args.capacities, args.batches, args.impls)
     if accuracy:
-        report += "\n" + accuracy_table(accuracy)
-    print(report)
+        text += "\n" + accuracy_table(accuracy)
+    print(text)
     if args.out:
         with open(args.out, "w") as f:
-            f.write(report)
+            f.write(text)
 
 
 if __name__ == "__main__":

@@ -14,6 +14,8 @@
 #                   4 line-search steps), env step and training (U=4) at 1024 and 32768 envs
 #   reset  ~3 min   bench_train: raw env rate with auto-reset "fresh" (a fresh random reset every step) vs
 #                   "first" (Brax's: back to the first state), ant and humanoid at 1024 and 32768 envs
+#   same            experiments/same_results.py for each tree of SAME_TREES (two: compared), one process each
+#   paper_speed     bench_paper: preset=paper epochs per second on hopper, 40 vmapped runs, 3 variants
 #   noise  ~1 min   bench_noise: parameter-noise resampling before/now at 1024-32768 envs
 #   noise_seeds ~2 min  the same for 8 and 32 vmapped seeds x 1024 envs
 #   learn           the default `env=ant noise=adaptive` run, stopped by SIGTERM at LEARN_SECONDS
@@ -34,7 +36,8 @@ run_part() { local name=$1 limit=$2 ok=0; shift 2; [[ $1 == --ok ]] && { ok=$2; 
   [[ " $ok " == *" $rc "* ]] || failed+=("$name (rc=$rc)"); }
 part() {
   case $1 in
-    replay) run_part replay 270 python3 experiments/bench_replay.py --impls cumsum flashbax uniform tree --out "$OUT/replay.md" ;;
+    replay) run_part replay 270 python3 experiments/bench_replay.py --impls cumsum flashbax uniform tree ${REPLAY_ARGS:-} \
+             --out "$OUT/replay.md" ;;
     bench) run_part bench 330 python3 experiments/bench_train.py --section env train --envs ant --steps 20 --repeats 3 \
              --out "$OUT/train.md" ;;
     envs) run_part envs 420 python3 experiments/bench_train.py --section env train --envs halfcheetah humanoid \
@@ -47,6 +50,15 @@ part() {
              --steps 20 --variants default solver_1_4 --out "$OUT/solver.md" ;;
     reset) run_part reset 270 python3 experiments/bench_train.py --section env --envs ant humanoid --sizes 1024 32768 \
              --reset fresh first --steps 20 --repeats 3 --out "$OUT/reset.md" ;;
+    same) # SAME_TREES="a b": package trees (folders holding pddpg_jax/) to compare; the current tree by default
+           local trees=(${SAME_TREES:-.}) t i=0
+           for t in "${trees[@]}"; do i=$((i + 1))
+             run_part "same_$i" 150 env PYTHONPATH="$t:${PYTHONPATH:-}" python3 experiments/same_results.py \
+               --num-envs 256 --iterations 25 --chunks 6 --out "$OUT/same_$i.json"; done
+           ((i == 2)) && python3 experiments/same_results.py --compare "$OUT/same_1.json" "$OUT/same_2.json" \
+             > "$OUT/same.log" 2>&1 ;;
+    paper_speed) run_part paper_speed 270 python3 experiments/bench_paper.py --envs hopper --runs 40 \
+             --variants pddpg:adaptive:cumsum pddpg:adaptive:tree ddpg:adaptive --repeats 2 --out "$OUT/paper_speed.md" ;;
     noise) run_part noise 150 python3 experiments/bench_noise.py --seeds 1 --out "$OUT/noise.md" ;;
     noise_seeds) run_part noise_seeds 120 python3 experiments/bench_noise.py --num-envs 1024 --seeds 8 32 --starts 0 3 32 \
              --out "$OUT/noise_seeds.md" ;;
@@ -58,7 +70,7 @@ part() {
     sweep) local seconds=${SWEEP_SECONDS:-420}
            run_part sweep $((seconds + 90)) python3 experiments/sweep.py env=ant noise=adaptive \
              ${SWEEP_GRID:---grid agent.critic_l2=0,1e-2 agent.critic_lr=1e-3,3e-4} --seconds "$seconds" --out "$OUT/sweep" ;;
-    *) echo "unknown part $1 (replay bench envs goals flags solver reset noise noise_seeds learn sweep)"; exit 2 ;;
+    *) echo "unknown part $1 (replay bench envs goals flags solver reset same paper_speed noise noise_seeds learn sweep)"; exit 2 ;;
   esac
 }
 parts=("$@"); ((${#parts[@]})) || parts=(replay bench)

@@ -38,7 +38,7 @@ def run(args) -> dict:
 
 
 def compare(a: dict, b: dict) -> int:
-    print(f"| metric | max relative difference | chunks |\n|---|---|---|")
+    print("| metric | max relative difference | chunks |\n|---|---|---|")
     worst = 0.0
     for k in METRICS:
         if k not in a or k not in b:
