@@ -55,6 +55,14 @@ def raw_leaves(state):
     return np.asarray(state.priorities)
 
 
+def planted(buf, method, values):
+    """A full buffer whose leaves are exactly `values` (zeros included, which update never writes)."""
+    state = buf.add(buf.init(EXAMPLE), make_items(0, len(values)))
+    if method == "tree":
+        return state.replace(priorities=sum_tree.set_leaves(state.priorities, np.arange(len(values)), values))
+    return state.replace(priorities=values)
+
+
 def filled_state(buf, count, seed=0, td_scale=3.0):
     """A buffer holding `count` items whose priorities come from random TD errors."""
     state = buf.add(buf.init(EXAMPLE), make_items(0, count))
@@ -394,12 +402,7 @@ def test_whole_empty_blocks_and_padding_never_sampled(method):
     values[-1] = 0.0
     values = values.astype(np.float32)
     buf = jitted_buffer(method, capacity)
-    state = buf.add(buf.init(EXAMPLE), make_items(0, capacity))
-    if method == "tree":
-        priorities = sum_tree.set_leaves(state.priorities, np.arange(capacity), values)
-    else:
-        priorities = values
-    state = state.replace(priorities=priorities)
+    state = planted(buf, method, values)
     _, indices, weights = draw_many(buf, state, num_batches=64, batch_size=256)
     assert np.all(values[np.asarray(indices)] > 0)
     assert np.all(np.isfinite(weights))
@@ -421,12 +424,7 @@ def test_zero_priority_and_empty_slots_never_sampled(method):
     values = np.where(rng.random(capacity) < 0.6, 0.0, 10.0 ** rng.uniform(-30, 12, capacity))
     values[-1] = 0.0  # the last segment's draw must not run past the end
     values = np.asarray(values, np.float32)
-    state = buf.add(buf.init(EXAMPLE), make_items(0, capacity))
-    if method == "tree":
-        priorities = sum_tree.set_leaves(state.priorities, np.arange(capacity), values)
-    else:
-        priorities = values
-    state = state.replace(priorities=priorities)
+    state = planted(buf, method, values)
     _, indices, weights = draw_many(buf, state, num_batches=256, batch_size=64)
     assert np.all(np.asarray(values)[np.asarray(indices)] > 0)
     assert np.all(np.isfinite(weights))
