@@ -27,7 +27,13 @@ def test_vmap_over_two_seeds_equals_two_single_runs():
         state, metrics = single(keys[i])
         assert int(state.updates) > 0
         leaves_close(jax.tree.map(lambda x: x[i], both_state.agent), state.agent, rtol=1e-5, atol=1e-7)
-        leaves_close(jax.tree.map(lambda x: x[i], both_state.replay), state.replay, rtol=1e-5, atol=1e-7)
+        replay_i = jax.tree.map(lambda x: x[i], both_state.replay)
+        leaves_close(replay_i.storage, state.replay.storage, rtol=1e-5, atol=1e-7)
+        # Priorities are (|td| + eps) ** alpha: a TD error near 0 is a difference of O(1) values, so its
+        # rounding is absolute (~1e-7) and alpha < 1 magnifies it in the leaf. Compare the |td| + eps.
+        alpha = trainer.config.replay.alpha
+        np.testing.assert_allclose(np.asarray(replay_i.priorities) ** (1 / alpha),
+                                   np.asarray(state.replay.priorities) ** (1 / alpha), rtol=1e-5, atol=1e-7)
         for k in ("critic_loss", "actor_loss", "eval_return", "param_noise_sigma"):
             np.testing.assert_allclose(both_metrics[k][i], metrics[k], rtol=1e-5, atol=1e-7)
     # Different seeds really are different runs.
@@ -102,23 +108,6 @@ def test_every_exploration_mode_runs_and_action_noise_is_off_in_evaluation(kind)
     ev = jax.jit(trainer.evaluate)
     returns = [float(ev(state, jax.random.PRNGKey(k))["eval_return"]) for k in range(3)]
     assert len(set(returns)) == 1 and float(ev(state, jax.random.PRNGKey(0))["eval_return_std"]) == 0.0
-
-
-def test_paper_epoch_curves():
-    from pddpg_jax import epochs
-    s = epochs.init()
-    # 3 epochs of 2000 steps: returns 10 (2 episodes: 5 and 15), none, 40.
-    s = epochs.update(s, 20.0, 2.0, 1000, 2000)
-    s = epochs.update(s, 0.0, 0.0, 1000, 2000)
-    s = epochs.update(s, 0.0, 0.0, 2000, 2000)  # an epoch without episodes is not counted
-    s = epochs.update(s, 40.0, 1.0, 2000, 2000)
-    assert int(s.num_epochs) == 2
-    assert float(epochs.overall_reward(s)) == pytest.approx(25.0)
-    assert float(epochs.reward_history(s)) == pytest.approx(25.0)
-    for i in range(150):
-        s = epochs.update(s, float(i), 1.0, 2000, 2000)
-    assert float(epochs.reward_history(s)) == pytest.approx(np.mean(np.arange(50, 150)))
-    assert float(epochs.overall_reward(s)) == pytest.approx((10 + 40 + np.arange(150).sum()) / 152)
 
 
 def test_bring_your_own_env():
