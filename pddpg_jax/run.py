@@ -167,7 +167,8 @@ class Session:
             return
         # The second one: now. os._exit also ends the XLA computation in flight, which would
         # otherwise run to the end of the chunk; every log row is already on disk.
-        self.progress.stop()
+        if getattr(self, "progress", None) is not None:
+            self.progress.stop()
         last = self.mgr.latest_step()
         where = (f"resume={self.dir} continues from env step {last:,}" if last is not None
                  else f"no checkpoint yet: resume={self.dir} starts the run over")
