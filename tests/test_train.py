@@ -134,7 +134,8 @@ def test_beta_anneals_from_beta0_at_the_first_update_to_exactly_1_at_the_last():
 def test_every_random_stream_of_a_run_is_its_own():
     from pddpg_jax.train import run_keys
     k_init, k_eval = run_keys(jax.random.PRNGKey(3))
-    streams = [*jax.random.split(k_init, 4), *(jax.random.fold_in(k_eval, i) for i in range(4))]
+    # init's four keys (agent, training envs, noise, loop), the evaluation root and its first chunks' keys
+    streams = [*jax.random.split(k_init, 4), k_eval, *(jax.random.fold_in(k_eval, i) for i in range(4))]
     data = {tuple(np.asarray(jax.random.key_data(k) if jnp.issubdtype(k.dtype, jax.dtypes.prng_key) else k).ravel())
             for k in streams}
     assert len(data) == len(streams)
