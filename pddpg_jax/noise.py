@@ -8,13 +8,16 @@ Parameter noise (Plappert et al., 2018) keeps, per env, a perturbation direction
 shape; that env acts with mu_{theta + sigma * eps}(s). eps is resampled when that env's episode
 starts; sigma adapts so that the perturbed policy stays about `delta` away from the clean one in
 action space. Storing eps (not theta + sigma*eps) lets each env follow the current actor and the
-current sigma. Memory: 4 bytes x actor parameters x num_envs (ant, 256x256 actor with LayerNorm:
+current sigma; acting never forms theta + sigma*eps either (`perturbed_actions`: each Dense
+layer adds sigma (x E + e) to x W + b, the actor's only perturbed layers). Memory: 4 bytes x actor parameters x num_envs (ant, 256x256 actor with LayerNorm:
 about 76k parameters, 0.3 MB per env, 1.2 GB for 4096 envs).
 """
 from __future__ import annotations
 
+import functools
 from typing import Any, Callable, NamedTuple
 
+import flax.linen as nn
 import jax
 import jax.numpy as jnp
 from flax import struct
@@ -91,8 +94,7 @@ def adaptive_parameter_noise(actor_apply, num_envs, adapt_every, adapt_factor, *
         return ParamNoiseState(sample_perturbations(key, params, num_envs), hp.sigma, jnp.zeros(()))
 
     def act(state, key, params, obs, hp):
-        perturbed = perturb(params, state.perturbation, state.sigma)
-        return jax.vmap(actor_apply)(perturbed, obs), state
+        return perturbed_actions(actor_apply, params, state.perturbation, state.sigma, obs), state
 
     def on_episode_end(state, key, params, done, hp):
         return state.replace(perturbation=resample_where(key, state.perturbation, params, done))
@@ -157,6 +159,21 @@ def sample_perturbations(key, params, num_envs):
 
 def perturb(params, eps, sigma):
     return jax.tree.map(lambda p, e: p + sigma * e, params, eps)
+
+
+def perturbed_actions(actor_apply: Callable, params, eps, sigma, obs):
+    """Env i's action mu_{theta + sigma eps_i}(obs_i) for every env, without forming any env's
+    perturbed actor: each Dense layer computes x W + b + sigma (x E_i + e_i), which is
+    x (W + sigma E_i) + (b + sigma e_i) up to rounding, so the clean weights serve every env in one
+    matrix product and the perturbations are read once (materialising num_envs perturbed actors
+    would write and read them again every step). eps: the actor's pytree with a leading num_envs axis."""
+    def dense(call, args, kwargs, context):
+        if not (isinstance(context.module, nn.Dense) and context.method_name == "__call__"):
+            return call(*args, **kwargs)
+        e = functools.reduce(lambda tree, name: tree[name], context.module.path, eps["params"])
+        return call(*args, **kwargs) + sigma * (jnp.einsum("ni,nio->no", args[0], e["kernel"]) + e["bias"])
+    with nn.intercept_methods(dense):
+        return actor_apply(params, obs)
 
 
 def resample_all_where(key, perturbation, params, done):

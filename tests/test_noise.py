@@ -67,6 +67,20 @@ def test_perturbation_leaves_layer_norm_untouched(actor_and_params):
             assert float(jnp.std(x)) > 0.5  # Dense kernels and biases do get N(0, 1) noise
 
 
+@pytest.mark.parametrize("layer_norm", [True, False])
+def test_perturbed_actions_equal_the_materialised_perturbed_actors(layer_norm):
+    # Each env i acts with its own actor theta + sigma eps_i; the exact form never builds it.
+    actor = Actor(action_size=3, hidden=(32, 32), layer_norm=layer_norm)
+    obs = jax.random.normal(jax.random.PRNGKey(2), (6, 5))
+    params = actor.init(jax.random.PRNGKey(0), obs)
+    eps = noise.sample_perturbations(jax.random.PRNGKey(1), params, 6)
+    for sigma in (0.0, 0.3):
+        materialised = jax.vmap(actor.apply)(noise.perturb(params, eps, sigma), obs)
+        exact = noise.perturbed_actions(actor.apply, params, eps, sigma, obs)
+        np.testing.assert_allclose(exact, materialised, rtol=1e-5, atol=1e-6)
+    assert float(jnp.abs(exact - actor.apply(params, obs)).min()) > 1e-3  # every env's action moved
+
+
 _kernel = lambda t: np.asarray(t["params"]["MLP_0"]["Dense_0"]["kernel"])
 
 
