@@ -38,3 +38,10 @@ def test_every_python_block_of_the_readme_runs_as_written(monkeypatch, capsys):
     exec(compile(buffer, "README.md (replay buffer)", "exec"), namespace)
     assert int(namespace["state"].size) == 8 and namespace["batch"]["obs"].shape == (4, 3)
     assert float(namespace["weights"].max()) == pytest.approx(1.0)
+
+
+def test_ci_runs_the_readmes_install_and_test_command():
+    # CI must install and test exactly as the README's set-up says (CI's pip is only quieter).
+    setup = re.search(r"# 2\. install and run the test suite.*?\n(python3 -m venv [^\n]*)\n", README.read_text(), re.S)
+    ci = (README.parent / ".ci" / "run").read_text()
+    assert setup and setup.group(1).replace("pip install -e", "pip install -q -e") in ci.splitlines()
