@@ -9,8 +9,9 @@ shape; that env acts with mu_{theta + sigma * eps}(s). eps is resampled when tha
 starts; sigma adapts so that the perturbed policy stays about `delta` away from the clean one in
 action space. Storing eps (not theta + sigma*eps) lets each env follow the current actor and the
 current sigma; acting never forms theta + sigma*eps either (`perturbed_actions`: each Dense
-layer adds sigma (x E + e) to x W + b, the actor's only perturbed layers). Memory: 4 bytes x actor parameters x num_envs (ant, 256x256 actor with LayerNorm:
-about 76k parameters, 0.3 MB per env, 1.2 GB for 4096 envs).
+layer, the actor's only perturbed ones, adds sigma (x E + e) to x W + b). Memory: 4 bytes x actor
+parameters x num_envs (ant, 256x256 actor with LayerNorm: about 76k parameters, 0.3 MB per env,
+1.2 GB for 4096 envs).
 """
 from __future__ import annotations
 
