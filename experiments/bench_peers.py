@@ -1,0 +1,184 @@
+"""Brax's own PPO and SAC beside PDDPG on the same card, in one process: eval return against
+wall-clock and env steps.
+
+The peers run `brax.training.agents.ppo` / `.sac` on Brax's MJX envs with the settings Brax
+publishes for each env: the `train_fn` table of Brax's training colab (google/brax,
+notebooks/training.ipynb), copied into PEER_SETTINGS below: PPO for ant, humanoid and halfcheetah,
+SAC for hopper and walker2d. PDDPG runs our defaults for the env (`python -m pddpg_jax.run
+env=<env>`, the same config groups) through the chunked library loop, evaluated after every chunk.
+
+Brax's trainers call `jax.device_put_replicated`, which JAX has removed; `one_device_shim` puts it
+back for one device (stack on a new leading axis of length len(devices), as the old function did),
+and is installed only by this script.
+
+Wall-clock includes compilation, as a user waits for it. Budgets: `--timesteps` caps every agent's
+env steps (default: each peer's published budget, PDDPG its default total_steps); `--scale`
+multiplies the published budgets (e.g. 0.1 for a quick look).
+
+    python experiments/bench_peers.py --envs ant hopper --out experiments/results/peers
+    python experiments/bench_peers.py --envs inverted_pendulum --timesteps 4096 --out /tmp/peers  # CPU smoke
+
+Writes <out>/curves.jsonl (one row per evaluation), <out>/<env>.png and <out>/peers.md.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import time
+
+import jax
+import jax.numpy as jnp
+
+import report
+
+# Brax's training colab's train_fn table (google/brax notebooks/training.ipynb), per env.
+_PPO_COMMON = dict(episode_length=1000, normalize_observations=True, action_repeat=1, num_minibatches=32,
+                   learning_rate=3e-4)
+_SAC_COMMON = dict(episode_length=1000, normalize_observations=True, action_repeat=1, discounting=0.997,
+                   learning_rate=6e-4, num_envs=128, max_devices_per_host=1, max_replay_size=1048576,
+                   min_replay_size=8192)
+PEER_SETTINGS: dict[str, tuple[str, dict]] = {
+    "ant": ("ppo", dict(_PPO_COMMON, num_timesteps=50_000_000, num_evals=10, reward_scaling=10, unroll_length=5,
+                        num_updates_per_batch=4, discounting=0.97, entropy_cost=1e-2, num_envs=4096,
+                        batch_size=2048, seed=1)),
+    "humanoid": ("ppo", dict(_PPO_COMMON, num_timesteps=50_000_000, num_evals=10, reward_scaling=0.1,
+                             unroll_length=10, num_updates_per_batch=8, discounting=0.97, entropy_cost=1e-3,
+                             num_envs=2048, batch_size=1024, seed=1)),
+    "halfcheetah": ("ppo", dict(_PPO_COMMON, num_timesteps=50_000_000, num_evals=20, reward_scaling=1,
+                                unroll_length=20, num_updates_per_batch=8, discounting=0.95, entropy_cost=1e-3,
+                                num_envs=2048, batch_size=512, seed=3)),
+    "hopper": ("sac", dict(_SAC_COMMON, num_timesteps=6_553_600, num_evals=20, reward_scaling=30, batch_size=512,
+                           grad_updates_per_step=64, seed=1)),
+    "walker2d": ("sac", dict(_SAC_COMMON, num_timesteps=7_864_320, num_evals=20, reward_scaling=5, batch_size=128,
+                             grad_updates_per_step=32, seed=1)),
+    # Not in Brax's table: a small task for a CPU smoke run (ant's PPO settings at a toy size).
+    "inverted_pendulum": ("ppo", dict(_PPO_COMMON, num_timesteps=2_000_000, num_evals=5, reward_scaling=10,
+                                      unroll_length=5, num_updates_per_batch=4, discounting=0.97,
+                                      entropy_cost=1e-2, num_envs=2048, batch_size=1024, seed=1)),
+}
+
+
+def one_device_shim(x, devices):
+    """jax.device_put_replicated(x, devices) as JAX had it: each leaf stacked len(devices) times."""
+    return jax.tree.map(lambda a: jax.device_put(jnp.stack([jnp.asarray(a)] * len(devices))), x)
+
+
+def peer_settings(env: str, timesteps: int | None, scale: float, small: bool) -> tuple[str, dict]:
+    """(agent, Brax train kwargs) for env; `small` shrinks the batch shapes for a CPU smoke run."""
+    agent, settings = PEER_SETTINGS[env]
+    settings = dict(settings, num_timesteps=timesteps or int(settings["num_timesteps"] * scale))
+    if small:
+        settings.update(num_envs=16, batch_size=16 if agent == "ppo" else 32, num_evals=2, num_eval_envs=4)
+        settings.update(dict(num_minibatches=2, unroll_length=8, num_updates_per_batch=2) if agent == "ppo" else
+                        dict(min_replay_size=256, max_replay_size=8192, grad_updates_per_step=1))
+    return agent, settings
+
+
+def run_peer(env_name: str, agent: str, settings: dict, record) -> None:
+    from brax import envs
+    from brax.training.agents.ppo import train as ppo
+    from brax.training.agents.sac import train as sac
+    jax.device_put_replicated = one_device_shim  # removed from JAX; Brax's trainers still call it
+    env = envs.get_environment(env_name, backend="mjx")
+    t0 = time.perf_counter()
+    train = {"ppo": ppo.train, "sac": sac.train}[agent]
+    train(environment=env, progress_fn=lambda steps, m: record(int(steps), time.perf_counter() - t0,
+                                                               float(m["eval/episode_reward"])), **settings)
+
+
+def run_pddpg(env_name: str, overrides: list[str], timesteps: int | None, record) -> None:
+    from pddpg_jax.cli_config import parse
+    from pddpg_jax.train import make_trainer, run_keys
+    extra = [f"train.total_steps={timesteps}"] if timesteps else []
+    cfg, _, _, _ = parse([f"env={env_name}", *overrides, *extra])
+    t0 = time.perf_counter()
+    trainer = make_trainer(cfg)
+    k_init, k_eval = run_keys(jax.random.PRNGKey(cfg.seed))
+    state = jax.jit(trainer.init)(k_init)
+    run_chunk, evaluate = jax.jit(trainer.run_chunk, donate_argnums=0), jax.jit(trainer.evaluate)
+    for chunk in range(cfg.num_chunks):
+        state, _ = run_chunk(state)
+        if cfg.evaluation_due(chunk):
+            returns = evaluate(state, jax.random.fold_in(k_eval, chunk))
+            record(int(state.env_steps), time.perf_counter() - t0, float(returns["eval_return"]))
+
+
+def plot(out: str, env: str, rows: list[dict]) -> None:
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    fig, axes = plt.subplots(1, 2, figsize=(10, 3.8))
+    for agent in dict.fromkeys(r["agent"] for r in rows):
+        mine = [r for r in rows if r["agent"] == agent]
+        for ax, x in zip(axes, ("seconds", "env_steps")):
+            ax.plot([r[x] for r in mine], [r["eval_return"] for r in mine], marker="o", label=agent)
+    for ax, label in zip(axes, ("wall-clock (s, compilation included)", "env steps")):
+        ax.set_xlabel(label)
+        ax.set_ylabel("eval return")
+        ax.grid(alpha=0.3)
+    axes[0].legend()
+    fig.suptitle(env)
+    fig.tight_layout()
+    fig.savefig(os.path.join(out, f"{env}.png"), dpi=120)
+    plt.close(fig)
+
+
+def summary_lines(rows: list[dict]) -> list[str]:
+    """One table row per (env, agent): final and best eval return, env steps and seconds at the end."""
+    lines = ["| env | agent | final eval return | best | env steps | seconds |", "|---|---|---|---|---|---|"]
+    for env, agent in dict.fromkeys((r["env"], r["agent"]) for r in rows):
+        mine = [r for r in rows if (r["env"], r["agent"]) == (env, agent)]
+        last = mine[-1]
+        lines.append(f"| {env} | {agent} | {last['eval_return']:.1f} | {max(r['eval_return'] for r in mine):.1f} | "
+                     f"{last['env_steps']:,} | {last['seconds']:.0f} |")
+    return lines
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--envs", nargs="+", default=["ant", "humanoid", "halfcheetah", "hopper", "walker2d"],
+                   choices=sorted(PEER_SETTINGS))
+    p.add_argument("--agents", nargs="+", default=["peer", "pddpg"], choices=["peer", "pddpg"],
+                   help="peer: Brax's PPO or SAC, whichever Brax publishes settings of for the env")
+    p.add_argument("--timesteps", type=int, default=None, help="env steps for every agent (default: their own)")
+    p.add_argument("--scale", type=float, default=1.0, help="multiplies the peers' published env steps")
+    p.add_argument("--small", action="store_true", help="toy batch shapes for a CPU smoke run")
+    p.add_argument("--pddpg", nargs="*", default=[], help="overrides for PDDPG, e.g. noise=gaussian")
+    p.add_argument("--out", required=True)
+    args = p.parse_args(argv)
+
+    os.makedirs(args.out, exist_ok=True)
+    lines = report.header("bench_peers", "eval return against wall-clock (compilation included) and env steps")
+    print("\n".join(lines), flush=True)
+    rows: list[dict] = []
+    with open(os.path.join(args.out, "curves.jsonl"), "a") as log:
+        for env in args.envs:
+            for who in args.agents:
+                if who == "peer":
+                    agent, settings = peer_settings(env, args.timesteps, args.scale, args.small)
+                    lines.append(f"- {env} {agent}: brax.training.agents.{agent}.train({settings})")
+                else:
+                    agent = "pddpg"
+                    lines.append(f"- {env} pddpg: env={env} {' '.join(args.pddpg)}")
+
+                def record(steps, seconds, value, env=env, agent=agent):
+                    row = {"env": env, "agent": agent, "env_steps": steps, "seconds": round(seconds, 2),
+                           "eval_return": value}
+                    rows.append(row)
+                    log.write(json.dumps(row) + "\n")
+                    log.flush()
+                    print(row, flush=True)
+                if who == "peer":
+                    run_peer(env, agent, settings, record)
+                else:
+                    run_pddpg(env, args.pddpg, args.timesteps, record)
+            plot(args.out, env, [r for r in rows if r["env"] == env])
+    lines += ["", *summary_lines(rows)]
+    report.write(os.path.join(args.out, "peers.md"), lines)
+    print("\n".join(summary_lines(rows)))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

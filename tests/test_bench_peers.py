@@ -1,0 +1,42 @@
+"""experiments/bench_peers.py's own pieces: the device_put_replicated shim, the peers' settings and
+the report. (A real peer run takes minutes on a CPU even at a toy size: run by hand, see its docstring.)"""
+import pathlib
+import sys
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+sys.path.insert(0, str(pathlib.Path(__file__).parents[1] / "experiments"))
+import bench_peers  # noqa: E402
+
+
+def test_the_shim_replicates_every_leaf_on_a_new_leading_axis():
+    tree = {"w": jnp.arange(6.0).reshape(2, 3), "step": jnp.int32(7)}
+    out = bench_peers.one_device_shim(tree, jax.local_devices() * 3)
+    assert out["w"].shape == (3, 2, 3) and out["step"].shape == (3,)
+    for copy in out["w"]:
+        np.testing.assert_array_equal(copy, tree["w"])
+
+
+def test_the_issue_names_ppo_for_three_envs_and_sac_for_two():
+    agents = {env: bench_peers.PEER_SETTINGS[env][0] for env in ("ant", "humanoid", "halfcheetah", "hopper", "walker2d")}
+    assert agents == {"ant": "ppo", "humanoid": "ppo", "halfcheetah": "ppo", "hopper": "sac", "walker2d": "sac"}
+
+
+def test_budgets_scale_or_are_replaced_and_small_shrinks_the_batch_shapes():
+    published = bench_peers.PEER_SETTINGS["hopper"][1]["num_timesteps"]
+    assert bench_peers.peer_settings("hopper", None, 0.5, False)[1]["num_timesteps"] == published // 2
+    agent, small = bench_peers.peer_settings("ant", 4096, 1.0, True)
+    assert agent == "ppo" and small["num_timesteps"] == 4096 and small["num_envs"] == 16
+    assert bench_peers.PEER_SETTINGS["ant"][1]["num_envs"] == 4096  # the table itself is untouched
+
+
+def test_the_summary_has_one_row_per_env_and_agent_with_final_and_best(tmp_path):
+    rows = [{"env": "ant", "agent": a, "env_steps": s, "seconds": s / 100, "eval_return": r}
+            for a, points in {"ppo": [(0, 1.0), (1000, 5.0), (2000, 3.0)], "pddpg": [(1000, 2.0)]}.items()
+            for s, r in points]
+    lines = bench_peers.summary_lines(rows)
+    assert lines[2:] == ["| ant | ppo | 3.0 | 5.0 | 2,000 | 20 |", "| ant | pddpg | 2.0 | 2.0 | 1,000 | 10 |"]
+    bench_peers.plot(str(tmp_path), "ant", rows)
+    assert (tmp_path / "ant.png").stat().st_size > 0
