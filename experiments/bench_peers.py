@@ -11,12 +11,13 @@ Brax's trainers call `jax.device_put_replicated`, which JAX has removed; `one_de
 back for one device (stack on a new leading axis of length len(devices), as the old function did),
 and is installed only by this script.
 
-Wall-clock includes compilation, as a user waits for it. Budgets: `--timesteps` caps every agent's
-env steps (default: each peer's published budget, PDDPG its default total_steps); `--scale`
-multiplies the published budgets (e.g. 0.1 for a quick look).
+Wall-clock includes compilation, as a user waits for it. Budgets: each env's peer gets its
+published env steps times `--scale` (e.g. 0.1 for a quick look) and PDDPG the same number;
+`--timesteps` gives every agent that many instead.
 
     python experiments/bench_peers.py --envs ant hopper --out experiments/results/peers
-    python experiments/bench_peers.py --envs inverted_pendulum --timesteps 4096 --out /tmp/peers  # CPU smoke
+    python experiments/bench_peers.py --envs inverted_pendulum --timesteps 4096 --small \
+        --pddpg train.num_envs=16 train.batch_size=64 replay.capacity=8192 --out /tmp/peers   # CPU smoke, ~2 min
 
 Writes <out>/curves.jsonl (one row per evaluation), <out>/<env>.png and <out>/peers.md.
 """
@@ -141,8 +142,8 @@ def main(argv=None) -> int:
                    choices=sorted(PEER_SETTINGS))
     p.add_argument("--agents", nargs="+", default=["peer", "pddpg"], choices=["peer", "pddpg"],
                    help="peer: Brax's PPO or SAC, whichever Brax publishes settings of for the env")
-    p.add_argument("--timesteps", type=int, default=None, help="env steps for every agent (default: their own)")
-    p.add_argument("--scale", type=float, default=1.0, help="multiplies the peers' published env steps")
+    p.add_argument("--timesteps", type=int, default=None, help="env steps for every agent (default: the peer's)")
+    p.add_argument("--scale", type=float, default=1.0, help="multiplies the published env steps (both agents)")
     p.add_argument("--small", action="store_true", help="toy batch shapes for a CPU smoke run")
     p.add_argument("--pddpg", nargs="*", default=[], help="overrides for PDDPG, e.g. noise=gaussian")
     p.add_argument("--out", required=True)
@@ -158,9 +159,9 @@ def main(argv=None) -> int:
                 if who == "peer":
                     agent, settings = peer_settings(env, args.timesteps, args.scale, args.small)
                     lines.append(f"- {env} {agent}: brax.training.agents.{agent}.train({settings})")
-                else:
-                    agent = "pddpg"
-                    lines.append(f"- {env} pddpg: env={env} {' '.join(args.pddpg)}")
+                else:  # the peer's (scaled) budget, unless --timesteps says otherwise
+                    agent, budget = "pddpg", peer_settings(env, args.timesteps, args.scale, False)[1]["num_timesteps"]
+                    lines.append(f"- {env} pddpg: env={env} train.total_steps={budget} {' '.join(args.pddpg)}")
 
                 def record(steps, seconds, value, env=env, agent=agent):
                     row = {"env": env, "agent": agent, "env_steps": steps, "seconds": round(seconds, 2),
@@ -172,7 +173,7 @@ def main(argv=None) -> int:
                 if who == "peer":
                     run_peer(env, agent, settings, record)
                 else:
-                    run_pddpg(env, args.pddpg, args.timesteps, record)
+                    run_pddpg(env, args.pddpg, budget, record)
             plot(args.out, env, [r for r in rows if r["env"] == env])
     lines += ["", *summary_lines(rows)]
     report.write(os.path.join(args.out, "peers.md"), lines)
