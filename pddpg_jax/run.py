@@ -54,6 +54,13 @@ def main(argv: list[str] | None = None, trainer_hook=None) -> int:
         print(yaml.safe_dump(resolved, sort_keys=False), end="")
         return 0
     try:
+        import pddpg_jax.train  # noqa: F401  Brax imports MuJoCo, which refuses a MUJOCO_GL it does not know
+    except RuntimeError as e:
+        if "MUJOCO_GL" not in str(e):
+            raise
+        print(f"error: {e} (unset it, or set egl, osmesa or glfw)", file=sys.stderr)
+        return EXIT_USAGE
+    try:
         return Session(cfg, run_opts, resolved, resume, trainer_hook).run()
     except (RunError, rundir.RunDirError) as e:
         print(f"error: {e}", file=sys.stderr)

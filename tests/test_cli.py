@@ -131,6 +131,14 @@ def test_bad_input_is_one_line_exit_2_and_writes_nothing(tmp_path, args, message
     assert "Traceback" not in proc.stderr and not list(tmp_path.iterdir())
 
 
+def test_an_unknown_mujoco_gl_is_one_line_exit_2_and_writes_nothing(tmp_path):
+    proc = subprocess.run([sys.executable, "-m", "pddpg_jax.run", "env=fast"], capture_output=True, text=True,
+                          cwd=tmp_path, timeout=300, env={**os.environ, "MUJOCO_GL": "bogus"})
+    lines = proc.stderr.strip().splitlines()
+    assert proc.returncode == 2 and len(lines) == 1 and "Traceback" not in proc.stderr, proc.stderr
+    assert "MUJOCO_GL: bogus (unset it, or set egl, osmesa or glfw)" in lines[0] and not list(tmp_path.iterdir())
+
+
 def test_a_replay_buffer_larger_than_the_memory_is_refused_before_anything_is_written(tmp_path):
     proc = cli("env=ant", "replay.capacity=5e8", cwd=tmp_path)
     lines = proc.stderr.strip().splitlines()
