@@ -175,9 +175,9 @@ def main(argv=None) -> int:
                 else:
                     run_pddpg(env, args.pddpg, budget, record)
             plot(args.out, env, [r for r in rows if r["env"] == env])
-    lines += ["", *summary_lines(rows)]
-    report.write(os.path.join(args.out, "peers.md"), lines)
-    print("\n".join(summary_lines(rows)))
+    summary = summary_lines(rows)
+    report.write(os.path.join(args.out, "peers.md"), [*lines, "", *summary])
+    print("\n".join(summary))
     return 0
 
 

@@ -23,9 +23,13 @@ TASKS = ("halfcheetah", "hopper", "walker2d", "ant", "reacher", "inverted_pendul
          "humanoidstandup", "humanoid", "swimmer")
 
 
+def history(run) -> list[float]:
+    """A run's logged reward history, epoch by epoch (rows before the first finished episode have none)."""
+    return [r["reward_history"] for r in run.rows if r.get("reward_history") is not None]
+
+
 def speed(runs) -> np.ndarray:
-    return np.asarray([np.mean([r["reward_history"] for r in run.rows if r.get("reward_history") is not None] or [np.nan])
-                       for run in runs])
+    return np.asarray([np.mean(history(run) or [np.nan]) for run in runs])
 
 
 def verdict(x, y) -> tuple[str, str]:
@@ -53,7 +57,7 @@ def claims(by_group) -> list[str]:
         if not runs:
             row(f"ant: {algo}'s curve {should}", "ant", "unclear", "no runs")
             continue
-        peak = np.mean([max(r["reward_history"] for r in run.rows if r.get("reward_history") is not None) for run in runs])
+        peak = np.mean([max(history(run)) for run in runs])
         end = np.nanmean(final(runs, "reward_history"))
         falls = end < 0.9 * peak
         word = "held" if falls == (should == "falls") else "not held"
@@ -92,13 +96,15 @@ def claims(by_group) -> list[str]:
 def aggregate(by_group) -> list[str]:
     variants = sorted({(algo, noise) for _, algo, noise in by_group})
     tasks = sorted({task for task, _, _ in by_group})
+    bounds = {}  # per task: the lowest and highest final score of any of its runs
+    for task in tasks:
+        everything = np.concatenate([final(runs, "reward_history") for (t, _, _), runs in by_group.items() if t == task])
+        bounds[task] = np.nanmin(everything), np.nanmax(everything)
     lines = ["| variant | tasks | IQM of normalised final reward history [95% CI] |", "|---|---|---|"]
     for algo, noise in variants:
         columns = []
         for task in tasks:
-            everything = np.concatenate([final(runs, "reward_history") for (t, _, _), runs in by_group.items() if t == task])
-            low, high = np.nanmin(everything), np.nanmax(everything)
-            runs = by_group.get((task, algo, noise))
+            (low, high), runs = bounds[task], by_group.get((task, algo, noise))
             if runs and high > low:
                 columns.append((final(runs, "reward_history") - low) / (high - low))
         seeds = min((len(c) for c in columns), default=0)
