@@ -31,7 +31,8 @@ class AgentState:
 def optimizers(cfg: Config, hp: Hyperparams) -> tuple[optax.GradientTransformation, optax.GradientTransformation]:
     def adam(lr):
         tx = optax.adam(lr)
-        return optax.chain(optax.clip_by_global_norm(cfg.agent.max_grad_norm), tx) if cfg.agent.max_grad_norm else tx
+        tx = optax.chain(optax.clip_by_global_norm(cfg.agent.max_grad_norm), tx) if cfg.agent.max_grad_norm else tx
+        return optax.flatten(tx) if cfg.agent.flat_optimizer else tx
     return adam(hp.actor_lr), adam(hp.critic_lr)
 
 
@@ -75,7 +76,15 @@ def soft_update(target, online, tau):
 
 def update(agent: AgentState, batch: dict, weights, cfg: Config, hp: Hyperparams, nets: Networks):
     """One DDPG step on a batch (obs and next_obs as network inputs); returns the new agent,
-    |TD error| per item and scalar metrics."""
+    |TD error| per item and scalar metrics. Its matrix products run at cfg.agent.update_precision."""
+    precision = cfg.agent.update_precision
+    if precision == "default":
+        return _update(agent, batch, weights, cfg, hp, nets)
+    with jax.default_matmul_precision(precision):
+        return _update(agent, batch, weights, cfg, hp, nets)
+
+
+def _update(agent: AgentState, batch: dict, weights, cfg: Config, hp: Hyperparams, nets: Networks):
     obs, next_obs = batch["obs"], batch["next_obs"]
     target = jax.lax.stop_gradient(td_target(
         nets, agent.target_actor, agent.target_critic, hp.reward_scale * batch["reward"], next_obs,

@@ -28,6 +28,7 @@ ENV_NAMES = ("ant", "halfcheetah", "hopper", "humanoid", "humanoidstandup", "inv
 NOISE_KINDS = tuple(noise.KINDS)  # none, gaussian, ou, adaptive
 RESET_MODES = ("fresh", "first")  # envs.AutoReset: a new random initial state per episode, or the first one
 ACTIVATIONS = ("relu", "tanh", "elu", "gelu", "swish")
+MATMUL_PRECISIONS = ("default", "float32", "tensorfloat32", "bfloat16")  # jax.default_matmul_precision's
 REPLAY_METHODS = ("tree", "cumsum")
 INT32_MAX = 2**31 - 1  # counters (env steps, updates) are int32 on the device
 
@@ -101,6 +102,10 @@ class AgentConfig:
     normalize_observations: bool = knob(True, "normalise observations by running mean and std")
     obs_clip: float = knob(5.0, "normalised observations are clipped to [-obs_clip, obs_clip]")
     max_grad_norm: float = knob(0.0, "clip gradients to this global norm (0: no clipping)")
+    update_precision: str = knob("default", "matmul precision of the updates: default (JAX's: TF32 on an H100, "
+                                            "float32 on a CPU) | float32 | tensorfloat32 | bfloat16")
+    flat_optimizer: bool = knob(False, "Adam over each network's parameters as one vector (optax.flatten): "
+                                       "fewer, larger kernels, the same arithmetic")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -114,6 +119,8 @@ class TrainConfig:
     num_eval_envs: int = knob(16, "evaluation episodes (one per env) of the deterministic actor")
     eval_every_chunks: int = knob(20, "evaluate every this many chunks (and after the last)")
     epoch_steps: int = knob(2000, "the paper's epoch (env steps), the x axis of its curves")
+    unroll_updates: bool = knob(False, "unroll the U updates of an iteration into straight-line code "
+                                       "(no device loop between them; a longer compile)")
 
 
 def _fields_of(cls, attribute: str) -> dict[str, dataclasses.Field]:
@@ -337,6 +344,7 @@ def validate(cfg: Config) -> None:
     _check(a.critic_l2 >= 0, f"agent.critic_l2={a.critic_l2} must be >= 0")
     _check(a.reward_scale > 0, f"agent.reward_scale={a.reward_scale} must be > 0")
     _check(a.obs_clip > 0, f"agent.obs_clip={a.obs_clip} must be > 0")
+    _one_of("agent.update_precision", a.update_precision, MATMUL_PRECISIONS)
     _check(a.max_grad_norm >= 0, f"agent.max_grad_norm={a.max_grad_norm} must be >= 0")
     _check(t.total_steps > 0, f"train.total_steps={t.total_steps} must be > 0")
     _check(t.num_envs > 0, f"train.num_envs={t.num_envs} must be > 0")

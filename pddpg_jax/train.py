@@ -142,7 +142,8 @@ def learn(parts: Parts, state: TrainState, key) -> tuple[TrainState, dict]:
                               noise=noise_state, updates=state.updates + 1)
         return state, {**metrics, "beta": beta}
 
-    state, metrics = jax.lax.scan(one_update, state, jax.random.split(key, cfg.train.updates_per_iteration))
+    u = cfg.train.updates_per_iteration
+    state, metrics = jax.lax.scan(one_update, state, jax.random.split(key, u), unroll=u if cfg.train.unroll_updates else 1)
     return state, jax.tree.map(jnp.mean, metrics)
 
 
@@ -199,22 +200,27 @@ def train(parts: Parts, key, hparams: Hyperparams | None = None):
     return jax.lax.scan(chunk, state, jnp.arange(cfg.num_chunks))
 
 
-def make_trainer(cfg: Config, env=None) -> Trainer:
-    """Builds the pure functions of a run; `env` overrides cfg.env with any Brax-style Env."""
+def make_parts(cfg: Config, env=None) -> Parts:
+    """The static pieces of a run; `env` overrides cfg.env with any Brax-style Env."""
     e, t, n = cfg.env, cfg.train, cfg.noise
     base_env = envs.make_env(e.name if env is None else env, e.backend, e.solver_iterations, e.ls_iterations)
     action_size = base_env.action_size
     nets = make_networks(cfg, action_size)
     policy = make_policy(cfg, nets.actor, envs.action_bounds(base_env))
-    parts = Parts(
+    return Parts(
         cfg=cfg, env=envs.vectorize(base_env, t.num_envs, e.episode_length, e.action_repeat, reset=e.reset),
         nets=nets,
         policy=policy,
         exploration=noise.make(n.kind, nets.actor.apply, t.num_envs, action_size, n.adapt_every, n.adapt_factor),
         obs_size=envs.observation_size(base_env), action_size=action_size,
         evaluate_params=make_evaluate(base_env, policy, t.num_eval_envs, e.episode_length, e.action_repeat))
+
+
+def make_trainer(cfg: Config, env=None) -> Trainer:
+    """Builds the pure functions of a run; `env` overrides cfg.env with any Brax-style Env."""
+    parts = make_parts(cfg, env)
     bind = lambda fn: functools.partial(fn, parts)
-    return Trainer(cfg, bind(init), bind(run_chunk), bind(evaluate), bind(train), nets, policy)
+    return Trainer(cfg, bind(init), bind(run_chunk), bind(evaluate), bind(train), parts.nets, parts.policy)
 
 
 def make_train(cfg: Config, env=None) -> Callable:

@@ -1,0 +1,189 @@
+"""What one update costs, and what the training iteration costs around it, by variant, in one process.
+
+Sections:
+  update     train.learn alone (sample with IS weights, critic and actor steps, soft targets, new
+             priorities, the noise's adaptation), --repeats x U updates in one jitted call on a full
+             buffer: ms per update, and the kernels (approx.) one update compiles to
+  iteration  one full training iteration at the same shapes (act in every env, store, U updates):
+             ms per iteration against (raw env step + U x that variant's update)
+
+A variant is a name and config overrides (VARIANTS), compiled separately, all timed in this process:
+
+  pddpg         the defaults: prioritized replay (cumsum), TF32 matmuls on an H100 (JAX's default)
+  ddpg          replay.prioritized=false: uniform replay
+  float32       agent.update_precision=float32: full float32 matrix products
+  bfloat16      agent.update_precision=bfloat16
+  flat          agent.flat_optimizer=true: one Adam over each network's parameter vector
+  unroll        train.unroll_updates=true: the U updates as straight-line code, no device loop
+  flat_unroll   both                     (ddpg_flat_unroll: both, with uniform replay;
+                                          flat_unroll_bf16: both, with bfloat16 matmuls)
+
+    python experiments/bench_update.py --out experiments/results/update.md
+    python experiments/bench_update.py --quick        # tiny CPU smoke run
+"""
+from __future__ import annotations
+
+import argparse
+import concurrent.futures
+import dataclasses
+import re
+import time
+
+import jax
+import jax.numpy as jnp
+
+import bench_train
+import report
+from pddpg_jax import train
+
+VARIANTS = {
+    "pddpg": {},
+    "ddpg": {"replay.prioritized": False},
+    "float32": {"agent.update_precision": "float32"},
+    "bfloat16": {"agent.update_precision": "bfloat16"},
+    "flat": {"agent.flat_optimizer": True},
+    "unroll": {"train.unroll_updates": True},
+    "flat_unroll": {"agent.flat_optimizer": True, "train.unroll_updates": True},
+    "ddpg_flat_unroll": {"replay.prioritized": False, "agent.flat_optimizer": True, "train.unroll_updates": True},
+    "flat_unroll_bf16": {"agent.flat_optimizer": True, "train.unroll_updates": True, "agent.update_precision": "bfloat16"},
+}
+# What a GPU program launches: one kernel per fusion, library call (cuBLAS) or unfused heavy op.
+KERNEL_OPS = ("fusion", "custom-call", "copy", "sort", "scatter", "gather", "reduce", "dot", "convolution",
+              "dynamic-update-slice", "dynamic-slice", "concatenate", "select-and-scatter", "reduce-window")
+
+
+def override(cfg, overrides: dict):
+    """cfg with {"section.field": value} replaced."""
+    for path, value in overrides.items():
+        section, field = path.split(".")
+        cfg = dataclasses.replace(cfg, **{section: dataclasses.replace(getattr(cfg, section), **{field: value})})
+    return cfg
+
+
+def kernel_count(hlo_text: str) -> int:
+    """Kernel-launching instructions of an optimised HLO module outside fused computations (an
+    approximation: while and conditional bodies are counted once, as the text lists them)."""
+    count, fused = 0, False
+    for line in hlo_text.splitlines():
+        if line and not line.startswith(" "):  # a computation's header (or ENTRY, or the module line)
+            fused = "fused" in line.split("(")[0] or line.startswith("%fused") or "wrapped" in line.split("(")[0]
+        elif not fused:
+            m = re.search(r"= \S+ ([a-z\-]+)\(", line)
+            count += bool(m and m.group(1) in KERNEL_OPS)
+    return count
+
+
+def full_buffer_state(parts, key):
+    """A training state whose buffer is full of random transitions (priority 1: new items' max)."""
+    cfg = parts.cfg
+    state = train.init(parts, key)
+    n, k1, k2, k3 = cfg.replay.capacity, *jax.random.split(key, 3)
+    obs = jax.random.normal(k1, (n, parts.obs_size))
+    items = {"obs": obs, "action": jax.random.uniform(k2, (n, parts.action_size), minval=-1, maxval=1),
+             "reward": jax.random.normal(k3, (n,)), "next_obs": obs + 0.01, "terminated": jnp.zeros(n)}
+    buffer = train.make_buffer(cfg, state.hparams)
+    return state.replace(replay=buffer.add(state.replay, items))
+
+
+def update_job(label, cfg, repeats: int) -> bench_train.Job:
+    parts = train.make_parts(cfg)
+
+    def run(state):
+        return jax.lax.fori_loop(0, repeats, lambda i, s: train.learn(parts, s, jax.random.fold_in(s.key, i))[0], state)
+    return bench_train.Job(label, jax.jit(run, donate_argnums=0),
+                           jax.jit(lambda key: full_buffer_state(parts, key)), (jax.random.PRNGKey(0),))
+
+
+def one_update_kernels(configs: dict, workers: int) -> dict:
+    """{variant: kernels of one update (U = 1, not unrolled, no loop around it)}, compiled concurrently."""
+    lowered = {}
+    for v, cfg in configs.items():
+        parts = train.make_parts(override(cfg, {"train.updates_per_iteration": 1, "train.unroll_updates": False}))
+        state = jax.eval_shape(lambda key: full_buffer_state(parts, key), jax.random.PRNGKey(0))
+        lowered[v] = jax.jit(lambda s, parts=parts: train.learn(parts, s, s.key)[0]).lower(state)
+    with concurrent.futures.ThreadPoolExecutor(max_workers=workers) as pool:
+        texts = pool.map(lambda low: low.compile().as_text(), lowered.values())
+        return {v: kernel_count(text) for v, text in zip(lowered, texts)}
+
+
+def main():
+    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--env", default="ant")
+    p.add_argument("--variants", nargs="+", default=list(VARIANTS), choices=list(VARIANTS))
+    p.add_argument("--section", nargs="+", default=["update", "iteration"], choices=["update", "iteration"])
+    p.add_argument("--iteration-variants", nargs="+", default=["pddpg", "ddpg", "flat_unroll", "flat_unroll_bf16"],
+                   choices=list(VARIANTS), help="the variants of the iteration section (each an MJX compile)")
+    p.add_argument("--num-envs", type=int, default=1024)
+    p.add_argument("--updates", type=int, default=8, help="U, updates per iteration")
+    p.add_argument("--batch", type=int, default=4096)
+    p.add_argument("--capacity", type=int, default=2**20)
+    p.add_argument("--repeats", type=int, default=25, help="learn calls (U updates each) per timed call")
+    p.add_argument("--steps", type=int, default=20, help="iterations per timed call (iteration section)")
+    p.add_argument("--timings", type=int, default=3, help="timed calls per program (the median is reported)")
+    p.add_argument("--workers", type=int, default=8, help="concurrent compilations")
+    p.add_argument("--out", default=None)
+    p.add_argument("--quick", action="store_true", help="tiny sizes on the `fast` env (CPU smoke test)")
+    args = p.parse_args()
+    if args.quick:
+        args.env, args.num_envs, args.updates, args.batch, args.capacity = "fast", 8, 2, 32, 1024
+        args.repeats, args.steps, args.timings = 2, 2, 1
+
+    lines = report.header("bench_update", f"{args.env}, {args.num_envs} envs, U = {args.updates}, batch "
+                          f"{args.batch}, buffer {args.capacity:,} (full), adaptive parameter noise")
+    print("\n".join(lines), flush=True)
+    base = bench_train.make_config(args.env, args.num_envs, args.updates, args.steps, args.batch, args.capacity)
+    configs = {v: override(base, VARIANTS[v]) for v in args.variants}
+    jobs = {}
+    if "update" in args.section:
+        jobs |= {("update", v): update_job(("update", v), cfg, args.repeats) for v, cfg in configs.items()}
+    if "iteration" in args.section:
+        env_job = bench_train.raw_env_job(args.env, args.num_envs, args.steps)
+        jobs[env_job.label] = env_job
+        jobs |= {("iteration", v): bench_train.chunk_job(("iteration", v), override(base, VARIANTS[v]))
+                 for v in args.iteration_variants}
+
+    seconds = {}
+    labels = list(jobs)
+    for start in range(0, len(labels), args.workers):
+        batch = [jobs[label] for label in labels[start:start + args.workers]]
+        bench_train.compile_all(batch, args.workers)
+        for job in batch:
+            seconds[job.label] = bench_train.seconds_per_call(job, args.timings)
+            print(f"timed {job.label}: {seconds[job.label] * 1e3:.2f} ms per call", flush=True)
+            job.compiled = job.compiled_init = job.lowered = job.lowered_init = None
+
+    per_update = {v: seconds[("update", v)] / (args.repeats * args.updates) for v in args.variants
+                  if ("update", v) in seconds}
+    if per_update:
+        first = args.variants[0]
+        lines += ["## One update", "",
+                  f"| variant | overrides | ms per update | vs {first} | kernels per update (approx.) |",
+                  "|---|---|---|---|---|"]
+        t0 = time.perf_counter()
+        kernels = one_update_kernels({v: configs[v] for v in per_update}, args.workers)
+        print(f"counted the kernels of one update in {time.perf_counter() - t0:.1f} s", flush=True)
+        for v, ms in per_update.items():
+            overrides = " ".join(f"{k}={str(x).lower()}" for k, x in VARIANTS[v].items()) or "(defaults)"
+            lines.append(f"| {v} | {overrides} | {ms * 1e3:.3f} | {ms / per_update[first]:.2f} | {kernels[v]} |")
+            print(lines[-1], flush=True)
+        for a, b in (("pddpg", "ddpg"), ("flat_unroll", "ddpg_flat_unroll")):
+            if a in per_update and b in per_update:
+                lines.append(f"\nPDDPG / DDPG per update ({a} / {b}): {per_update[a] / per_update[b]:.2f}")
+        lines.append("")
+    if "iteration" in args.section:
+        env_ms = seconds[env_job.label] / args.steps * 1e3
+        lines += ["## One training iteration", "",
+                  f"Raw env step ({args.env}, {args.num_envs} envs, random actions): {env_ms:.2f} ms.", "",
+                  "| variant | ms per iteration | env steps/s | env step + U x update, ms | iteration / that |",
+                  "|---|---|---|---|---|"]
+        for v in args.iteration_variants:
+            ms = seconds[("iteration", v)] / args.steps * 1e3
+            parts = env_ms + args.updates * per_update[v] * 1e3 if v in per_update else float("nan")
+            lines.append(f"| {v} | {ms:.2f} | {args.num_envs / ms * 1e3:,.0f} | {parts:.2f} | {ms / parts:.2f} |")
+            print(lines[-1], flush=True)
+        lines.append("")
+    report.write(args.out, lines)
+
+
+if __name__ == "__main__":
+    main()
