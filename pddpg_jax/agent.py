@@ -14,7 +14,7 @@ import jax.numpy as jnp
 import optax
 from flax import struct
 
-from pddpg_jax.config import Config, Hyperparams
+from pddpg_jax.config import MATMUL_PRECISIONS, Config, Hyperparams
 from pddpg_jax.networks import Networks
 
 
@@ -77,8 +77,8 @@ def soft_update(target, online, tau):
 def update(agent: AgentState, batch: dict, weights, cfg: Config, hp: Hyperparams, nets: Networks):
     """One DDPG step on a batch (obs and next_obs as network inputs); returns the new agent,
     |TD error| per item and scalar metrics. Its matrix products run at cfg.agent.update_precision."""
-    precision = cfg.agent.update_precision
-    if precision == "default":
+    precision = MATMUL_PRECISIONS[cfg.agent.update_precision]
+    if precision is None:
         return _update(agent, batch, weights, cfg, hp, nets)
     with jax.default_matmul_precision(precision):
         return _update(agent, batch, weights, cfg, hp, nets)

@@ -28,7 +28,10 @@ ENV_NAMES = ("ant", "halfcheetah", "hopper", "humanoid", "humanoidstandup", "inv
 NOISE_KINDS = tuple(noise.KINDS)  # none, gaussian, ou, adaptive
 RESET_MODES = ("fresh", "first")  # envs.AutoReset: a new random initial state per episode, or the first one
 ACTIVATIONS = ("relu", "tanh", "elu", "gelu", "swish")
-MATMUL_PRECISIONS = ("default", "float32", "tensorfloat32", "bfloat16")  # jax.default_matmul_precision's
+# agent.update_precision -> jax.default_matmul_precision's value ("bfloat16" there is JAX's DEFAULT,
+# which is TF32 on an H100; the dot algorithm preset asks for bf16 inputs for real).
+MATMUL_PRECISIONS = {"default": None, "float32": "float32", "tensorfloat32": "tensorfloat32",
+                     "bfloat16": "BF16_BF16_F32"}
 REPLAY_METHODS = ("tree", "cumsum")
 INT32_MAX = 2**31 - 1  # counters (env steps, updates) are int32 on the device
 
@@ -103,7 +106,8 @@ class AgentConfig:
     obs_clip: float = knob(5.0, "normalised observations are clipped to [-obs_clip, obs_clip]")
     max_grad_norm: float = knob(0.0, "clip gradients to this global norm (0: no clipping)")
     update_precision: str = knob("default", "matmul precision of the updates: default (JAX's: TF32 on an H100, "
-                                            "float32 on a CPU) | float32 | tensorfloat32 | bfloat16")
+                                            "float32 on a CPU) | float32 | tensorfloat32 | bfloat16 (bf16 inputs, "
+                                            "float32 accumulation)")
     flat_optimizer: bool = knob(False, "Adam over each network's parameters as one vector (optax.flatten): "
                                        "fewer, larger kernels, the same arithmetic")
 

@@ -180,3 +180,53 @@ def test_running_observation_stats_match_numpy():
     z = normalization.normalize(stats, jnp.asarray(data), clip=100.0)
     np.testing.assert_allclose(np.asarray(z).std(0), 1.0, rtol=1e-3)
     assert float(jnp.max(normalization.normalize(stats, jnp.asarray(data) * 100, clip=5.0))) == 5.0
+
+
+def _two_updates(state, batch, weights, cfg, hp, nets):
+    """Two updates in a row: Adam's second step reads the moments the first one stored."""
+    update = jax.jit(agent.update, static_argnums=(3, 5))
+    for _ in range(2):
+        state, td_abs, _ = update(state, batch, weights, cfg, hp, nets)
+    return state, td_abs
+
+
+def _with_agent(cfg, **changes):
+    import dataclasses
+    return dataclasses.replace(cfg, agent=dataclasses.replace(cfg.agent, **changes))
+
+
+def test_the_flat_optimizer_takes_the_same_steps(setup):
+    cfg, hp, nets, state, batch, weights = setup
+
+    def start(c):  # the setup's parameters with c's optimizer state
+        return agent.init(jax.random.PRNGKey(3), c, hp, nets, OBS, ACT).replace(
+            actor=state.actor, critic=state.critic, target_actor=state.target_actor, target_critic=state.target_critic)
+
+    for clip in (0.0, 0.5):  # with and without the global-norm clip in the chain
+        per_leaf = _with_agent(cfg, max_grad_norm=clip)
+        flat = _with_agent(cfg, max_grad_norm=clip, flat_optimizer=True)
+        assert len(jax.tree.leaves(start(flat).critic_opt)) < len(jax.tree.leaves(start(per_leaf).critic_opt))
+        want, want_td = _two_updates(start(per_leaf), batch, weights, per_leaf, hp, nets)
+        got, got_td = _two_updates(start(flat), batch, weights, flat, hp, nets)
+        for name in ("actor", "critic", "target_actor", "target_critic"):
+            for w, g in zip(jax.tree.leaves(getattr(want, name)), jax.tree.leaves(getattr(got, name))):
+                np.testing.assert_allclose(g, w, rtol=1e-5, atol=1e-7)
+        np.testing.assert_allclose(got_td, want_td, rtol=1e-5, atol=1e-6)
+        moved = max(float(jnp.max(jnp.abs(a - b))) for a, b in zip(jax.tree.leaves(got.critic), jax.tree.leaves(state.critic)))
+        assert moved > 1e-4  # the steps were taken
+
+
+def test_update_precision_sets_the_matrix_products_precision(setup):
+    cfg, hp, nets, state, batch, weights = setup
+    lowered = {p: jax.jit(lambda s, p=p: agent.update(s, batch, weights, _with_agent(cfg, update_precision=p), hp, nets)[0])
+               .lower(state).as_text() for p in ("default", "float32", "bfloat16")}
+    assert "HIGHEST" in lowered["float32"] and "HIGHEST" not in lowered["default"]
+    assert "lhs_precision_type = bf16" in lowered["bfloat16"] and "bf16" not in lowered["default"]
+    # The knob changes nothing else: on a CPU (whose products are float32 whatever they ask for) the
+    # updates are the default's, bit for bit.
+    if jax.default_backend() == "cpu":
+        for p in ("float32", "bfloat16"):
+            got, _ = _two_updates(state, batch, weights, _with_agent(cfg, update_precision=p), hp, nets)
+            want, _ = _two_updates(state, batch, weights, cfg, hp, nets)
+            for a, b in zip(jax.tree.leaves(got), jax.tree.leaves(want)):
+                np.testing.assert_array_equal(a, b)

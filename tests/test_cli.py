@@ -122,6 +122,8 @@ def test_evaluate_a_saved_run(full_run):
     (["preset=fast"], "preset='fast' is not valid; valid: mjx, paper"),
     (["run.save_buffer=some"], "run.save_buffer='some' is not valid; valid: all, last, none"),
     (["env.reset=last"], "env.reset='last' is not valid; valid: fresh, first"),
+    (["agent.update_precision=fp8"],
+     "agent.update_precision='fp8' is not valid; valid: default, float32, tensorfloat32, bfloat16"),
 ])
 def test_bad_input_is_one_line_exit_2_and_writes_nothing(tmp_path, args, message):
     proc = cli(*args, cwd=tmp_path, timeout=120)

@@ -168,3 +168,19 @@ def test_env_reset_mode_reaches_the_training_envs(mode, kept):
     trainer = pj.make_trainer(cfg.replace(env={"reset": mode}))
     state = jax.eval_shape(trainer.init, jax.random.PRNGKey(0))
     assert kept in state.env_state.info and ({"reset_key", "first_obs"} - {kept}).isdisjoint(state.env_state.info)
+
+
+def test_unrolled_updates_and_the_flat_optimizer_train_as_the_defaults_do():
+    # The two speed knobs change the program, not the run: same updates, same buffer, short on
+    # purpose (as the vmap test: rounding in another order drifts over long runs).
+    cfg = small_config("adaptive", total_steps=160, iterations_per_chunk=10, updates_per_iteration=3)
+    fast = dataclasses.replace(cfg, train=dataclasses.replace(cfg.train, unroll_updates=True),
+                               agent=dataclasses.replace(cfg.agent, flat_optimizer=True))
+    key = jax.random.PRNGKey(0)
+    want, want_metrics = jax.jit(pj.make_trainer(cfg).train)(key)
+    got, got_metrics = jax.jit(pj.make_trainer(fast).train)(key)
+    assert int(got.updates) == int(want.updates) > 0
+    for name in ("actor", "critic", "target_actor", "target_critic"):
+        leaves_close(getattr(got.agent, name), getattr(want.agent, name), rtol=1e-5, atol=1e-7)
+    leaves_close(got.replay.storage, want.replay.storage, rtol=1e-5, atol=1e-7)
+    np.testing.assert_allclose(got_metrics["critic_loss"], want_metrics["critic_loss"], rtol=1e-5, atol=1e-7)
