@@ -65,11 +65,13 @@ def kernel_count(hlo_text: str) -> int:
     approximation: while and conditional bodies are counted once, as the text lists them)."""
     count, fused = 0, False
     for line in hlo_text.splitlines():
-        if line and not line.startswith(" "):  # a computation's header (or ENTRY, or the module line)
-            fused = "fused" in line.split("(")[0] or line.startswith("%fused") or "wrapped" in line.split("(")[0]
-        elif not fused:
-            m = re.search(r"= \S+ ([a-z\-]+)\(", line)
-            count += bool(m and m.group(1) in KERNEL_OPS)
+        if line and not line[0].isspace():  # a computation's header (or ENTRY, or the module line)
+            name = line.split("(")[0].lstrip("%").removeprefix("ENTRY ").lstrip("%")
+            fused = name.startswith(("fused", "wrapped")) or ".fused" in name
+        elif not fused and " = " in line:
+            # the opcode is the first lower-case word before "(" after the result's shape (tuples included)
+            opcode = re.search(r"([a-z][a-z0-9\-]*)\(", line.split(" = ", 1)[1])
+            count += bool(opcode and opcode.group(1) in KERNEL_OPS)
     return count
 
 
