@@ -159,14 +159,15 @@ def main():
     if per_update:
         first = args.variants[0]
         lines += ["## One update", "",
-                  f"| variant | overrides | ms per update | vs {first} | kernels per update (approx.) |",
-                  "|---|---|---|---|---|"]
+                  f"| variant | overrides | ms per update | vs {first} | kernels per update (approx.) | compile s |",
+                  "|---|---|---|---|---|---|"]
         t0 = time.perf_counter()
         kernels = one_update_kernels({v: configs[v] for v in per_update}, args.workers)
         print(f"counted the kernels of one update in {time.perf_counter() - t0:.1f} s", flush=True)
         for v, ms in per_update.items():
             overrides = " ".join(f"{k}={str(x).lower()}" for k, x in VARIANTS[v].items()) or "(defaults)"
-            lines.append(f"| {v} | {overrides} | {ms * 1e3:.3f} | {ms / per_update[first]:.2f} | {kernels[v]} |")
+            lines.append(f"| {v} | {overrides} | {ms * 1e3:.3f} | {ms / per_update[first]:.2f} | {kernels[v]} | "
+                         f"{jobs[('update', v)].compile_s:.1f} |")
             print(lines[-1], flush=True)
         for a, b in (("pddpg", "ddpg"), ("flat_unroll", "ddpg_flat_unroll")):
             if a in per_update and b in per_update:
@@ -176,12 +177,13 @@ def main():
         env_ms = seconds[env_job.label] / args.steps * 1e3
         lines += ["## One training iteration", "",
                   f"Raw env step ({args.env}, {args.num_envs} envs, random actions): {env_ms:.2f} ms.", "",
-                  "| variant | ms per iteration | env steps/s | env step + U x update, ms | iteration / that |",
-                  "|---|---|---|---|---|"]
+                  "| variant | ms per iteration | env steps/s | env step + U x update, ms | iteration / that | compile s |",
+                  "|---|---|---|---|---|---|"]
         for v in args.iteration_variants:
             ms = seconds[("iteration", v)] / args.steps * 1e3
             parts = env_ms + args.updates * per_update[v] * 1e3 if v in per_update else float("nan")
-            lines.append(f"| {v} | {ms:.2f} | {args.num_envs / ms * 1e3:,.0f} | {parts:.2f} | {ms / parts:.2f} |")
+            lines.append(f"| {v} | {ms:.2f} | {args.num_envs / ms * 1e3:,.0f} | {parts:.2f} | {ms / parts:.2f} | "
+                         f"{jobs[('iteration', v)].compile_s:.1f} |")
             print(lines[-1], flush=True)
         lines.append("")
     report.write(args.out, lines)
