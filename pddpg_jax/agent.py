@@ -15,7 +15,7 @@ import optax
 from flax import struct
 
 from pddpg_jax.config import MATMUL_PRECISIONS, Config, Hyperparams
-from pddpg_jax.networks import Networks
+from pddpg_jax.networks import Networks, TwinCritic
 
 
 @struct.dataclass
@@ -45,9 +45,16 @@ def init(key, cfg: Config, hp: Hyperparams, nets: Networks, obs_size: int, actio
     return AgentState(actor, critic, actor, critic, actor_tx.init(actor), critic_tx.init(critic))
 
 
+def q_values(nets: Networks, critic_params, obs, action):
+    """Every critic's Q(s, a), shape (batch, critics): one column, or two with clipped double Q."""
+    q = nets.critic.apply(critic_params, obs, action)
+    return q if isinstance(nets.critic, TwinCritic) else q[..., None]
+
+
 def td_target(nets: Networks, target_actor, target_critic, reward, next_obs, terminated, gamma):
-    """y = r + gamma (1 - terminated) Q'(s', mu'(s')): bootstraps through truncation, not termination."""
-    next_q = nets.critic.apply(target_critic, next_obs, nets.actor.apply(target_actor, next_obs))
+    """y = r + gamma (1 - terminated) Q'(s', mu'(s')) (the smaller of the target critics' Q' with
+    clipped double Q): bootstraps through truncation, not termination."""
+    next_q = jnp.min(q_values(nets, target_critic, next_obs, nets.actor.apply(target_actor, next_obs)), axis=-1)
     return reward + gamma * (1.0 - terminated) * next_q
 
 
@@ -61,13 +68,15 @@ def kernel_l2(params):
 
 
 def critic_loss(critic_params, nets: Networks, obs, action, target, weights, l2):
-    """mean(w * (y - Q)^2) + l2 * sum(W^2) / 2; also returns the TD errors (for the new priorities)."""
-    td = target - nets.critic.apply(critic_params, obs, action)
-    return jnp.mean(weights * jnp.square(td)) + l2 * kernel_l2(critic_params), td
+    """mean(w * (y - Q)^2) (summed over the critics) + l2 * sum(W^2) / 2; also returns the TD
+    errors, shape (batch, critics), for the new priorities."""
+    td = target[:, None] - q_values(nets, critic_params, obs, action)
+    return jnp.sum(jnp.mean(weights[:, None] * jnp.square(td), axis=0)) + l2 * kernel_l2(critic_params), td
 
 
 def actor_loss(actor_params, critic_params, nets: Networks, obs):
-    return -jnp.mean(nets.critic.apply(critic_params, obs, nets.actor.apply(actor_params, obs)))
+    """-mean Q(s, mu(s)) of the (first) critic."""
+    return -jnp.mean(q_values(nets, critic_params, obs, nets.actor.apply(actor_params, obs))[:, 0])
 
 
 def soft_update(target, online, tau):
@@ -76,7 +85,7 @@ def soft_update(target, online, tau):
 
 def update(agent: AgentState, batch: dict, weights, cfg: Config, hp: Hyperparams, nets: Networks):
     """One DDPG step on a batch (obs and next_obs as network inputs); returns the new agent,
-    |TD error| per item and scalar metrics. Its matrix products run at cfg.agent.update_precision."""
+    |TD error| per item (the critics' mean) and scalar metrics. Its matrix products run at cfg.agent.update_precision."""
     precision = MATMUL_PRECISIONS[cfg.agent.update_precision]
     if precision is None:
         return _update(agent, batch, weights, cfg, hp, nets)
@@ -108,6 +117,6 @@ def _update(agent: AgentState, batch: dict, weights, cfg: Config, hp: Hyperparam
         target_actor=soft_update(agent.target_actor, actor, hp.tau),
         target_critic=soft_update(agent.target_critic, critic, hp.tau),
         actor_opt=actor_opt, critic_opt=critic_opt)
-    metrics = {"critic_loss": c_loss, "actor_loss": a_loss, "td_abs": jnp.mean(jnp.abs(td)),
-               "q": jnp.mean(target)}
-    return agent, jnp.abs(td), metrics
+    td_abs = jnp.mean(jnp.abs(td), axis=-1)
+    metrics = {"critic_loss": c_loss, "actor_loss": a_loss, "td_abs": jnp.mean(td_abs), "q": jnp.mean(target)}
+    return agent, td_abs, metrics

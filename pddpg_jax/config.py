@@ -105,6 +105,8 @@ class AgentConfig:
     normalize_observations: bool = knob(True, "normalise observations by running mean and std")
     obs_clip: float = knob(5.0, "normalised observations are clipped to [-obs_clip, obs_clip]")
     max_grad_norm: float = knob(0.0, "clip gradients to this global norm (0: no clipping)")
+    clipped_double_q: bool = knob(False, "two critics and the smaller target Q in the TD target (TD3's clipped "
+                                         "double Q); the actor climbs the first, priorities are their mean |TD|")
     update_precision: str = knob("default", "matmul precision of the updates: default (JAX's: TF32 on an H100, "
                                             "float32 on a CPU) | float32 | tensorfloat32 | bfloat16 (bf16 inputs, "
                                             "float32 accumulation)")

@@ -69,6 +69,21 @@ class Critic(nn.Module):
         return nn.Dense(1, kernel_init=_centred(3e-3), bias_init=_centred(3e-3))(x)[..., 0]
 
 
+class TwinCritic(nn.Module):
+    """Two independent critics of one architecture (TD3's clipped double Q); returns shape (..., 2).
+    Their parameters are one Critic's, stacked on a leading axis of 2."""
+    hidden: Sequence[int] = (256, 256)
+    activation: str = "relu"
+    layer_norm: bool = False
+    action_layer: int = 0
+
+    @nn.compact
+    def __call__(self, obs, action):
+        both = nn.vmap(Critic, variable_axes={"params": 0}, split_rngs={"params": True}, in_axes=None,
+                       out_axes=-1, axis_size=2)
+        return both(self.hidden, self.activation, self.layer_norm, self.action_layer)(obs, action)
+
+
 def _centred(scale):
     """Uniform(-scale, scale) initialiser (flax's uniform is on [0, scale))."""
     base = nn.initializers.uniform(2 * scale)
@@ -77,14 +92,15 @@ def _centred(scale):
 
 class Networks(NamedTuple):
     actor: Actor
-    critic: Critic
+    critic: Critic | TwinCritic
 
 
 def make_networks(cfg, action_size: int) -> Networks:
     """The actor and critic `cfg.agent` describes: the same for every noise kind."""
     a = cfg.agent
+    critic = TwinCritic if a.clipped_double_q else Critic
     return Networks(actor=Actor(action_size, a.actor_hidden, a.activation, a.layer_norm),
-                    critic=Critic(a.critic_hidden, a.activation, a.layer_norm, a.critic_action_layer))
+                    critic=critic(a.critic_hidden, a.activation, a.layer_norm, a.critic_action_layer))
 
 
 class Policy(NamedTuple):

@@ -89,7 +89,7 @@ def test_critic_loss_and_td_match_hand_computation(setup):
                              batch["terminated"], hp.gamma)
     loss, td = agent.critic_loss(state.critic, nets, batch["obs"], batch["action"], target, weights, hp.critic_l2)
     np.testing.assert_allclose(loss, want_loss, rtol=1e-5)
-    np.testing.assert_allclose(td, want_td, rtol=1e-5, atol=1e-6)
+    np.testing.assert_allclose(td[:, 0], want_td, rtol=1e-5, atol=1e-6)
 
 
 def test_terminated_transitions_do_not_bootstrap(setup):
@@ -230,3 +230,42 @@ def test_update_precision_sets_the_matrix_products_precision(setup):
             want, _ = _two_updates(state, batch, weights, cfg, hp, nets)
             for a, b in zip(jax.tree.leaves(got), jax.tree.leaves(want)):
                 np.testing.assert_array_equal(a, b)
+
+
+def test_clipped_double_q_takes_the_smaller_target_and_the_actor_climbs_the_first_critic(setup):
+    cfg, hp, nets, state, batch, weights = setup
+    twin_cfg = _with_agent(cfg, clipped_double_q=True)
+    twin_nets = make_networks(twin_cfg, ACT)
+    twin = agent.init(jax.random.PRNGKey(5), twin_cfg, hp, twin_nets, OBS, ACT).replace(
+        actor=state.actor, target_actor=state.target_actor)
+    rng = np.random.default_rng(2)  # move the critics away from their init, each its own way
+    bump = lambda p: jax.tree.map(lambda x: jnp.asarray(rng.normal(size=x.shape) * 0.5, jnp.float32), p)
+    twin = twin.replace(critic=bump(twin.critic), target_critic=bump(twin.critic))
+    one = lambda params, i: {"params": jax.tree.map(lambda x: x[i], params["params"]["VmapCritic_0"])}
+    q = lambda params, i, obs, act: nets.critic.apply(one(params, i), obs, act)  # a single critic's Q
+
+    obs, act, next_obs = batch["obs"], batch["action"], batch["next_obs"]
+    qs = agent.q_values(twin_nets, twin.critic, obs, act)
+    assert qs.shape == (5, 2)
+    for i in range(2):
+        np.testing.assert_allclose(qs[:, i], q(twin.critic, i, obs, act), rtol=1e-6)
+    next_action = nets.actor.apply(twin.target_actor, next_obs)
+    next_q = np.stack([q(twin.target_critic, i, next_obs, next_action) for i in range(2)], -1)
+    assert np.any(next_q[:, 0] < next_q[:, 1]) and np.any(next_q[:, 1] < next_q[:, 0])  # the min picks both
+    target = agent.td_target(twin_nets, twin.target_actor, twin.target_critic, batch["reward"], next_obs,
+                             batch["terminated"], hp.gamma)
+    np.testing.assert_allclose(target, batch["reward"] + 0.9 * (1 - batch["terminated"]) * next_q.min(-1), rtol=1e-5)
+
+    loss, td = agent.critic_loss(twin.critic, twin_nets, obs, act, target, weights, hp.critic_l2)
+    kernels = sum(np.sum(np.square(x)) for path, x in jax.tree_util.tree_leaves_with_path(twin.critic)
+                  if "kernel" in jax.tree_util.keystr(path))
+    want_td = np.asarray(target)[:, None] - np.asarray(qs)
+    np.testing.assert_allclose(td, want_td, rtol=1e-5, atol=1e-6)
+    np.testing.assert_allclose(loss, np.sum(np.mean(weights[:, None] * want_td ** 2, 0)) + 0.01 * kernels / 2, rtol=1e-5)
+    a_loss = agent.actor_loss(twin.actor, twin.critic, twin_nets, obs)
+    np.testing.assert_allclose(a_loss, -np.mean(q(twin.critic, 0, obs, nets.actor.apply(twin.actor, obs))), rtol=1e-5)
+
+    new, td_abs, _ = jax.jit(agent.update, static_argnums=(3, 5))(twin, batch, weights, twin_cfg, hp, twin_nets)
+    np.testing.assert_allclose(td_abs, np.abs(want_td).mean(-1), rtol=1e-5, atol=1e-6)
+    for i in range(2):  # both critics learn
+        assert not np.allclose(one(new.critic, i)["params"]["Dense_0"]["kernel"], one(twin.critic, i)["params"]["Dense_0"]["kernel"])

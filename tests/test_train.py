@@ -184,3 +184,15 @@ def test_unrolled_updates_and_the_flat_optimizer_train_as_the_defaults_do():
         leaves_close(getattr(got.agent, name), getattr(want.agent, name), rtol=1e-5, atol=1e-7)
     leaves_close(got.replay.storage, want.replay.storage, rtol=1e-5, atol=1e-7)
     np.testing.assert_allclose(got_metrics["critic_loss"], want_metrics["critic_loss"], rtol=1e-5, atol=1e-7)
+
+
+def test_clipped_double_q_trains_two_critics_in_the_loop():
+    cfg = small_config("gaussian", total_steps=160, iterations_per_chunk=10)
+    cfg = dataclasses.replace(cfg, agent=dataclasses.replace(cfg.agent, clipped_double_q=True))
+    state, m = jax.jit(pj.make_trainer(cfg).train)(jax.random.PRNGKey(0))
+    kernel = state.agent.critic["params"]["VmapCritic_0"]["Dense_0"]["kernel"]
+    assert kernel.shape[0] == 2 and not np.allclose(kernel[0], kernel[1])
+    assert int(state.updates) > 0 and np.all(np.isfinite(m["critic_loss"][1:]))
+    # priorities are the critics' mean |TD|: refreshed, so not all at the initial maximum any more
+    stored = np.asarray(state.replay.priorities)[: int(replay.stored_count(state.replay))]
+    assert len(np.unique(stored)) > 10
