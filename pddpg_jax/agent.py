@@ -97,7 +97,7 @@ def _update(agent: AgentState, batch: dict, weights, cfg: Config, hp: Hyperparam
     obs, next_obs = batch["obs"], batch["next_obs"]
     target = jax.lax.stop_gradient(td_target(
         nets, agent.target_actor, agent.target_critic, hp.reward_scale * batch["reward"], next_obs,
-        batch["terminated"], hp.gamma))
+        batch["terminated"], batch.get("discount", hp.gamma)))  # n-step transitions carry gamma^m
     actor_tx, critic_tx = optimizers(cfg, hp)
 
     (c_loss, td), c_grads = jax.value_and_grad(critic_loss, has_aux=True)(

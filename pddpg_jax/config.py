@@ -105,6 +105,8 @@ class AgentConfig:
     normalize_observations: bool = knob(True, "normalise observations by running mean and std")
     obs_clip: float = knob(5.0, "normalised observations are clipped to [-obs_clip, obs_clip]")
     max_grad_norm: float = knob(0.0, "clip gradients to this global norm (0: no clipping)")
+    n_step: int = knob(1, "n-step returns: the TD target sums n rewards (fewer where the episode ends) and "
+                          "bootstraps with gamma^n (1: DDPG's one-step target)")
     clipped_double_q: bool = knob(False, "two critics and the smaller target Q in the TD target (TD3's clipped "
                                          "double Q); the actor climbs the first, priorities are their mean |TD|")
     update_precision: str = knob("default", "matmul precision of the updates: default (JAX's: TF32 on an H100, "
@@ -350,6 +352,7 @@ def validate(cfg: Config) -> None:
     _check(a.critic_l2 >= 0, f"agent.critic_l2={a.critic_l2} must be >= 0")
     _check(a.reward_scale > 0, f"agent.reward_scale={a.reward_scale} must be > 0")
     _check(a.obs_clip > 0, f"agent.obs_clip={a.obs_clip} must be > 0")
+    _check(1 <= a.n_step <= 1000, f"agent.n_step={a.n_step} must be in [1, 1000]")
     _one_of("agent.update_precision", a.update_precision, MATMUL_PRECISIONS)
     _check(a.max_grad_norm >= 0, f"agent.max_grad_norm={a.max_grad_norm} must be >= 0")
     _check(t.total_steps > 0, f"train.total_steps={t.total_steps} must be > 0")

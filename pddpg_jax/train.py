@@ -23,7 +23,7 @@ import jax.numpy as jnp
 from flax import struct
 
 from pddpg_jax import agent as agent_lib
-from pddpg_jax import curves, envs, noise, normalization, replay
+from pddpg_jax import curves, envs, noise, normalization, nstep, replay
 from pddpg_jax.config import Config, Hyperparams, hyperparams
 from pddpg_jax.evaluate import make_evaluate
 from pddpg_jax.networks import Networks, Policy, make_networks, make_policy
@@ -37,6 +37,7 @@ class TrainState:
     replay: Any
     env_state: Any
     noise: Any                  # the exploration's own state (noise.Exploration.init)
+    nstep: Any                  # each env's last n steps (nstep.Window) with agent.n_step > 1, else None
     episode_return: jax.Array   # running return of each env's current episode
     episodes: curves.EpisodeStats   # the paper's two curves (baselines' definitions)
     key: jax.Array
@@ -83,18 +84,21 @@ def init(parts: Parts, key, hparams: Hyperparams | None = None) -> TrainState:
     agent_state = agent_lib.init(k_agent, cfg, hp, parts.nets, parts.obs_size, parts.action_size)
     obs, action, scalar = jnp.zeros(parts.obs_size), jnp.zeros(parts.action_size), jnp.zeros(())
     example = {"obs": obs, "action": action, "reward": scalar, "next_obs": obs, "terminated": scalar}
+    n = cfg.agent.n_step
+    window = nstep.init({**example, "done": scalar}, n, cfg.train.num_envs) if n > 1 else None
     return envs.strong_types(TrainState(
         hparams=hp, agent=agent_state, normalizer=normalization.init(parts.obs_size),
-        replay=make_buffer(cfg, hp).init(example), env_state=parts.env.reset(k_env),
-        noise=parts.exploration.init(k_noise, agent_state.actor, hp),
+        replay=make_buffer(cfg, hp).init({**example, "discount": scalar} if n > 1 else example),
+        env_state=parts.env.reset(k_env), noise=parts.exploration.init(k_noise, agent_state.actor, hp), nstep=window,
         episode_return=jnp.zeros(cfg.train.num_envs), episodes=curves.init(), key=key,
         env_steps=jnp.zeros((), jnp.int32), updates=jnp.zeros((), jnp.int32)))
 
 
 def act_and_store(parts: Parts, state: TrainState, k_random, k_explore, k_noise) -> tuple[TrainState, dict]:
     """Every env takes one step (uniform random actions during warm-up, else the actor with its
-    exploration noise); the transitions enter the buffer and the observation statistics; the envs
-    whose episode ended start the next one with fresh exploration noise."""
+    exploration noise); the transitions (n-step ones, once each env has n steps, with agent.n_step > 1)
+    enter the buffer and the observation statistics; the envs whose episode ended start the next
+    one with fresh exploration noise."""
     cfg, hp = parts.cfg, state.hparams
     num_envs = cfg.train.num_envs
     obs = parts.policy.normalize(state.normalizer, state.env_state.obs)
@@ -109,9 +113,16 @@ def act_and_store(parts: Parts, state: TrainState, k_random, k_explore, k_noise)
     done = out["done"]
     returns = state.episode_return + out["reward"]
     ended_returns = jnp.sum(jnp.where(done > 0, returns, 0.0))
+    buffer, window = make_buffer(cfg, hp), state.nstep
+    if window is None:
+        stored = buffer.add(state.replay, transition)
+    else:
+        window = nstep.push(window, {**transition, "done": done})
+        stored = jax.lax.cond(nstep.full(window), lambda r: buffer.add(r, nstep.emit(window, hp.gamma)),
+                              lambda r: r, state.replay)
     state = state.replace(
-        env_state=env_state,
-        replay=make_buffer(cfg, hp).add(state.replay, transition),
+        env_state=env_state, nstep=window,
+        replay=stored,
         normalizer=normalization.update(state.normalizer, transition["obs"]),
         noise=parts.exploration.on_episode_end(noise_state, k_noise, state.agent.actor, done, hp),
         episode_return=jnp.where(done > 0, 0.0, returns),

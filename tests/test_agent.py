@@ -269,3 +269,14 @@ def test_clipped_double_q_takes_the_smaller_target_and_the_actor_climbs_the_firs
     np.testing.assert_allclose(td_abs, np.abs(want_td).mean(-1), rtol=1e-5, atol=1e-6)
     for i in range(2):  # both critics learn
         assert not np.allclose(one(new.critic, i)["params"]["Dense_0"]["kernel"], one(twin.critic, i)["params"]["Dense_0"]["kernel"])
+
+
+def test_an_n_step_batch_bootstraps_with_its_own_discount(setup):
+    cfg, hp, nets, state, batch, weights = setup
+    discount = np.array([0.9, 0.81, 0.729, 0.9, 0.5], np.float32)
+    new, td_abs, metrics = jax.jit(agent.update, static_argnums=(3, 5))(
+        state, {**batch, "discount": discount}, weights, cfg, hp, nets)
+    next_q = nets.critic.apply(state.target_critic, batch["next_obs"], nets.actor.apply(state.target_actor, batch["next_obs"]))
+    target = batch["reward"] + discount * (1 - batch["terminated"]) * next_q
+    q = nets.critic.apply(state.critic, batch["obs"], batch["action"])
+    np.testing.assert_allclose(td_abs, np.abs(target - q), rtol=1e-5, atol=1e-6)
