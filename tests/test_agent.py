@@ -182,6 +182,10 @@ def test_running_observation_stats_match_numpy():
     assert float(jnp.max(normalization.normalize(stats, jnp.asarray(data) * 100, clip=5.0))) == 5.0
 
 
+# What these tests check does not depend on where the action joins the critic: one architecture.
+ONE_ARCHITECTURE = pytest.mark.parametrize("setup", ["default"], indirect=True)
+
+
 def _two_updates(state, batch, weights, cfg, hp, nets):
     """Two updates in a row: Adam's second step reads the moments the first one stored."""
     update = jax.jit(agent.update, static_argnums=(3, 5))
@@ -195,6 +199,7 @@ def _with_agent(cfg, **changes):
     return dataclasses.replace(cfg, agent=dataclasses.replace(cfg.agent, **changes))
 
 
+@ONE_ARCHITECTURE
 def test_the_flat_optimizer_takes_the_same_steps(setup):
     cfg, hp, nets, state, batch, weights = setup
 
@@ -216,6 +221,7 @@ def test_the_flat_optimizer_takes_the_same_steps(setup):
         assert moved > 1e-4  # the steps were taken
 
 
+@ONE_ARCHITECTURE
 def test_update_precision_sets_the_matrix_products_precision(setup):
     cfg, hp, nets, state, batch, weights = setup
     lowered = {p: jax.jit(lambda s, p=p: agent.update(s, batch, weights, _with_agent(cfg, update_precision=p), hp, nets)[0])
@@ -232,6 +238,7 @@ def test_update_precision_sets_the_matrix_products_precision(setup):
                 np.testing.assert_array_equal(a, b)
 
 
+@ONE_ARCHITECTURE
 def test_clipped_double_q_takes_the_smaller_target_and_the_actor_climbs_the_first_critic(setup):
     cfg, hp, nets, state, batch, weights = setup
     twin_cfg = _with_agent(cfg, clipped_double_q=True)
@@ -271,6 +278,7 @@ def test_clipped_double_q_takes_the_smaller_target_and_the_actor_climbs_the_firs
         assert not np.allclose(one(new.critic, i)["params"]["Dense_0"]["kernel"], one(twin.critic, i)["params"]["Dense_0"]["kernel"])
 
 
+@ONE_ARCHITECTURE
 def test_an_n_step_batch_bootstraps_with_its_own_discount(setup):
     cfg, hp, nets, state, batch, weights = setup
     discount = np.array([0.9, 0.81, 0.729, 0.9, 0.5], np.float32)
