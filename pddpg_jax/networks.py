@@ -69,13 +69,9 @@ class Critic(nn.Module):
         return nn.Dense(1, kernel_init=_centred(3e-3), bias_init=_centred(3e-3))(x)[..., 0]
 
 
-class TwinCritic(nn.Module):
+class TwinCritic(Critic):
     """Two independent critics of one architecture (TD3's clipped double Q); returns shape (..., 2).
     Their parameters are one Critic's, stacked on a leading axis of 2."""
-    hidden: Sequence[int] = (256, 256)
-    activation: str = "relu"
-    layer_norm: bool = False
-    action_layer: int = 0
 
     @nn.compact
     def __call__(self, obs, action):
