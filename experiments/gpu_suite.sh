@@ -56,10 +56,12 @@ part() {
     reset) run_part reset 270 python3 experiments/bench_train.py --section env --envs ant humanoid --sizes 1024 32768 \
              --reset fresh first --steps 20 --repeats 3 --out "$OUT/reset.md" ;;
     same) # SAME_TREES="a b": package trees (folders holding pddpg_jax/) to compare; the current tree by default.
-           # The runs check results, not speed: they run concurrently, one process per tree.
+           # The runs check results, not speed: they run concurrently, one process per tree, with XLA's
+           # deterministic GPU ops (by default its atomics and autotuning can make two runs of one tree differ).
            local trees=(${SAME_TREES:-.}) t i=0
            for t in "${trees[@]}"; do i=$((i + 1))
-             run_part "same_$i" 240 env PYTHONPATH="$t:${PYTHONPATH:-}" python3 experiments/same_results.py \
+             run_part "same_$i" 240 env PYTHONPATH="$t:${PYTHONPATH:-}" \
+               XLA_FLAGS="--xla_gpu_deterministic_ops=true ${XLA_FLAGS:-}" python3 experiments/same_results.py \
                --num-envs 256 --iterations 25 --chunks 6 --out "$OUT/same_$i.json" & done; wait
            for ((j = 1; j <= i; j++)); do [[ -s $OUT/same_$j.json ]] || failed+=("same_$j (no results)"); done
            ((i == 2)) && python3 experiments/same_results.py --compare "$OUT/same_1.json" "$OUT/same_2.json" \
