@@ -156,37 +156,45 @@ def main():
 
     per_update = {v: seconds[("update", v)] / (args.repeats * args.updates) for v in args.variants
                   if ("update", v) in seconds}
+    env_ms = seconds[env_job.label] / args.steps * 1e3 if "iteration" in args.section else None
+
+    def report_lines(kernels: dict) -> list[str]:
+        out = []
+        if per_update:
+            first = args.variants[0]
+            out += ["## One update", "",
+                    f"| variant | overrides | ms per update | vs {first} | kernels per update (approx.) | compile s |",
+                    "|---|---|---|---|---|---|"]
+            for v, ms in per_update.items():
+                overrides = " ".join(f"{k}={str(x).lower()}" for k, x in VARIANTS[v].items()) or "(defaults)"
+                out.append(f"| {v} | {overrides} | {ms * 1e3:.3f} | {ms / per_update[first]:.2f} | "
+                           f"{kernels.get(v, 'not counted')} | {jobs[('update', v)].compile_s:.1f} |")
+            for a, b in (("pddpg", "ddpg"), ("flat_unroll", "ddpg_flat_unroll")):
+                if a in per_update and b in per_update:
+                    out.append(f"\nPDDPG / DDPG per update ({a} / {b}): {per_update[a] / per_update[b]:.2f}")
+            out.append("")
+        if env_ms is not None:
+            out += ["## One training iteration", "",
+                    f"Raw env step ({args.env}, {args.num_envs} envs, random actions): {env_ms:.2f} ms.", "",
+                    "| variant | ms per iteration | env steps/s | env step + U x update, ms | iteration / that | compile s |",
+                    "|---|---|---|---|---|---|"]
+            for v in args.iteration_variants:
+                ms = seconds[("iteration", v)] / args.steps * 1e3
+                parts = env_ms + args.updates * per_update[v] * 1e3 if v in per_update else float("nan")
+                out.append(f"| {v} | {ms:.2f} | {args.num_envs / ms * 1e3:,.0f} | {parts:.2f} | {ms / parts:.2f} | "
+                           f"{jobs[('iteration', v)].compile_s:.1f} |")
+            out.append("")
+        return out
+
+    # The timings first (written and printed), then the kernel counts, which compile every update again.
+    print("\n".join(report_lines({})), flush=True)
+    report.write(args.out, lines + report_lines({}))
     if per_update:
-        first = args.variants[0]
-        lines += ["## One update", "",
-                  f"| variant | overrides | ms per update | vs {first} | kernels per update (approx.) | compile s |",
-                  "|---|---|---|---|---|---|"]
         t0 = time.perf_counter()
         kernels = one_update_kernels({v: configs[v] for v in per_update}, args.workers)
-        print(f"counted the kernels of one update in {time.perf_counter() - t0:.1f} s", flush=True)
-        for v, ms in per_update.items():
-            overrides = " ".join(f"{k}={str(x).lower()}" for k, x in VARIANTS[v].items()) or "(defaults)"
-            lines.append(f"| {v} | {overrides} | {ms * 1e3:.3f} | {ms / per_update[first]:.2f} | {kernels[v]} | "
-                         f"{jobs[('update', v)].compile_s:.1f} |")
-            print(lines[-1], flush=True)
-        for a, b in (("pddpg", "ddpg"), ("flat_unroll", "ddpg_flat_unroll")):
-            if a in per_update and b in per_update:
-                lines.append(f"\nPDDPG / DDPG per update ({a} / {b}): {per_update[a] / per_update[b]:.2f}")
-        lines.append("")
-    if "iteration" in args.section:
-        env_ms = seconds[env_job.label] / args.steps * 1e3
-        lines += ["## One training iteration", "",
-                  f"Raw env step ({args.env}, {args.num_envs} envs, random actions): {env_ms:.2f} ms.", "",
-                  "| variant | ms per iteration | env steps/s | env step + U x update, ms | iteration / that | compile s |",
-                  "|---|---|---|---|---|---|"]
-        for v in args.iteration_variants:
-            ms = seconds[("iteration", v)] / args.steps * 1e3
-            parts = env_ms + args.updates * per_update[v] * 1e3 if v in per_update else float("nan")
-            lines.append(f"| {v} | {ms:.2f} | {args.num_envs / ms * 1e3:,.0f} | {parts:.2f} | {ms / parts:.2f} | "
-                         f"{jobs[('iteration', v)].compile_s:.1f} |")
-            print(lines[-1], flush=True)
-        lines.append("")
-    report.write(args.out, lines)
+        print(f"counted the kernels of one update in {time.perf_counter() - t0:.1f} s: {kernels}", flush=True)
+        lines += report_lines(kernels)
+        report.write(args.out, lines)
 
 
 if __name__ == "__main__":
