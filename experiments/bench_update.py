@@ -25,7 +25,6 @@ from __future__ import annotations
 
 import argparse
 import concurrent.futures
-import dataclasses
 import re
 import time
 
@@ -53,11 +52,12 @@ KERNEL_OPS = ("fusion", "custom-call", "copy", "sort", "scatter", "gather", "red
 
 
 def override(cfg, overrides: dict):
-    """cfg with {"section.field": value} replaced."""
+    """cfg with {"section.field": value} replaced (through Config.replace)."""
+    sections: dict[str, dict] = {}
     for path, value in overrides.items():
         section, field = path.split(".")
-        cfg = dataclasses.replace(cfg, **{section: dataclasses.replace(getattr(cfg, section), **{field: value})})
-    return cfg
+        sections.setdefault(section, {})[field] = value
+    return cfg.replace(**sections)
 
 
 def kernel_count(hlo_text: str) -> int:

@@ -195,8 +195,7 @@ def _two_updates(state, batch, weights, cfg, hp, nets):
 
 
 def _with_agent(cfg, **changes):
-    import dataclasses
-    return dataclasses.replace(cfg, agent=dataclasses.replace(cfg.agent, **changes))
+    return cfg.replace(agent=changes)
 
 
 @ONE_ARCHITECTURE

@@ -1,5 +1,4 @@
 """n-step transitions against a plain loop over each env's step sequence."""
-import dataclasses
 
 import jax
 import numpy as np
@@ -56,7 +55,7 @@ def test_every_full_window_emits_the_oldest_steps_n_step_transition(n):
 def test_n_step_training_stores_n_step_transitions_and_learns_from_their_discount():
     cfg = small_config("gaussian", total_steps=160, iterations_per_chunk=10)
     gamma = 0.95
-    cfg = dataclasses.replace(cfg, agent=dataclasses.replace(cfg.agent, n_step=3, gamma=gamma))
+    cfg = cfg.replace(agent={"n_step": 3, "gamma": gamma})
     state, m = jax.jit(pj.make_trainer(cfg).train)(jax.random.PRNGKey(0))
     stored = int(replay.stored_count(state.replay))
     assert stored == (160 // 8 - 2) * 8  # the first n - 1 steps of each env emit nothing

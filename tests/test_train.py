@@ -174,8 +174,7 @@ def test_unrolled_updates_and_the_flat_optimizer_train_as_the_defaults_do():
     # The two speed knobs change the program, not the run: same updates, same buffer, short on
     # purpose (as the vmap test: rounding in another order drifts over long runs).
     cfg = small_config("adaptive", total_steps=160, iterations_per_chunk=10, updates_per_iteration=3)
-    fast = dataclasses.replace(cfg, train=dataclasses.replace(cfg.train, unroll_updates=True),
-                               agent=dataclasses.replace(cfg.agent, flat_optimizer=True))
+    fast = cfg.replace(train={"unroll_updates": True}, agent={"flat_optimizer": True})
     key = jax.random.PRNGKey(0)
     want, want_metrics = jax.jit(pj.make_trainer(cfg).train)(key)
     got, got_metrics = jax.jit(pj.make_trainer(fast).train)(key)
@@ -188,7 +187,7 @@ def test_unrolled_updates_and_the_flat_optimizer_train_as_the_defaults_do():
 
 def test_clipped_double_q_trains_two_critics_in_the_loop():
     cfg = small_config("gaussian", total_steps=160, iterations_per_chunk=10)
-    cfg = dataclasses.replace(cfg, agent=dataclasses.replace(cfg.agent, clipped_double_q=True))
+    cfg = cfg.replace(agent={"clipped_double_q": True})
     state, m = jax.jit(pj.make_trainer(cfg).train)(jax.random.PRNGKey(0))
     kernel = state.agent.critic["params"]["VmapCritic_0"]["Dense_0"]["kernel"]
     assert kernel.shape[0] == 2 and not np.allclose(kernel[0], kernel[1])
