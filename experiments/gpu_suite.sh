@@ -25,6 +25,12 @@
 #   noise_seeds ~2 min  the same for 8 and 32 vmapped seeds x 1024 envs
 #   learn           the default `env=ant noise=adaptive` run, stopped by SIGTERM at LEARN_SECONDS
 #                   (default 480), with its metrics and learning curve copied to $OUT
+#   defaults        each env's default run (`env=<env>`, its env group's settings) as experiments/sweep.py: 3 seeds
+#                   of each variant of its grid (defaults_grid below) vmapped in one program, for that env's
+#                   seconds. DEFAULTS_LANES="env:s,env:s env:s": one word per lane, lanes run concurrently and
+#                   share the card (so a run's wall-clock is an upper bound of its own on a free card), each
+#                   lane's runs one after another. DEFAULTS_ARGS: more overrides for every run.
+#                   Results in $OUT/defaults/<env>/
 #   sweep           experiments/sweep.py on ant: SWEEP_GRID variants (default critic_l2 x critic_lr, 4 runs)
 #                   vmapped in one program for SWEEP_SECONDS (default 420), results in $OUT/sweep
 # One device call (10 minutes at most) holds two of the short parts, or learn, or sweep.
@@ -39,6 +45,13 @@ run_part() { local name=$1 limit=$2 ok=0; shift 2; [[ $1 == --ok ]] && { ok=$2; 
   timeout -s TERM -k 20 "$limit" "$@" > "$OUT/$name.log" 2>&1; rc=$?
   echo "$name: rc=$rc in $((SECONDS - t0)) s" | tee -a "$OUT/parts.txt"
   [[ " $ok " == *" $rc "* ]] || failed+=("$name (rc=$rc)"); }
+# The variants each env's default run is swept over (its default value first), and what else it reports.
+defaults_grid() { case $1 in
+  inverted_pendulum|inverted_double_pendulum|reacher|pusher) ;;  # small tasks: the defaults, 3 seeds
+  swimmer) echo "--grid agent.gamma=0.97,0.999" ;;  # swimmer's reward needs a long horizon in TD3/SAC benchmarks
+  # halfcheetah trains on ant's solver settings (8.5x cheaper steps) and is scored on its own as well
+  halfcheetah) echo "env.solver_iterations=1 env.ls_iterations=4 --grid agent.gamma=0.97,0.99 --also-eval env.solver_iterations=0 env.ls_iterations=0" ;;
+  *) echo "--grid agent.gamma=0.97,0.99" ;; esac; }
 part() {
   case $1 in
     replay) run_part replay 270 python3 experiments/bench_replay.py --impls cumsum flashbax uniform tree ${REPLAY_ARGS:-} \
@@ -79,10 +92,19 @@ part() {
            run_part learn "${LEARN_SECONDS:-480}" --ok "0 124" python3 -m pddpg_jax.run env=ant noise=adaptive run.quiet=true run.dir="$dir" ${LEARN_ARGS:-}
            python3 -c "from pddpg_jax import plot; plot.learning_curve('$dir', 'ant PDDPG noise=adaptive')" >> "$OUT/learn.log" 2>&1
            cp "$dir"/metrics.jsonl "$dir"/config.yaml "$dir"/learning_curve.png "$OUT"/ 2>/dev/null ;;
+    defaults) local lanes=(${DEFAULTS_LANES:?"env:seconds,env:seconds ... (one word per lane)"}) lane r
+           for lane in "${lanes[@]}"; do
+             ( for r in ${lane//,/ }; do local env=${r%%:*} seconds=${r#*:}
+                 run_part "defaults_$env" $((seconds + 120)) python3 experiments/sweep.py "env=$env" \
+                   train.eval_every_chunks=10 ${DEFAULTS_ARGS:-} $(defaults_grid "$env") --seeds 3 \
+                   --seconds "$seconds" --marks 60 120 180 300 --out "$OUT/defaults/$env"; done ) & done; wait
+           for r in ${lanes[*]//,/ }; do local env=${r%%:*}
+             [[ -s $OUT/defaults/$env/sweep.md ]] || failed+=("defaults_$env (no results)")
+             cat "$OUT/defaults/$env/sweep.md" >> "$OUT/defaults.log" 2>/dev/null; done ;;
     sweep) local seconds=${SWEEP_SECONDS:-420}
            run_part sweep $((seconds + 90)) python3 experiments/sweep.py env=ant noise=adaptive \
              ${SWEEP_GRID:---grid agent.critic_l2=0,1e-2 agent.critic_lr=1e-3,3e-4} --seconds "$seconds" --out "$OUT/sweep" ;;
-    *) echo "unknown part $1 (replay bench envs goals flags solver reset same paper_speed peers update acting noise noise_seeds learn sweep)"; exit 2 ;;
+    *) echo "unknown part $1 (replay bench envs goals flags solver reset same paper_speed peers update acting noise noise_seeds learn defaults sweep)"; exit 2 ;;
   esac
 }
 parts=("$@"); ((${#parts[@]})) || parts=(replay bench)

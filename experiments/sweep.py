@@ -8,9 +8,13 @@ The positional `key=value` arguments set the base config exactly as `python -m p
 (`pddpg_jax.config.TRACED_FIELDS`: learning rates, tau, gamma, reward scale, alpha, beta0, sigma,
 delta, OU parameters); every combination runs with `--seeds` seeds. Sizes such as num_envs or U are
 static and cannot vary inside one program. The run stops after `train.total_steps` or `--seconds`,
-whichever comes first. Written to --out: `sweep.md` (final and best eval return per variant,
-mean over seeds), `sweep.csv` (every evaluation of every run, beside
-that chunk's train return, Q, critic loss and noise sigma) and `sweep.png` (curves).
+whichever comes first. `--also-eval key=value ...` evaluates the final policies a second time in the env
+those overrides make (e.g. `env.solver_iterations=0 env.ls_iterations=0`: trained on cheaper physics,
+scored on the env's own). Written to --out after every evaluation, so a run stopped from outside
+keeps what it did: `sweep.md` (per variant, mean and sd over seeds: the eval return at the
+`--marks` wall-clock seconds, the final and the best), `sweep.csv` (every evaluation of every run,
+beside that chunk's train return, Q, critic loss and noise sigma) and `sweep.png` (curves).
+Wall-clock counts from before the first chunk, so it includes run_chunk's compilation.
 """
 from __future__ import annotations
 
@@ -71,10 +75,15 @@ def main(argv=None) -> int:
     p.add_argument("--grid", nargs="*", default=[], help="section.field=v1,v2,... of a traced hyperparameter")
     p.add_argument("--seeds", type=int, default=1)
     p.add_argument("--seconds", type=float, default=float("inf"), help="stop after this much wall time")
+    p.add_argument("--marks", type=float, nargs="*", default=[60, 180, 300],
+                   help="wall-clock seconds at which sweep.md reports the eval return")
+    p.add_argument("--also-eval", nargs="*", default=[], metavar="KEY=VALUE",
+                   help="overrides of a second env the final policies are also evaluated in")
     p.add_argument("--out", default="sweep", help="output directory")
     args = p.parse_args(argv)
     try:
         cfg, _, _, _ = parse(args.overrides)
+        also = parse([*args.overrides, *args.also_eval])[0] if args.also_eval else None
         runs = variants(cfg, parse_grid(args.grid))
         if args.seeds < 1:
             raise UsageError(f"--seeds={args.seeds} must be >= 1")
@@ -90,15 +99,18 @@ def main(argv=None) -> int:
     state = jax.jit(jax.vmap(trainer.init))(keys, hps)
     run_chunk = jax.jit(jax.vmap(trainer.run_chunk), donate_argnums=0)
     evaluate = jax.jit(jax.vmap(trainer.evaluate))
+    also_label = " ".join(args.also_eval)
     print(f"{len(runs)} variants x {args.seeds} seeds = {len(labels)} runs of {cfg.env.name}, "
           f"{cfg.train.num_envs} envs each, in one program", flush=True)
 
     rows, t0 = [], time.perf_counter()
     for chunk in range(cfg.num_chunks):
         state, metrics = run_chunk(state)
+        jax.block_until_ready(metrics["env_steps"])  # so that the clock sees this chunk done, not dispatched
         last = chunk == cfg.num_chunks - 1 or time.perf_counter() - t0 > args.seconds
         if cfg.evaluation_due(chunk) or last:
-            returns = np.asarray(evaluate(state, jax.random.split(jax.random.PRNGKey(chunk), len(labels)))["eval_return"])
+            eval_keys = jax.random.split(jax.random.PRNGKey(chunk), len(labels))
+            returns = np.asarray(evaluate(state, eval_keys)["eval_return"])
             steps, wall = int(np.asarray(metrics["env_steps"])[0]), time.perf_counter() - t0
             diagnostics = {k: np.asarray(metrics[k]) for k in DIAGNOSTICS}
             rows += [{"variant": label, "seed": i % args.seeds, "env_steps": steps, "wall_time": round(wall, 1),
@@ -108,26 +120,60 @@ def main(argv=None) -> int:
                      for label, _ in runs}
             print(f"{steps:,} env steps per run, {wall:.0f} s: " + "; ".join(f"{k} {v:.0f}" for k, v in means.items()),
                   flush=True)
+        if last and also is not None:  # the same policies and episode starts, scored in the second env
+            other = jax.jit(jax.vmap(pj.make_trainer(also).evaluate))
+            returns = np.asarray(other(state, eval_keys)["eval_return"])
+            for row, r in zip(rows[-len(labels):], returns):
+                row["also_eval_return"] = float(r)
+            print(f"final policies in the env of {also_label}: " + "; ".join(
+                f"{label} {np.mean(returns[[i for i, l in enumerate(labels) if l == label]]):.0f}" for label, _ in runs))
+        if cfg.evaluation_due(chunk) or last:
+            write_outputs(args.out, rows, [label for label, _ in runs], args.marks, also_label)
         if last:
             break
-    write_outputs(args.out, rows, [label for label, _ in runs])
+    print(open(os.path.join(args.out, "sweep.md")).read())
     return 0
 
 
-def write_outputs(out: str, rows: list[dict], labels: list[str]):
+def mean_sd(values) -> str:
+    """'mean +- sd (n)' of the seeds' values; the sd is over seeds (ddof=1), left out for one seed."""
+    values = np.asarray(values, float)
+    return f"{values.mean():.1f}" + (f" +- {values.std(ddof=1):.1f}" if len(values) > 1 else "") + f" ({len(values)})"
+
+
+def summary_lines(rows: list[dict], labels: list[str], marks: list[float], also_label: str = "") -> list[str]:
+    """Per variant: eval return at each wall-clock mark (the last evaluation at or before it; '-' before
+    the first), the final one (and the second env's), and the best evaluation's mean over seeds."""
+    also = also_label and "also_eval_return" in rows[-1]
+    head = ([f"eval at {m:g} s" for m in marks] + ["final eval"] + ([f"final, {also_label}"] if also else [])
+            + ["best eval (mean)", "env steps per run", "seconds"])
+    lines = ["| variant | " + " | ".join(head) + " |", "|---" * (len(head) + 1) + "|"]
+    for label in labels:
+        mine = [r for r in rows if r["variant"] == label]
+        times = sorted({r["wall_time"] for r in mine})
+        at = lambda t: [r["eval_return"] for r in mine if r["wall_time"] == t]  # noqa: E731
+        # '-' for a mark before the first evaluation or after the last (the final column has that one)
+        cells = [mean_sd(at(max(w for w in times if w <= m))) if times[0] <= m <= times[-1] else "-" for m in marks]
+        cells.append(mean_sd(at(times[-1])))
+        if also:
+            cells.append(mean_sd([r["also_eval_return"] for r in mine if r["wall_time"] == times[-1]]))
+        best = max(np.mean(at(t)) for t in times)
+        cells += [f"{best:.1f}", f"{mine[-1]['env_steps']:,}", f"{times[-1]:.0f}"]
+        lines.append(f"| {label} | " + " | ".join(cells) + " |")
+    return lines
+
+
+def write_outputs(out: str, rows: list[dict], labels: list[str], marks: list[float] = (), also_label: str = ""):
     with open(os.path.join(out, "sweep.csv"), "w", newline="") as f:
-        writer = csv.DictWriter(f, fieldnames=list(rows[0]))
+        writer = csv.DictWriter(f, fieldnames=list(rows[-1]), restval="")
         writer.writeheader()
         writer.writerows(rows)
     steps = sorted({r["env_steps"] for r in rows})
     curve = {label: [float(np.mean([r["eval_return"] for r in rows if r["variant"] == label and r["env_steps"] == s]))
                      for s in steps] for label in labels}
-    lines = [*report.header("Sweep"),
-             "| variant | final eval (mean over seeds) | best eval | env steps per run |", "|---|---|---|---|"]
-    lines += [f"| {label} | {curve[label][-1]:.1f} | {max(curve[label]):.1f} | {steps[-1]:,} |" for label in labels]
+    lines = [*report.header("Sweep"), *summary_lines(rows, labels, list(marks), also_label)]
     with open(os.path.join(out, "sweep.md"), "w") as f:
         f.write("\n".join(lines) + "\n")
-    print("\n".join(lines))
 
     import matplotlib
     matplotlib.use("Agg")
