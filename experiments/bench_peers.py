@@ -13,7 +13,9 @@ and is installed only by this script.
 
 Wall-clock includes compilation, as a user waits for it. Budgets: each env's peer gets its
 published env steps times `--scale` (e.g. 0.1 for a quick look) and PDDPG the same number;
-`--timesteps` gives every agent that many instead.
+`--timesteps` gives every agent that many instead. `--pddpg-seconds peer` also stops PDDPG at the
+wall-clock its env's peer took (run the peer first), which is all the goals need: reach PPO's final
+return within half its time, beat SAC's at equal time. peers.md says, per env, whether they are met.
 
     python experiments/bench_peers.py --envs ant hopper --out experiments/results/peers
     python experiments/bench_peers.py --envs inverted_pendulum --timesteps 4096 --small \
@@ -88,7 +90,9 @@ def run_peer(env_name: str, agent: str, settings: dict, record) -> None:
                                                                float(m["eval/episode_reward"])), **settings)
 
 
-def run_pddpg(env_name: str, overrides: list[str], timesteps: int | None, record) -> None:
+def run_pddpg(env_name: str, overrides: list[str], timesteps: int | None, record, seconds: float = float("inf")) -> None:
+    """Our defaults for the env, evaluated per the config and when stopped: after the step budget or
+    once `seconds` of wall-clock have passed, whichever comes first."""
     from pddpg_jax.cli_config import parse
     from pddpg_jax.train import make_trainer, run_keys
     extra = [f"train.total_steps={timesteps}"] if timesteps else []
@@ -100,9 +104,13 @@ def run_pddpg(env_name: str, overrides: list[str], timesteps: int | None, record
     run_chunk, evaluate = jax.jit(trainer.run_chunk, donate_argnums=0), jax.jit(trainer.evaluate)
     for chunk in range(cfg.num_chunks):
         state, _ = run_chunk(state)
-        if cfg.evaluation_due(chunk):
+        jax.block_until_ready(state.env_steps)  # the clock should see the chunk done, not dispatched
+        out_of_time = time.perf_counter() - t0 > seconds
+        if cfg.evaluation_due(chunk) or out_of_time:
             returns = evaluate(state, jax.random.fold_in(k_eval, chunk))
             record(int(state.env_steps), time.perf_counter() - t0, float(returns["eval_return"]))
+        if out_of_time:
+            break
 
 
 def plot(out: str, env: str, rows: list[dict]) -> None:
@@ -136,6 +144,42 @@ def summary_lines(rows: list[dict]) -> list[str]:
     return lines
 
 
+def seconds_arg(value: str) -> str:
+    """--pddpg-seconds: 'peer' or a number of seconds > 0."""
+    try:
+        ok = value == "peer" or float(value) > 0
+    except ValueError:
+        ok = False
+    if not ok:
+        raise argparse.ArgumentTypeError(f"{value!r}: give seconds > 0 or 'peer'")
+    return value
+
+
+def goal_lines(rows: list[dict]) -> list[str]:
+    """Per env, the issue's goal against its peer: PPO's final return reached by PDDPG within half
+    PPO's wall-clock; SAC's final return beaten by PDDPG's last evaluation within SAC's wall-clock."""
+    lines = ["| env | peer final (s) | goal | PDDPG | met |", "|---|---|---|---|---|"]
+    for env in dict.fromkeys(r["env"] for r in rows):
+        peer = [r for r in rows if r["env"] == env and r["agent"] != "pddpg"]
+        ours = [r for r in rows if r["env"] == env and r["agent"] == "pddpg"]
+        if not (peer and ours):
+            continue
+        agent, target, limit = peer[-1]["agent"], peer[-1]["eval_return"], peer[-1]["seconds"]
+        if agent == "ppo":
+            goal = f"return >= {target:.1f} by {limit / 2:.0f} s"
+            first = next((r for r in ours if r["eval_return"] >= target), None)
+            result = f"first >= {target:.1f} at {first['seconds']:.0f} s" if first else \
+                f"never (best {max(r['eval_return'] for r in ours):.1f}, last at {ours[-1]['seconds']:.0f} s)"
+            met = first is not None and first["seconds"] <= limit / 2
+        else:
+            goal = f"return > {target:.1f} at {limit:.0f} s"
+            within = [r for r in ours if r["seconds"] <= limit]
+            result = f"{within[-1]['eval_return']:.1f} at {within[-1]['seconds']:.0f} s" if within else "no evaluation"
+            met = bool(within) and within[-1]["eval_return"] > target
+        lines.append(f"| {env} | {agent} {target:.1f} ({limit:.0f}) | {goal} | {result} | {'yes' if met else 'no'} |")
+    return lines
+
+
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--envs", nargs="+", default=["ant", "humanoid", "halfcheetah", "hopper", "walker2d"],
@@ -146,6 +190,8 @@ def main(argv=None) -> int:
     p.add_argument("--scale", type=float, default=1.0, help="multiplies the published env steps (both agents)")
     p.add_argument("--small", action="store_true", help="toy batch shapes for a CPU smoke run")
     p.add_argument("--pddpg", nargs="*", default=[], help="overrides for PDDPG, e.g. noise=gaussian")
+    p.add_argument("--pddpg-seconds", default="inf", type=seconds_arg,
+                   help="stop PDDPG after this much wall-clock; 'peer': the wall-clock of the env's peer run")
     p.add_argument("--out", required=True)
     args = p.parse_args(argv)
 
@@ -161,7 +207,8 @@ def main(argv=None) -> int:
                     lines.append(f"- {env} {agent}: brax.training.agents.{agent}.train({settings})")
                 else:  # the peer's (scaled) budget, unless --timesteps says otherwise
                     agent, budget = "pddpg", peer_settings(env, args.timesteps, args.scale, False)[1]["num_timesteps"]
-                    lines.append(f"- {env} pddpg: env={env} train.total_steps={budget} {' '.join(args.pddpg)}")
+                    lines.append(f"- {env} pddpg: env={env} train.total_steps={budget} {' '.join(args.pddpg)}"
+                                 f" (stopped after {args.pddpg_seconds} seconds)" * (args.pddpg_seconds != "inf"))
 
                 def record(steps, seconds, value, env=env, agent=agent):
                     row = {"env": env, "agent": agent, "env_steps": steps, "seconds": round(seconds, 2),
@@ -173,9 +220,12 @@ def main(argv=None) -> int:
                 if who == "peer":
                     run_peer(env, agent, settings, record)
                 else:
-                    run_pddpg(env, args.pddpg, budget, record)
+                    peer_seconds = [r["seconds"] for r in rows if r["env"] == env and r["agent"] != "pddpg"]
+                    seconds = (peer_seconds or [float("inf")])[-1] if args.pddpg_seconds == "peer" \
+                        else float(args.pddpg_seconds)
+                    run_pddpg(env, args.pddpg, budget, record, seconds)
             plot(args.out, env, [r for r in rows if r["env"] == env])
-    summary = summary_lines(rows)
+    summary = [*summary_lines(rows), "", *goal_lines(rows)]
     report.write(os.path.join(args.out, "peers.md"), [*lines, "", *summary])
     print("\n".join(summary))
     return 0

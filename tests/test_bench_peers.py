@@ -40,3 +40,27 @@ def test_the_summary_has_one_row_per_env_and_agent_with_final_and_best(tmp_path)
     assert lines[2:] == ["| ant | ppo | 3.0 | 5.0 | 2,000 | 20 |", "| ant | pddpg | 2.0 | 2.0 | 1,000 | 10 |"]
     bench_peers.plot(str(tmp_path), "ant", rows)
     assert (tmp_path / "ant.png").stat().st_size > 0
+
+
+def test_the_goals_compare_with_the_peer_by_its_kind():
+    row = lambda env, agent, seconds, value: {"env": env, "agent": agent, "env_steps": 0, "seconds": seconds,  # noqa: E731
+                                              "eval_return": value}
+    rows = [row("ant", "ppo", 50, 1000.0), row("ant", "ppo", 100, 3000.0),  # PPO: 3000 at 100 s
+            row("ant", "pddpg", 30, 2000.0), row("ant", "pddpg", 45, 3100.0), row("ant", "pddpg", 90, 3500.0),
+            row("hopper", "sac", 200, 2000.0),  # SAC: 2000 at 200 s
+            row("hopper", "pddpg", 150, 2500.0), row("hopper", "pddpg", 250, 1000.0),
+            row("humanoid", "ppo", 100, 5000.0), row("humanoid", "pddpg", 40, 6000.0), row("humanoid", "pddpg", 90, 4000.0)]
+    lines = bench_peers.goal_lines(rows)
+    assert lines[2] == "| ant | ppo 3000.0 (100) | return >= 3000.0 by 50 s | first >= 3000.0 at 45 s | yes |"
+    # SAC: PDDPG's last evaluation within SAC's time counts, not a later one
+    assert lines[3] == "| hopper | sac 2000.0 (200) | return > 2000.0 at 200 s | 2500.0 at 150 s | yes |"
+    assert lines[4].endswith("| first >= 5000.0 at 40 s | yes |")
+    late = [dict(r, seconds=r["seconds"] * 2) if r["agent"] == "pddpg" else r for r in rows]  # twice as slow
+    assert all(line.endswith("| no |") for line in bench_peers.goal_lines(late)[2:])
+
+
+def test_a_bad_seconds_cap_is_one_line(capsys):
+    import pytest
+    with pytest.raises(SystemExit) as e:
+        bench_peers.main(["--pddpg-seconds", "soon", "--out", "/tmp/unused"])
+    assert e.value.code == 2 and "'soon': give seconds > 0 or 'peer'" in capsys.readouterr().err
