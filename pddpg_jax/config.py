@@ -72,6 +72,9 @@ class NoiseConfig:
                         kinds=("adaptive",))
     adapt_every: int = knob(50, "adapt the parameter-noise sigma every this many updates", kinds=("adaptive",))
     adapt_factor: float = knob(1.01, "sigma *= factor below delta, /= factor above", kinds=("adaptive",))
+    env_scale_min: float = knob(1.0, "per-env noise scales: env i's std is sigma x s_i, s_i evenly spaced from this "
+                                     "(env 0) to 1 (the last env); 1: the same noise in every env",
+                                kinds=("gaussian", "ou", "adaptive"))
 
 
 @dataclasses.dataclass(frozen=True)
@@ -334,6 +337,7 @@ def validate(cfg: Config) -> None:
     _check(n.delta > 0, f"noise.delta={n.delta} must be > 0")
     _check(n.adapt_every > 0, f"noise.adapt_every={n.adapt_every} must be > 0")
     _check(n.adapt_factor > 1, f"noise.adapt_factor={n.adapt_factor} must be > 1")
+    _check(0 <= n.env_scale_min <= 1, f"noise.env_scale_min={n.env_scale_min} must be in [0, 1]")
     _check(0 < r.capacity <= 2**30, f"replay.capacity={r.capacity} must be in [1, {2**30:,}]")
     _check(0 <= r.alpha <= 1, f"replay.alpha={r.alpha} must be in [0, 1]")
     _check(0 <= r.beta0 <= 1, f"replay.beta0={r.beta0} must be in [0, 1]")

@@ -7,7 +7,10 @@ training loop names no noise kind and a new kind is one new constructor below.
 Parameter noise (Plappert et al., 2018) keeps, per env, a perturbation direction eps of the actor's
 shape; that env acts with mu_{theta + sigma * eps}(s). eps is resampled when that env's episode
 starts; sigma adapts so that the perturbed policy stays about `delta` away from the clean one in
-action space. Storing eps (not theta + sigma*eps) lets each env follow the current actor and the
+action space. With `env_scale_min` < 1 (an opt-in, as massively parallel off-policy training
+mixes exploration levels across envs), env i's noise std is sigma x s_i, s_i spaced evenly from
+env_scale_min (env 0) to 1 (the last env), for every kind; sigma itself still adapts as one number.
+Storing eps (not theta + sigma*eps) lets each env follow the current actor and the
 current sigma; acting never forms theta + sigma*eps either (`perturbed_actions`: each Dense
 layer, the actor's only perturbed ones, adds sigma (x E + e) to x W + b). Memory: 4 bytes x actor
 parameters x num_envs (ant, 256x256 actor with LayerNorm: about 76k parameters, 0.3 MB per env,
@@ -48,12 +51,19 @@ class ParamNoiseState:
 
 
 def make(kind: str, actor_apply: Callable, num_envs: int, action_size: int, adapt_every: int = 50,
-         adapt_factor: float = 1.01) -> Exploration:
+         adapt_factor: float = 1.01, env_scale_min: float = 1.0) -> Exploration:
     """The exploration of noise kind `kind` (none | gaussian | ou | adaptive) for `num_envs` envs."""
     if kind not in KINDS:
         raise ValueError(f"noise kind {kind!r} is not valid; valid: {', '.join(KINDS)}")
     return KINDS[kind](actor_apply=actor_apply, num_envs=num_envs, action_size=action_size,
-                       adapt_every=adapt_every, adapt_factor=adapt_factor)
+                       adapt_every=adapt_every, adapt_factor=adapt_factor,
+                       scales=env_scales(num_envs, env_scale_min))
+
+
+def env_scales(num_envs: int, scale_min: float) -> jax.Array:
+    """(num_envs, 1): each env's multiplier of the noise std, evenly spaced from scale_min to 1 (all
+    1 when scale_min is 1), as a column so that it broadcasts over an env's action dimensions."""
+    return jnp.linspace(scale_min, 1.0, num_envs)[:, None] if num_envs > 1 else jnp.ones((num_envs, 1))
 
 
 def _unchanged(state, *_):
@@ -71,31 +81,33 @@ def no_noise(actor_apply, **_) -> Exploration:
                        on_episode_end=_unchanged, adapt=_unchanged, metrics=_no_metrics)
 
 
-def gaussian_noise(actor_apply, **_) -> Exploration:
-    """Uncorrelated N(0, sigma^2) action noise, clipped to the unit box."""
+def gaussian_noise(actor_apply, scales, **_) -> Exploration:
+    """Uncorrelated N(0, (sigma s_i)^2) action noise, clipped to the unit box."""
     def act(state, key, params, obs, hp):
-        return gaussian(key, actor_apply(params, obs), hp.sigma), state
+        return gaussian(key, actor_apply(params, obs), hp.sigma * scales), state
     return Exploration(init=lambda key, params, hp: (), act=act, on_episode_end=_unchanged, adapt=_unchanged,
                        metrics=_no_metrics)
 
 
-def ou_noise(actor_apply, num_envs, action_size, **_) -> Exploration:
-    """Ornstein-Uhlenbeck action noise, one process per env, restarted at mu with each episode."""
+def ou_noise(actor_apply, num_envs, action_size, scales, **_) -> Exploration:
+    """Ornstein-Uhlenbeck action noise, one process per env (its std sigma s_i), restarted at mu with
+    each episode."""
     def act(x, key, params, obs, hp):
-        x = ou_step(key, x, hp.ou_theta, hp.ou_mu, hp.sigma, hp.ou_dt)
+        x = ou_step(key, x, hp.ou_theta, hp.ou_mu, hp.sigma * scales, hp.ou_dt)
         return jnp.clip(actor_apply(params, obs) + x, -1.0, 1.0), x
     return Exploration(init=lambda key, params, hp: jnp.full((num_envs, action_size), hp.ou_mu), act=act,
                        on_episode_end=lambda x, key, params, done, hp: ou_reset_where(x, done, hp.ou_mu),
                        adapt=_unchanged, metrics=_no_metrics)
 
 
-def adaptive_parameter_noise(actor_apply, num_envs, adapt_every, adapt_factor, **_) -> Exploration:
-    """Per-env perturbed actors; sigma adapts every `adapt_every` updates towards distance hp.delta."""
+def adaptive_parameter_noise(actor_apply, num_envs, adapt_every, adapt_factor, scales, **_) -> Exploration:
+    """Per-env perturbed actors (env i's at std sigma s_i); sigma adapts every `adapt_every` updates
+    towards distance hp.delta, measured at std sigma."""
     def init(key, params, hp):
         return ParamNoiseState(sample_perturbations(key, params, num_envs), hp.sigma, jnp.zeros(()))
 
     def act(state, key, params, obs, hp):
-        return perturbed_actions(actor_apply, params, state.perturbation, state.sigma, obs), state
+        return perturbed_actions(actor_apply, params, state.perturbation, state.sigma * scales, obs), state
 
     def on_episode_end(state, key, params, done, hp):
         return state.replace(perturbation=resample_where(key, state.perturbation, params, done))
@@ -167,7 +179,8 @@ def perturbed_actions(actor_apply: Callable, params, eps, sigma, obs):
     perturbed actor: each Dense layer computes x W + b + sigma (x E_i + e_i), which is
     x (W + sigma E_i) + (b + sigma e_i) up to rounding, so the clean weights serve every env in one
     matrix product and the perturbations are read once (materialising num_envs perturbed actors
-    would write and read them again every step). eps: the actor's pytree with a leading num_envs axis."""
+    would write and read them again every step). eps: the actor's pytree with a leading num_envs axis;
+    sigma: a scalar, or one per env as a (num_envs, 1) column."""
     def dense(call, args, kwargs, context):
         if not (isinstance(context.module, nn.Dense) and context.method_name == "__call__"):
             return call(*args, **kwargs)

@@ -222,7 +222,8 @@ def make_parts(cfg: Config, env=None) -> Parts:
         cfg=cfg, env=envs.vectorize(base_env, t.num_envs, e.episode_length, e.action_repeat, reset=e.reset),
         nets=nets,
         policy=policy,
-        exploration=noise.make(n.kind, nets.actor.apply, t.num_envs, action_size, n.adapt_every, n.adapt_factor),
+        exploration=noise.make(n.kind, nets.actor.apply, t.num_envs, action_size, n.adapt_every, n.adapt_factor,
+                               n.env_scale_min),
         obs_size=envs.observation_size(base_env), action_size=action_size,
         evaluate_params=make_evaluate(base_env, policy, t.num_eval_envs, e.episode_length, e.action_repeat))
 

@@ -122,6 +122,7 @@ def test_evaluate_a_saved_run(full_run):
     (["preset=fast"], "preset='fast' is not valid; valid: mjx, paper"),
     (["run.save_buffer=some"], "run.save_buffer='some' is not valid; valid: all, last, none"),
     (["env.reset=last"], "env.reset='last' is not valid; valid: fresh, first"),
+    (["noise.env_scale_min=1.5"], "noise.env_scale_min=1.5 must be in [0, 1]"),
     (["agent.update_precision=fp8"],
      "agent.update_precision='fp8' is not valid; valid: default, float32, tensorfloat32, bfloat16"),
 ])

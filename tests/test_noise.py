@@ -133,3 +133,45 @@ def test_sigma_adapts_towards_the_desired_distance(actor_and_params):
     _, distances = jax.jit(lambda: jax.lax.scan(adapt, jnp.float32(1e-3), jax.random.split(jax.random.PRNGKey(6), 1500)))()
     assert float(distances[0]) < 0.01
     assert 0.15 < float(jnp.mean(distances[-200:])) < 0.25
+
+
+def test_env_scales_run_evenly_from_the_minimum_to_one():
+    np.testing.assert_allclose(noise.env_scales(5, 0.2)[:, 0], [0.2, 0.4, 0.6, 0.8, 1.0], rtol=1e-6)
+    np.testing.assert_array_equal(noise.env_scales(4, 1.0), np.ones((4, 1)))
+    np.testing.assert_array_equal(noise.env_scales(1, 0.0), np.ones((1, 1)))  # one env: the full noise
+
+
+@pytest.mark.parametrize("kind", ["gaussian", "ou"])
+def test_per_env_noise_scales_multiply_each_envs_action_noise(actor_and_params, kind):
+    """With env_scale_min = 0, env i's deviation from the clean action is s_i = i / (n - 1) times the one
+    it has without scales (the same keys); sigma is small so that nothing is clipped."""
+    import pddpg_jax as pj
+    actor, params = actor_and_params
+    n = 5
+    hp = pj.hyperparams(pj.Config(env="fast", noise={"kind": kind, "sigma": 0.01}))
+    obs = jax.random.normal(jax.random.PRNGKey(7), (n, 5))
+    deviation = {}
+    for scale_min in (1.0, 0.0):
+        exploration = noise.make(kind, actor.apply, n, 2, env_scale_min=scale_min)
+        state = exploration.init(jax.random.PRNGKey(8), params, hp)
+        actions, _ = exploration.act(state, jax.random.PRNGKey(9), params, obs, hp)
+        deviation[scale_min] = np.asarray(actions - actor.apply(params, obs))
+    assert np.all(np.abs(deviation[1.0]) > 1e-5)  # every env explores without scales
+    np.testing.assert_allclose(deviation[0.0], np.linspace(0, 1, n)[:, None] * deviation[1.0], atol=2e-6)
+
+
+def test_per_env_noise_scales_give_each_env_its_perturbation_std(actor_and_params):
+    """Parameter noise with scales: env i acts with theta + sigma s_i eps_i (env 0 with the clean actor)."""
+    import pddpg_jax as pj
+    actor, params = actor_and_params
+    n, sigma = 5, 0.3
+    hp = pj.hyperparams(pj.Config(env="fast", noise={"kind": "adaptive", "sigma": sigma}))
+    obs = jax.random.normal(jax.random.PRNGKey(7), (n, 5))
+    exploration = noise.make("adaptive", actor.apply, n, 2, env_scale_min=0.0)
+    state = exploration.init(jax.random.PRNGKey(8), params, hp)
+    actions, _ = exploration.act(state, jax.random.PRNGKey(9), params, obs, hp)
+    for i, s_i in enumerate(np.linspace(0, 1, n)):
+        eps_i = jax.tree.map(lambda e: e[i], state.perturbation)
+        expected = actor.apply(noise.perturb(params, eps_i, sigma * s_i), obs[i])
+        np.testing.assert_allclose(actions[i], expected, atol=1e-5)
+    assert float(jnp.max(jnp.abs(actions[-1] - actor.apply(params, obs[-1])))) > 0.01  # the last env explores

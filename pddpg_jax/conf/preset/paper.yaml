@@ -20,6 +20,8 @@ agent:
   normalize_observations: true  # main.py --normalize-observations
   obs_clip: 5.0               # ddpg.py DDPG(observation_range=(-5., 5.))
   max_grad_norm: 0.0          # main.py --clip-norm None
+  n_step: 1                   # ddpg.py: one-step TD targets
+  clipped_double_q: false     # models.py: one critic
 noise:
   sigma: 0.2                  # main.py --noise-type adaptive-param_0.2 (normal_0.2 and ou_0.2 for the others)
   delta: 0.2                  # AdaptiveParamNoiseSpec(initial_stddev=0.2, desired_action_stddev=0.2)
@@ -28,6 +30,7 @@ noise:
   ou_theta: 0.15              # noise.py OrnsteinUhlenbeckActionNoise(theta=.15, dt=1e-2)
   ou_dt: 0.01
   ou_mu: 0.0
+  env_scale_min: 1.0          # one noise std for every rollout
 replay:
   capacity: 1000000           # main.py Memory(limit=int(1e6))
   alpha: 0.6                  # deepq prioritized_replay_alpha
