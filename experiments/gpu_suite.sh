@@ -17,7 +17,7 @@
 #   same            experiments/same_results.py for each tree of SAME_TREES (two: compared), one process each
 #   paper_speed     bench_paper: preset=paper epochs per second on hopper, 40 vmapped runs, 3 variants
 #   peers           bench_peers: Brax PPO/SAC beside PDDPG, eval return vs wall-clock (PEERS_ARGS,
-#                   default --envs ant --scale 0.2: a fifth of Brax's published budget); one call on its own
+#                   default --envs ant --scale 0.2: a fifth of Brax's published budget), PEERS_SECONDS (540)
 #   update  ~4 min  bench_update: one update and one training iteration (ant, 1024 envs, U=8, batch 4096) by
 #                   variant: precision, flat optimizer, unrolled updates, PDDPG vs DDPG
 #   acting          bench_acting: acting cost, parameter noise materialised vs exact form, vs Gaussian
@@ -81,7 +81,7 @@ part() {
              > "$OUT/same.log" 2>&1 ;;
     paper_speed) run_part paper_speed 270 python3 experiments/bench_paper.py --envs hopper --runs 40 \
              --variants pddpg:adaptive:cumsum pddpg:adaptive:tree ddpg:adaptive --repeats 2 --out "$OUT/paper_speed.md" ;;
-    peers) run_part peers 540 python3 experiments/bench_peers.py ${PEERS_ARGS:---envs ant --scale 0.2} --out "$OUT/peers" ;;
+    peers) run_part peers "${PEERS_SECONDS:-540}" python3 experiments/bench_peers.py ${PEERS_ARGS:---envs ant --scale 0.2} --out "$OUT/peers" ;;
     update) run_part update 300 python3 experiments/bench_update.py --out "$OUT/update.md" ;;
     acting) run_part acting 150 python3 experiments/bench_acting.py --num-envs 1024 32768 --out "$OUT/acting.md" ;;
     noise) run_part noise 150 python3 experiments/bench_noise.py --seeds 1 --out "$OUT/noise.md" ;;

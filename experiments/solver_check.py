@@ -40,7 +40,8 @@ def x_velocity(state) -> jax.Array:
 
 
 def initial_states(env, seed: int, num_envs: int):
-    return jax.vmap(env.reset)(jax.random.split(jax.random.PRNGKey(seed), num_envs))
+    # jitted: an unjitted vmap of an MJX reset runs op by op, hundreds of tiny compiles
+    return jax.jit(jax.vmap(env.reset))(jax.random.split(jax.random.PRNGKey(seed), num_envs))
 
 
 def random_actions(env, seed: int, steps: int, num_envs: int) -> jax.Array:
@@ -126,7 +127,7 @@ def check(name: str, iterations: int, ls_iterations: int, num_envs: int, steps: 
     layout = lambda e: (lambda t: (jax.tree.structure(t), [(x.shape, x.dtype) for x in jax.tree.leaves(t)]))(
         jax.eval_shape(e.reset, jax.random.PRNGKey(0)))
     assert layout(own) == layout(cheap), f"{name}: the two envs' states differ in layout"
-    state = jax.jit(lambda: initial_states(own, seed, num_envs))()
+    state = initial_states(own, seed, num_envs)
     actions = random_actions(own, seed, steps, num_envs)
     steps_out, _, _ = timed(lambda s, a: one_step(own, cheap, s, a), state, actions)
     runs = {k: timed(lambda s, a, e=e: rollout(e, s, a), state, actions) for k, e in (("own", own), ("cheap", cheap))}

@@ -3,6 +3,7 @@ and a much cheaper solver on a model with constraints (reacher's elbow limit) mo
 import sys
 from pathlib import Path
 
+import jax
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).parent.parent / "experiments"))
@@ -29,6 +30,6 @@ def test_a_much_cheaper_solver_moves_the_physics():
     own, cheap = make_env(ENV, "mjx"), make_env(ENV, "mjx", 1, 1)
     state = solver_check.initial_states(own, 0, NUM_ENVS)
     actions = solver_check.random_actions(own, 0, STEPS, NUM_ENVS)
-    out = solver_check.one_step(own, cheap, state, actions)
+    out = jax.jit(lambda s, a: solver_check.one_step(own, cheap, s, a))(state, actions)
     errors = solver_check.one_step_errors({k: np.asarray(v) for k, v in out.items()})
     assert errors["obs"][2] > 1e-3 and errors["reward"][2] > 0
