@@ -80,23 +80,24 @@ class Session:
 
     def run(self) -> int:
         self.build()
-        if not self.resume:  # only now: bad input above must leave nothing behind
-            rundir.create(self.dir, self.resolved)
-        state, start_chunk = self.start_or_resume()
-        previous = {sig: signal.signal(sig, self.on_signal) for sig in (signal.SIGINT, signal.SIGTERM)}
-        try:
-            state, code = self.loop(state, start_chunk)
-        except OSError as e:
-            raise RunError(f"writing to {self.dir!r} failed: {e.strerror or e}") from None
-        finally:
-            for sig, handler in previous.items():
-                signal.signal(sig, handler)
-            self.log.close()
-        if code in (0, EXIT_INTERRUPTED):
-            self.plot()
-        if code == 0:
-            self.finish(state)
-        return code
+        # Only now: bad input above must leave nothing behind.
+        lock = rundir.lock(self.dir) if self.resume else rundir.create(self.dir, self.resolved)
+        with lock:  # no other run may write this directory until this one ends
+            state, start_chunk = self.start_or_resume()
+            previous = {sig: signal.signal(sig, self.on_signal) for sig in (signal.SIGINT, signal.SIGTERM)}
+            try:
+                state, code = self.loop(state, start_chunk)
+            except OSError as e:
+                raise RunError(f"writing to {self.dir!r} failed: {e.strerror or e}") from None
+            finally:
+                for sig, handler in previous.items():
+                    signal.signal(sig, handler)
+                self.log.close()
+            if code in (0, EXIT_INTERRUPTED):
+                self.plot()
+            if code == 0:
+                self.finish(state)
+            return code
 
     def build(self):
         """The trainer and its jitted programs (sharded over the devices if there are several)."""

@@ -6,11 +6,13 @@
       tensorboard/           the same scalars for TensorBoard
       checkpoints/<step>/    orbax checkpoints of the whole training state (checkpoint.py)
       learning_curve.png     plot.py
+      .lock                  held (flock) by the run using the directory, with its pid
 
 Only `run.*` options (how to run, not what) may change when a run is resumed.
 """
 from __future__ import annotations
 
+import fcntl
 import os
 import sys
 
@@ -23,6 +25,7 @@ from pddpg_jax.config import Config
 CONFIG = "config.yaml"
 METRICS = "metrics.jsonl"
 CHECKPOINTS = "checkpoints"
+LOCK = ".lock"
 
 
 class RunDirError(Exception):
@@ -38,19 +41,47 @@ def default_path(cfg: Config, now: str) -> str:
     return os.path.join("runs", f"{cfg.env.name}-{algo}-{cfg.noise.kind}-{now}")
 
 
-def create(path: str, resolved: dict) -> None:
-    """Makes a new run directory holding the resolved config; refuses a non-empty one (exit 2)
-    and says so in one line if it cannot be written (exit 1)."""
-    if os.path.isdir(path) and os.listdir(path):
-        raise RunDirError(f"run directory {path!r} exists and is not empty; "
-                          f"resume it with resume={path} or choose run.dir=...", 2)
+def create(path: str, resolved: dict):
+    """Makes a new run directory holding the resolved config and returns its lock (see `lock`);
+    refuses a non-empty one (exit 2) and says so in one line if it cannot be written (exit 1)."""
+    def refuse_if_used():
+        if os.path.isdir(path) and set(os.listdir(path)) - {LOCK}:
+            raise RunDirError(f"run directory {path!r} exists and is not empty; "
+                              f"resume it with resume={path} or choose run.dir=...", 2)
+    refuse_if_used()  # before anything is written into someone's directory
     try:
         os.makedirs(path, exist_ok=True)
-        with open(os.path.join(path, CONFIG), "w") as f:
-            yaml.safe_dump({**resolved, "resume": None, "run": {**resolved.get("run", {}), "dir": path}},
-                           f, sort_keys=False)
+        held = lock(path)
+        try:
+            refuse_if_used()  # again under the lock: another run may have started here meanwhile
+            with open(os.path.join(path, CONFIG), "w") as f:
+                yaml.safe_dump({**resolved, "resume": None, "run": {**resolved.get("run", {}), "dir": path}},
+                               f, sort_keys=False)
+        except BaseException:
+            held.close()
+            raise
+        return held
     except OSError as e:
         raise RunDirError(f"cannot write run directory {path!r}: {e.strerror or e}", 1) from None
+
+
+def lock(path: str):
+    """Takes the run directory's lock for as long as the returned file stays open (closing it, or the
+    process ending, releases it), so that two runs never write one directory; refuses (exit 2) while
+    another process holds it."""
+    f = open(os.path.join(path, LOCK), "a+")
+    try:
+        fcntl.flock(f, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except BlockingIOError:
+        f.seek(0)
+        holder = f.read().strip() or "?"
+        f.close()
+        raise RunDirError(f"run directory {path!r} is in use by another run (pid {holder}); "
+                          "wait for it to end, or choose run.dir=...", 2) from None
+    f.truncate(0)
+    f.write(f"{os.getpid()}\n")
+    f.flush()
+    return f
 
 
 def saved_config(path: str) -> dict:

@@ -173,6 +173,29 @@ def test_existing_run_dir_is_not_overwritten(full_run):
     assert (d / "metrics.jsonl").read_text() == before
 
 
+def test_a_run_directory_is_locked_while_a_run_uses_it(tmp_path):
+    held = rundir.lock(str(tmp_path))
+    with pytest.raises(rundir.RunDirError, match=rf"is in use by another run \(pid {os.getpid()}\)"):
+        rundir.lock(str(tmp_path))
+    held.close()
+    rundir.lock(str(tmp_path)).close()  # released: free again
+
+
+def test_a_second_run_or_resume_of_a_directory_in_use_is_refused(tmp_path):
+    d = tmp_path / "run"
+    long_run = [a for a in TINY if not a.startswith("train.total_steps=")] + ["train.total_steps=4000000"]
+    proc = start(*long_run, f"run.dir={d}")
+    try:
+        wait_for(lambda: len(read_jsonl(str(d / "metrics.jsonl"))) >= 1)
+        resumed = cli(f"resume={d}")
+        assert resumed.returncode == 2 and f"is in use by another run (pid {proc.pid})" in resumed.stderr, resumed.stderr
+        assert "Traceback" not in resumed.stderr
+    finally:
+        proc.send_signal(signal.SIGTERM)
+        proc.communicate(timeout=120)
+    assert proc.returncode == 130  # the first run went on and stopped with its checkpoint
+
+
 def test_unwritable_run_dir_is_a_clear_error():
     proc = cli(*TINY, "run.dir=/proc/pddpg_cannot_write_here")
     assert proc.returncode == 1 and proc.stderr.startswith("error: cannot write run directory") and "Traceback" not in proc.stderr
