@@ -17,6 +17,14 @@ A variant is a name and config overrides (VARIANTS), compiled separately, all ti
   unroll        train.unroll_updates=true: the U updates as straight-line code, no device loop
   flat_unroll   both                     (ddpg_flat_unroll: both, with uniform replay;
                                           flat_unroll_bf16: both, with bfloat16 matmuls)
+and ablations, which change the algorithm or its shapes, to see where an update's time goes:
+  gaussian      noise=gaussian: no parameter-noise adaptation (its measurement every adapt_every updates)
+  no_layernorm  agent.layer_norm=false
+  nets_64       64x64 actor and critic: what is left when the matrix work nearly goes
+  batch_1024, batch_256   smaller batches: time that does not shrink with the batch is per-kernel overhead
+The stages section times parts of the default update alone, U x --repeats times in one jitted loop:
+  networks      agent.update (TD target, critic and actor steps, soft targets) on one fixed batch
+  replay        the sampler with IS weights and the priority update, without the networks
 
     python experiments/bench_update.py --out experiments/results/update.md
     python experiments/bench_update.py --quick        # tiny CPU smoke run
@@ -33,6 +41,7 @@ import jax.numpy as jnp
 
 import bench_train
 import report
+from pddpg_jax import agent as agent_lib
 from pddpg_jax import train
 
 VARIANTS = {
@@ -45,7 +54,13 @@ VARIANTS = {
     "flat_unroll": {"agent.flat_optimizer": True, "train.unroll_updates": True},
     "ddpg_flat_unroll": {"replay.prioritized": False, "agent.flat_optimizer": True, "train.unroll_updates": True},
     "flat_unroll_bf16": {"agent.flat_optimizer": True, "train.unroll_updates": True, "agent.update_precision": "bfloat16"},
+    "gaussian": {"noise.kind": "gaussian"},
+    "no_layernorm": {"agent.layer_norm": False},
+    "nets_64": {"agent.actor_hidden": (64, 64), "agent.critic_hidden": (64, 64)},
+    "batch_1024": {"train.batch_size": 1024},
+    "batch_256": {"train.batch_size": 256},
 }
+STAGES = ("networks", "replay")
 # What a GPU program launches: one kernel per fusion, library call (cuBLAS) or unfused heavy op.
 KERNEL_OPS = ("fusion", "custom-call", "copy", "sort", "scatter", "gather", "reduce", "dot", "convolution",
               "dynamic-update-slice", "dynamic-slice", "concatenate", "select-and-scatter", "reduce-window")
@@ -96,6 +111,32 @@ def update_job(label, cfg, repeats: int) -> bench_train.Job:
                            jax.jit(lambda key: full_buffer_state(parts, key)), (jax.random.PRNGKey(0),))
 
 
+def stage_job(label, cfg, repeats: int, stage: str) -> bench_train.Job:
+    """One part of the update alone, U x repeats times in a fori_loop, on a full buffer."""
+    parts = train.make_parts(cfg)
+    n, size = repeats * cfg.train.updates_per_iteration, cfg.train.batch_size
+
+    def networks(state):
+        buf = train.make_buffer(cfg, state.hparams)
+        batch, _, weights = buf.sample(state.replay, state.key, size, 1.0)
+        inputs = {**batch, "obs": parts.policy.normalize(state.normalizer, batch["obs"]),
+                  "next_obs": parts.policy.normalize(state.normalizer, batch["next_obs"])}
+        step = lambda i, agent: agent_lib.update(agent, inputs, weights, cfg, state.hparams, parts.nets)[0]  # noqa: E731
+        return state.replace(agent=jax.lax.fori_loop(0, n, step, state.agent))
+
+    def replay_only(state):
+        buf = train.make_buffer(cfg, state.hparams)
+
+        def step(i, replay):  # new priorities from the batch itself, so that each step needs the last
+            batch, indices, _ = buf.sample(replay, jax.random.fold_in(state.key, i), size, 0.7)
+            return buf.update(replay, indices, jnp.abs(batch["reward"]))
+        return state.replace(replay=jax.lax.fori_loop(0, n, step, state.replay))
+
+    run = {"networks": networks, "replay": replay_only}[stage]
+    return bench_train.Job(label, jax.jit(run, donate_argnums=0),
+                           jax.jit(lambda key: full_buffer_state(parts, key)), (jax.random.PRNGKey(0),))
+
+
 def one_update_kernels(configs: dict, workers: int) -> dict:
     """{variant: kernels of one update (U = 1, not unrolled, no loop around it)}, compiled concurrently."""
     lowered = {}
@@ -112,7 +153,8 @@ def main():
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--env", default="ant")
     p.add_argument("--variants", nargs="+", default=list(VARIANTS), choices=list(VARIANTS))
-    p.add_argument("--section", nargs="+", default=["update", "iteration"], choices=["update", "iteration"])
+    p.add_argument("--section", nargs="+", default=["update", "stages", "iteration"],
+                   choices=["update", "stages", "iteration"])
     p.add_argument("--iteration-variants", nargs="+", default=["pddpg", "ddpg", "flat_unroll", "flat_unroll_bf16"],
                    choices=list(VARIANTS), help="the variants of the iteration section (each an MJX compile)")
     p.add_argument("--num-envs", type=int, default=1024)
@@ -138,6 +180,8 @@ def main():
     jobs = {}
     if "update" in args.section:
         jobs |= {("update", v): update_job(("update", v), cfg, args.repeats) for v, cfg in configs.items()}
+    if "stages" in args.section:
+        jobs |= {("stage", st): stage_job(("stage", st), base, args.repeats, st) for st in STAGES}
     if "iteration" in args.section:
         env_job = bench_train.raw_env_job(args.env, args.num_envs, args.steps)
         jobs[env_job.label] = env_job
@@ -156,6 +200,7 @@ def main():
 
     per_update = {v: seconds[("update", v)] / (args.repeats * args.updates) for v in args.variants
                   if ("update", v) in seconds}
+    stage_ms = {st: seconds[("stage", st)] / (args.repeats * args.updates) for st in STAGES if ("stage", st) in seconds}
     env_ms = seconds[env_job.label] / args.steps * 1e3 if "iteration" in args.section else None
 
     def report_lines(kernels: dict) -> list[str]:
@@ -172,6 +217,13 @@ def main():
             for a, b in (("pddpg", "ddpg"), ("flat_unroll", "ddpg_flat_unroll")):
                 if a in per_update and b in per_update:
                     out.append(f"\nPDDPG / DDPG per update ({a} / {b}): {per_update[a] / per_update[b]:.2f}")
+            out.append("")
+        if stage_ms:
+            total = per_update.get(args.variants[0])
+            out += ["## Parts of the default update, each alone", "",
+                    "| part | ms per update | share of the full update |", "|---|---|---|"]
+            out += [f"| {st} | {ms * 1e3:.3f} | " + (f"{ms / total:.2f} |" if total else "- |")
+                    for st, ms in stage_ms.items()]
             out.append("")
         if env_ms is not None:
             out += ["## One training iteration", "",

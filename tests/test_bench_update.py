@@ -50,16 +50,27 @@ def test_kernel_count_sees_more_kernels_in_a_bigger_program():
 
 
 def test_variants_override_only_what_they_name():
-    cfg = small_config()
+    cfg = small_config().replace(replay={"capacity": 4096})  # room for the batch-size ablations
     for name, overrides in bench_update.VARIANTS.items():
         got = bench_update.override(cfg, overrides)
         for path, value in overrides.items():
             section, field = path.split(".")
             assert getattr(getattr(got, section), field) == value
-        unchanged = {f"{s}.{f}" for s in ("agent", "replay", "train")
+        unchanged = {f"{s}.{f}" for s in ("agent", "replay", "train", "noise")
                      for f in vars(getattr(cfg, s))} - set(overrides)
         for path in unchanged:
             section, field = path.split(".")
             assert getattr(getattr(got, section), field) == getattr(getattr(cfg, section), field), (name, path)
     with pytest.raises(TypeError):
         bench_update.override(cfg, {"agent.no_such_knob": 1})
+
+
+@pytest.mark.parametrize("stage, changed, kept", [("networks", "agent", "replay"), ("replay", "replay", "agent")])
+def test_each_stage_runs_its_part_of_the_update_and_leaves_the_rest(stage, changed, kept):
+    job = bench_update.stage_job(("stage", stage), small_config(), 1, stage)
+    before = job.init(*job.init_args)
+    copy = jax.tree.map(jnp.array, before)  # the job donates its input
+    after = job.fn(before)
+    differs = lambda a, b: any(bool(jnp.any(x != y)) for x, y in zip(jax.tree.leaves(a), jax.tree.leaves(b)))  # noqa: E731
+    assert differs(getattr(copy, changed), getattr(after, changed))
+    assert not differs(getattr(copy, kept), getattr(after, kept))
