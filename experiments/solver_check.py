@@ -96,10 +96,9 @@ def one_step_errors(out: dict) -> dict:
     mask = alive(out["done"])
     step = np.linalg.norm(out["next"] - out["obs"], axis=-1)[mask]
     gap = np.linalg.norm(out["next"] - out["next_cheap"], axis=-1)[mask]
-    errors = {"obs": quantiles(gap / np.maximum(step, 1e-12)),  # 0/0 (a state that did not move) counts as 0
-              "reward": quantiles(np.abs(out["reward"] - out["reward_cheap"])[mask] / max(out["reward"][mask].std(), 1e-12)),
-              "xvel": quantiles(np.abs(out["xvel"] - out["xvel_cheap"])[mask] / max(out["xvel"][mask].std(), 1e-12))}
-    return dict(errors, states=int(mask.sum()))
+    scalar = lambda k: quantiles(np.abs(out[k] - out[k + "_cheap"])[mask] / max(out[k][mask].std(), 1e-12))
+    return {"obs": quantiles(gap / np.maximum(step, 1e-12)),  # 0/0 (a state that did not move) counts as 0
+            "reward": scalar("reward"), "xvel": scalar("xvel"), "states": int(mask.sum())}
 
 
 def episode_stats(reward, xvel, done) -> dict:
@@ -119,13 +118,16 @@ def compare(a: np.ndarray, b: np.ndarray) -> dict:
             "z": float(z), "paired": (float(diff.mean()), float(diff.std(ddof=1) / np.sqrt(n)))}
 
 
+def layout(env):
+    """The tree structure and leaf shapes of env's state. The cheap env steps own's states, so the
+    two must agree; their sys trees differ (the solver settings are static fields in them)."""
+    t = jax.eval_shape(env.reset, jax.random.PRNGKey(0))
+    return jax.tree.structure(t), [(x.shape, x.dtype) for x in jax.tree.leaves(t)]
+
+
 def check(name: str, iterations: int, ls_iterations: int, num_envs: int, steps: int, seed: int = 0) -> dict:
     """Every number of the report for env `name`: own solver against (iterations, ls_iterations)."""
     own, cheap = make_env(name, "mjx"), make_env(name, "mjx", iterations, ls_iterations)
-    # the cheap env steps own's states: both must have one state layout (with_solver changes only sys.opt,
-    # whose solver settings are static in sys's tree, so the two sys trees themselves differ)
-    layout = lambda e: (lambda t: (jax.tree.structure(t), [(x.shape, x.dtype) for x in jax.tree.leaves(t)]))(
-        jax.eval_shape(e.reset, jax.random.PRNGKey(0)))
     assert layout(own) == layout(cheap), f"{name}: the two envs' states differ in layout"
     state = initial_states(own, seed, num_envs)
     actions = random_actions(own, seed, steps, num_envs)
@@ -133,8 +135,8 @@ def check(name: str, iterations: int, ls_iterations: int, num_envs: int, steps: 
     runs = {k: timed(lambda s, a, e=e: rollout(e, s, a), state, actions) for k, e in (("own", own), ("cheap", cheap))}
     stats = {k: episode_stats(*out) for k, (out, _, _) in runs.items()}
     opt = lambda e: (int(e.sys.opt.iterations), int(e.sys.opt.ls_iterations))  # sys.opt is what MJX runs
-    return {"env": name, "num_envs": num_envs, "steps": steps, "seed": seed, "solver": {"own": opt(own), "cheap": opt(cheap)},
-            "one_step": one_step_errors(steps_out),
+    return {"env": name, "num_envs": num_envs, "steps": steps, "seed": seed,
+            "solver": {"own": opt(own), "cheap": opt(cheap)}, "one_step": one_step_errors(steps_out),
             "rollout": {q: compare(stats["own"][q], stats["cheap"][q]) for q in ("return", "xvel", "length")},
             "time": {k: (compile_s, 1e3 * run_s / steps) for k, (_, compile_s, run_s) in runs.items()},
             "terminates": bool(any((s["length"] < steps).any() for s in stats.values()))}
@@ -151,13 +153,15 @@ def lines(r: dict) -> list[str]:
            "| error | median | 95th percentile | max |", "|---|---|---|---|",
            "| ‖obs' − obs'_cheap‖ / ‖obs' − obs‖ | {:.3g} | {:.3g} | {:.3g} |".format(*e["obs"]),
            "| \\|r − r_cheap\\| / sd(r) | {:.3g} | {:.3g} | {:.3g} |".format(*e["reward"])]
-    if r["rollout"]["xvel"]["sd"][0] > 0:
+    moves = r["rollout"]["xvel"]["sd"][0] > 0  # envs without an x velocity metric (reacher) report 0
+    if moves:
         out.append("| \\|v_x − v_x,cheap\\| / sd(v_x) | {:.3g} | {:.3g} | {:.3g} |".format(*e["xvel"]))
-    rows = [("return", "return"), ("xvel", "mean forward velocity")] if r["rollout"]["xvel"]["sd"][0] > 0 else [("return", "return")]
+    rows = [("return", "return")] + ([("xvel", "mean forward velocity")] if moves else [])
     if r["terminates"]:
         rows.append(("length", "episode length (steps)"))
     out += ["", f"Independent rollouts, same starts and actions (mean ± sd over {r['num_envs']} envs):", "",
-            f"| quantity | {own} | {cheap} | z of the difference of means | paired difference (own − cheaper) ± se |",
+            f"| quantity | {own} | {cheap} | z of the difference of means "
+            "| paired difference (own − cheaper) ± se |",
             "|---|---|---|---|---|"]
     for key, label in rows:
         c = r["rollout"][key]
