@@ -108,18 +108,19 @@ def main(argv=None) -> int:
         state, metrics = run_chunk(state)
         jax.block_until_ready(metrics["env_steps"])  # so that the clock sees this chunk done, not dispatched
         last = chunk == cfg.num_chunks - 1 or time.perf_counter() - t0 > args.seconds
-        if cfg.evaluation_due(chunk) or last:
-            eval_keys = jax.random.split(jax.random.PRNGKey(chunk), len(labels))
-            returns = np.asarray(evaluate(state, eval_keys)["eval_return"])
-            steps, wall = int(np.asarray(metrics["env_steps"])[0]), time.perf_counter() - t0
-            diagnostics = {k: np.asarray(metrics[k]) for k in DIAGNOSTICS}
-            rows += [{"variant": label, "seed": i % args.seeds, "env_steps": steps, "wall_time": round(wall, 1),
-                      "eval_return": float(r), **{k: float(v[i]) for k, v in diagnostics.items()}}
-                     for i, (label, r) in enumerate(zip(labels, returns))]
-            means = {label: np.mean([r["eval_return"] for r in rows[-len(labels):] if r["variant"] == label])
-                     for label, _ in runs}
-            print(f"{steps:,} env steps per run, {wall:.0f} s: " + "; ".join(f"{k} {v:.0f}" for k, v in means.items()),
-                  flush=True)
+        if not (cfg.evaluation_due(chunk) or last):
+            continue
+        eval_keys = jax.random.split(jax.random.PRNGKey(chunk), len(labels))
+        returns = np.asarray(evaluate(state, eval_keys)["eval_return"])
+        steps, wall = int(np.asarray(metrics["env_steps"])[0]), time.perf_counter() - t0
+        diagnostics = {k: np.asarray(metrics[k]) for k in DIAGNOSTICS}
+        rows += [{"variant": label, "seed": i % args.seeds, "env_steps": steps, "wall_time": round(wall, 1),
+                  "eval_return": float(r), **{k: float(v[i]) for k, v in diagnostics.items()}}
+                 for i, (label, r) in enumerate(zip(labels, returns))]
+        means = {label: np.mean([r["eval_return"] for r in rows[-len(labels):] if r["variant"] == label])
+                 for label, _ in runs}
+        print(f"{steps:,} env steps per run, {wall:.0f} s: " + "; ".join(f"{k} {v:.0f}" for k, v in means.items()),
+              flush=True)
         if last and also is not None:  # the same policies and episode starts, scored in the second env
             other = jax.jit(jax.vmap(pj.make_trainer(also).evaluate))
             returns = np.asarray(other(state, eval_keys)["eval_return"])
@@ -127,8 +128,7 @@ def main(argv=None) -> int:
                 row["also_eval_return"] = float(r)
             print(f"final policies in the env of {also_label}: " + "; ".join(
                 f"{label} {np.mean(returns[[i for i, l in enumerate(labels) if l == label]]):.0f}" for label, _ in runs))
-        if cfg.evaluation_due(chunk) or last:
-            write_outputs(args.out, rows, [label for label, _ in runs], args.marks, also_label)
+        write_outputs(args.out, rows, [label for label, _ in runs], args.marks, also_label)
         if last:
             break
     print(open(os.path.join(args.out, "sweep.md")).read())
