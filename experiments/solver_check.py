@@ -11,7 +11,8 @@ the own-solver env's initial states:
 - rollouts: both envs rolled on their own under the same actions; return (rewards summed until
   the first termination: hopper and walker2d end when they fall), mean forward velocity, and how
   far apart the two are (two-sample z of the means; paired difference, since envs share starts
-  and actions);
+  and actions), over the envs whose simulation stayed finite in both; and how many envs went
+  non-finite, or (planar models) somersaulted, in each: signs of a solver that adds energy;
 - wall time (compile and per vectorised step; on a CPU just for information).
 
     python experiments/solver_check.py --env halfcheetah --solver 1 4 --num-envs 32 --steps 200 --out /tmp/solver_check.md
@@ -49,13 +50,20 @@ def random_actions(env, seed: int, steps: int, num_envs: int) -> jax.Array:
     return jax.random.uniform(key, (steps, num_envs, env.action_size), minval=-1.0, maxval=1.0)
 
 
-def rollout(env, state, actions):
-    """Per step (steps, num_envs): reward, x velocity and done of `env` rolled under `actions`."""
+# qpos index of the root's pitch in the planar models: a full turn of it is a somersault
+ROOT_PITCH = {"halfcheetah": 2, "hopper": 2, "walker2d": 2}
+
+
+def rollout(env, state, actions, pitch: int | None = None):
+    """Per step (steps, num_envs) of `env` rolled under `actions`: reward, x velocity, done, the
+    largest |joint velocity| and the root's pitch (qpos[pitch]; 0 without one)."""
     step = jax.vmap(env.step)
 
     def body(s, a):
         n = step(fresh(s), a)
-        return n, (n.reward, x_velocity(n), n.done)
+        q, qd = n.pipeline_state.qpos, n.pipeline_state.qvel
+        return n, (n.reward, x_velocity(n), n.done, jnp.abs(qd).max(axis=-1),
+                   q[:, pitch] if pitch is not None else jnp.zeros_like(n.reward))
     return jax.lax.scan(body, state, actions)[1]
 
 
@@ -101,11 +109,16 @@ def one_step_errors(out: dict) -> dict:
             "reward": scalar("reward"), "xvel": scalar("xvel"), "states": int(mask.sum())}
 
 
-def episode_stats(reward, xvel, done) -> dict:
-    """Per env: return until the first termination, mean x velocity over it, its length in steps."""
+def episode_stats(reward, xvel, done, qvel_max, pitch) -> dict:
+    """Per env, over the steps until the first termination: return, mean x velocity, length, the
+    largest |joint velocity|, the root's largest |pitch| in turns, and whether all stayed finite
+    (a solver that adds energy can blow a simulation up to NaN)."""
     mask = alive(done)
     length = mask.sum(axis=0)
-    return {"return": (reward * mask).sum(axis=0), "xvel": (xvel * mask).sum(axis=0) / length, "length": length}
+    peak = lambda x: np.nanmax(np.where(mask, np.abs(x), 0.0), axis=0)  # up to the NaN, if any
+    return {"return": np.where(mask, reward, 0).sum(axis=0), "xvel": np.where(mask, xvel, 0).sum(axis=0) / length,
+            "length": length, "qvel_max": peak(qvel_max), "turns": peak(pitch) / (2 * np.pi),
+            "finite": np.isfinite(np.where(mask, reward + qvel_max, 0)).all(axis=0)}
 
 
 def compare(a: np.ndarray, b: np.ndarray) -> dict:
@@ -132,12 +145,18 @@ def check(name: str, iterations: int, ls_iterations: int, num_envs: int, steps: 
     state = initial_states(own, seed, num_envs)
     actions = random_actions(own, seed, steps, num_envs)
     steps_out, _, _ = timed(lambda s, a: one_step(own, cheap, s, a), state, actions)
-    runs = {k: timed(lambda s, a, e=e: rollout(e, s, a), state, actions) for k, e in (("own", own), ("cheap", cheap))}
+    pitch = ROOT_PITCH.get(name)
+    runs = {k: timed(lambda s, a, e=e: rollout(e, s, a, pitch), state, actions)
+            for k, e in (("own", own), ("cheap", cheap))}
     stats = {k: episode_stats(*out) for k, (out, _, _) in runs.items()}
+    ok = stats["own"]["finite"] & stats["cheap"]["finite"]  # envs compared: finite on both sides
     opt = lambda e: (int(e.sys.opt.iterations), int(e.sys.opt.ls_iterations))  # sys.opt is what MJX runs
     return {"env": name, "num_envs": num_envs, "steps": steps, "seed": seed,
             "solver": {"own": opt(own), "cheap": opt(cheap)}, "one_step": one_step_errors(steps_out),
-            "rollout": {q: compare(stats["own"][q], stats["cheap"][q]) for q in ("return", "xvel", "length")},
+            "rollout": {q: compare(stats["own"][q][ok], stats["cheap"][q][ok])
+                        for q in ("return", "xvel", "length", "qvel_max")},
+            "counts": {k: {"non-finite": int((~st["finite"]).sum()), "turned": int((st["turns"] > 1).sum())}
+                       for k, st in stats.items()}, "compared": int(ok.sum()), "pitch": pitch is not None,
             "time": {k: (compile_s, 1e3 * run_s / steps) for k, (_, compile_s, run_s) in runs.items()},
             "terminates": bool(any((s["length"] < steps).any() for s in stats.values()))}
 
@@ -159,7 +178,9 @@ def lines(r: dict) -> list[str]:
     rows = [("return", "return")] + ([("xvel", "mean forward velocity")] if moves else [])
     if r["terminates"]:
         rows.append(("length", "episode length (steps)"))
-    out += ["", f"Independent rollouts, same starts and actions (mean ± sd over {r['num_envs']} envs):", "",
+    rows.append(("qvel_max", "largest \\|joint velocity\\| in the episode"))
+    out += ["", f"Independent rollouts, same starts and actions (mean ± sd over the {r['compared']} of "
+            f"{r['num_envs']} envs that stayed finite in both):", "",
             f"| quantity | {own} | {cheap} | z of the difference of means "
             "| paired difference (own − cheaper) ± se |",
             "|---|---|---|---|---|"]
@@ -167,6 +188,11 @@ def lines(r: dict) -> list[str]:
         c = r["rollout"][key]
         out.append(f"| {label} | {c['mean'][0]:.3g} ± {c['sd'][0]:.3g} | {c['mean'][1]:.3g} ± {c['sd'][1]:.3g} "
                    f"| {c['z']:+.2f} | {c['paired'][0]:+.3g} ± {c['paired'][1]:.3g} |")
+    n = r["counts"]
+    count_rows = [("non-finite", "envs whose simulation went non-finite (NaN)")]
+    count_rows += [("turned", "envs whose root turned a full somersault (\\|pitch\\| > 2π)")] if r["pitch"] else []
+    for key, label in count_rows:
+        out.append(f"| {label} | {n['own'][key]} of {r['num_envs']} | {n['cheap'][key]} of {r['num_envs']} | | |")
     t = r["time"]
     out += ["", f"| wall time ({jax.default_backend()}) | {own} | {cheap} |", "|---|---|---|",
             f"| compile (s) | {t['own'][0]:.1f} | {t['cheap'][0]:.1f} |",
