@@ -49,8 +49,6 @@ run_part() { local name=$1 limit=$2 ok=0; shift 2; [[ $1 == --ok ]] && { ok=$2; 
 defaults_grid() { case $1 in
   inverted_pendulum|inverted_double_pendulum|reacher|pusher) ;;  # small tasks: the defaults, 3 seeds
   swimmer) echo "--grid agent.gamma=0.97,0.999" ;;  # swimmer's reward needs a long horizon in TD3/SAC benchmarks
-  # halfcheetah trains on ant's solver settings (8.5x cheaper steps) and is scored on its own as well
-  halfcheetah) echo "env.solver_iterations=1 env.ls_iterations=4 --grid agent.gamma=0.97,0.99 --also-eval env.solver_iterations=0 env.ls_iterations=0" ;;
   *) echo "--grid agent.gamma=0.97,0.99" ;; esac; }
 part() {
   case $1 in
