@@ -26,6 +26,7 @@ VARIANTS = {
     # Brax's mjx settings for ant and humanoid (Newton, 1 iteration, 4 line-search steps), and a middle way.
     "solver_1_4": ("", ("--solver", "1", "4")),
     "solver_1_8": ("", ("--solver", "1", "8")),
+    "solver_4_4": ("", ("--solver", "4", "4")),  # the iterations kept, the line search cut to 4
 }
 XLA_VARIANTS = [name for name, (_, extra) in VARIANTS.items() if not extra]
 

@@ -10,8 +10,8 @@
 #                   per-update ratio, 1/8/32 vmapped seeds
 #   flags  ~4 min   bench_env_step: ant env step and training iteration (U=4) at 1024 envs under XLA flag
 #                   variants, and what one MJX step compiles to
-#   solver ~3 min   bench_env_step: halfcheetah under its own solver settings vs Brax's ant ones (1 iteration,
-#                   4 line-search steps), env step and training (U=4) at 1024 and 32768 envs
+#   solver ~4 min   bench_env_step: halfcheetah under its own solver settings (4 iterations, 50 line-search steps)
+#                   vs Brax's ant ones (1, 4) and (4, 4), env step and training (U=4) at SOLVER_SIZES (1024 32768)
 #   reset  ~3 min   bench_train: raw env rate with auto-reset "fresh" (a fresh random reset every step) vs
 #                   "first" (Brax's: back to the first state), ant and humanoid at 1024 and 32768 envs
 #   same            experiments/same_results.py for each tree of SAME_TREES (two: compared), one process each
@@ -62,8 +62,8 @@ part() {
              --steps 20 --repeats 3 --out "$OUT/goals.md" ;;
     flags) run_part flags 300 python3 experiments/bench_env_step.py --env ant --num-envs 1024 --train --steps 20 \
              --variants default no_command_buffer command_buffer_while --out "$OUT/flags.md" ;;
-    solver) run_part solver 270 python3 experiments/bench_env_step.py --env halfcheetah --num-envs 1024 32768 --train \
-             --steps 20 --variants default solver_1_4 --out "$OUT/solver.md" ;;
+    solver) run_part solver 270 python3 experiments/bench_env_step.py --env halfcheetah --num-envs ${SOLVER_SIZES:-1024 32768} \
+             --train --steps 20 --variants default solver_1_4 solver_4_4 --out "$OUT/solver.md" ;;
     reset) run_part reset 270 python3 experiments/bench_train.py --section env --envs ant humanoid --sizes 1024 32768 \
              --reset fresh first --steps 20 --repeats 3 --out "$OUT/reset.md" ;;
     same) # SAME_TREES="a b": package trees (folders holding pddpg_jax/) to compare; the current tree by default.
