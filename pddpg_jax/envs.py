@@ -68,7 +68,8 @@ def with_solver(env: Env, iterations: int = 0, ls_iterations: int = 0) -> Env:
     """The env with `iterations` constraint-solver iterations and `ls_iterations` line-search steps
     (0 keeps the env's own). For MJX, Brax sets 1 and 4 for ant and humanoid but keeps the XML's
     values elsewhere (halfcheetah: 4 and 50, and its step costs ten times ant's). Fewer
-    iterations change the physics, so this is an opt-in (experiments/results/env_step.md)."""
+    iterations change the physics, so they are an opt-in; fewer line-search steps alone gave the
+    same trajectories, and the halfcheetah, hopper and walker2d groups set 4 (results/env_step.md)."""
     changes = {k: v for k, v in (("opt.iterations", iterations), ("opt.ls_iterations", ls_iterations)) if v}
     if not changes:
         return env

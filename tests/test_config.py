@@ -94,3 +94,12 @@ def test_preset_paper_is_baselines_ddpg_on_every_env():
     assert t.num_envs * t.iterations_per_chunk == t.epoch_steps == 2000  # one chunk is one epoch
     assert t.total_steps == 1000 * t.epoch_steps and t.learning_starts == 0
     assert split(compose(["env=hopper", "preset=paper", "algo=ddpg"]))[0].replay.prioritized is False
+
+
+def test_the_planar_walkers_cut_only_the_line_search_and_the_paper_keeps_their_solver():
+    for env in ("halfcheetah", "hopper", "walker2d"):
+        e = split(compose([f"env={env}"]))[0].env
+        assert (e.solver_iterations, e.ls_iterations) == (0, 4), env  # the env's own iterations, 4 line-search steps
+        e = split(compose([f"env={env}", "preset=paper"]))[0].env
+        assert (e.solver_iterations, e.ls_iterations) == (0, 0), env
+    assert split(compose(["env=ant"]))[0].env.ls_iterations == 0  # Brax's own 1 and 4 already
