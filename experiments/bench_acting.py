@@ -80,7 +80,10 @@ def main(argv=None):
     for n in args.num_envs:
         eps = noise.sample_perturbations(jax.random.PRNGKey(1), params, n)
         obs = jax.random.normal(jax.random.PRNGKey(2), (n, OBS))
-        a, b = (np.asarray(jax.jit(acting(actor, m))(params, eps, obs, None)) for m in ("materialised", "exact"))
+        # Compared in full float32: at JAX's default precision an H100 multiplies in TF32 (10-bit
+        # mantissas), and the two forms round differently (1.8e-3 apart there); the timings use the default.
+        with jax.default_matmul_precision("float32"):
+            a, b = (np.asarray(jax.jit(acting(actor, m))(params, eps, obs, None)) for m in ("materialised", "exact"))
         if not np.allclose(a, b, rtol=1e-4, atol=1e-5):
             raise AssertionError(f"{n} envs: the two parameter-noise forms act differently "
                                  f"(max difference {np.abs(a - b).max():.2e})")
