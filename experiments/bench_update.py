@@ -219,7 +219,7 @@ def main():
                     out.append(f"\nPDDPG / DDPG per update ({a} / {b}): {per_update[a] / per_update[b]:.2f}")
             out.append("")
         if stage_ms:
-            total = per_update.get(args.variants[0])
+            total = per_update.get("pddpg")  # the defaults' full update, when it was timed
             out += ["## Parts of the default update, each alone", "",
                     "| part | ms per update | share of the full update |", "|---|---|---|"]
             out += [f"| {st} | {ms * 1e3:.3f} | " + (f"{ms / total:.2f} |" if total else "- |")

@@ -18,8 +18,8 @@
 #   paper_speed     bench_paper: preset=paper epochs per second on hopper, 40 vmapped runs, 3 variants
 #   peers           bench_peers: Brax PPO/SAC beside PDDPG, eval return vs wall-clock (PEERS_ARGS,
 #                   default --envs ant --scale 0.2: a fifth of Brax's published budget), PEERS_SECONDS (540)
-#   update  ~4 min  bench_update: one update and one training iteration (ant, 1024 envs, U=8, batch 4096) by
-#                   variant: precision, flat optimizer, unrolled updates, PDDPG vs DDPG
+#   update  ~6 min  bench_update: one update and one training iteration (ant, 1024 envs, U=8, batch 4096) by
+#                   variant: precision, flat optimizer, unrolled updates, PDDPG vs DDPG, ablations; the stages
 #   acting          bench_acting: acting cost, parameter noise materialised vs exact form, vs Gaussian
 #   noise  ~1 min   bench_noise: parameter-noise resampling before/now at 1024-32768 envs
 #   noise_seeds ~2 min  the same for 8 and 32 vmapped seeds x 1024 envs
@@ -80,7 +80,7 @@ part() {
     paper_speed) run_part paper_speed 270 python3 experiments/bench_paper.py --envs hopper --runs 40 \
              --variants pddpg:adaptive:cumsum pddpg:adaptive:tree ddpg:adaptive --repeats 2 --out "$OUT/paper_speed.md" ;;
     peers) run_part peers "${PEERS_SECONDS:-540}" python3 experiments/bench_peers.py ${PEERS_ARGS:---envs ant --scale 0.2} --out "$OUT/peers" ;;
-    update) run_part update 300 python3 experiments/bench_update.py --out "$OUT/update.md" ;;
+    update) run_part update 420 python3 experiments/bench_update.py --out "$OUT/update.md" ;;
     acting) run_part acting 150 python3 experiments/bench_acting.py --num-envs 1024 32768 --out "$OUT/acting.md" ;;
     noise) run_part noise 150 python3 experiments/bench_noise.py --seeds 1 --out "$OUT/noise.md" ;;
     noise_seeds) run_part noise_seeds 120 python3 experiments/bench_noise.py --num-envs 1024 --seeds 8 32 --starts 0 3 32 \
