@@ -211,9 +211,11 @@ def main():
     args = p.parse_args()
     out = report.header("MJX solver check", "uniform random actions in [-1, 1]; the cheaper env steps from "
                         "the own env's states (one-step) and then on its own (rollouts)")
+    print("\n".join(out))
     for name in args.env:
-        out += lines(check(name, *args.solver, args.num_envs, args.steps, args.seed))
-        print("\n".join(out))
+        new = lines(check(name, *args.solver, args.num_envs, args.steps, args.seed))
+        print("\n".join(new), flush=True)
+        out += new
         report.write(args.out, out)  # after every env, so a long run leaves what it has
 
 
