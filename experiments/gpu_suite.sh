@@ -48,6 +48,7 @@ run_part() { local name=$1 limit=$2 ok=0; shift 2; [[ $1 == --ok ]] && { ok=$2; 
 # The variants each env's default run is swept over (its default value first), and what else it reports.
 defaults_grid() { case $1 in
   inverted_pendulum|inverted_double_pendulum|reacher|pusher) ;;  # small tasks: the defaults, 3 seeds
+  ant) ;;  # its defaults were tuned on it (gamma 0.97 among them)
   swimmer) echo "--grid agent.gamma=0.97,0.999" ;;  # swimmer's reward needs a long horizon in TD3/SAC benchmarks
   *) echo "--grid agent.gamma=0.97,0.99" ;; esac; }
 part() {

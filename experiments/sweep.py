@@ -11,8 +11,8 @@ static and cannot vary inside one program. The run stops after `train.total_step
 whichever comes first. `--also-eval key=value ...` evaluates the final policies a second time in the env
 those overrides make (e.g. `env.solver_iterations=0 env.ls_iterations=0`: trained on cheaper physics,
 scored on the env's own). Written to --out after every evaluation, so a run stopped from outside
-keeps what it did: `sweep.md` (per variant, mean and sd over seeds: the eval return at the
-`--marks` wall-clock seconds, the final and the best), `sweep.csv` (every evaluation of every run,
+keeps what it did: `sweep.md` (per variant, mean and sd over seeds: the untrained policies' eval return,
+evaluated first at 0 s, then the eval return at the `--marks` wall-clock seconds, the final and the best), `sweep.csv` (every evaluation of every run,
 beside that chunk's train return, Q, critic loss and noise sigma) and `sweep.png` (curves).
 Wall-clock counts from before the first chunk, so it includes run_chunk's compilation.
 """
@@ -104,6 +104,22 @@ def main(argv=None) -> int:
           f"{cfg.train.num_envs} envs each, in one program", flush=True)
 
     rows, t0 = [], time.perf_counter()
+
+    def record(state, metrics, keys, steps):
+        returns = np.asarray(evaluate(state, keys)["eval_return"])
+        wall = time.perf_counter() - t0 if steps else 0.0
+        diagnostics = {k: np.asarray(metrics[k]) for k in DIAGNOSTICS} if metrics else {}  # none before training
+        rows.extend({"variant": label, "seed": i % args.seeds, "env_steps": steps, "wall_time": round(wall, 1),
+                     "eval_return": float(r), **{k: float(v[i]) for k, v in diagnostics.items()}}
+                    for i, (label, r) in enumerate(zip(labels, returns)))
+        means = {label: np.mean([r["eval_return"] for r in rows[-len(labels):] if r["variant"] == label])
+                 for label, _ in runs}
+        print(f"{steps:,} env steps per run, {wall:.0f} s: " + "; ".join(f"{k} {v:.0f}" for k, v in means.items()),
+              flush=True)
+
+    # The untrained policies first, at 0 s and 0 steps: the return a run has to beat to have learned. Its
+    # time (evaluate's compilation, one evaluation) stays on the clock, so later marks are not flattered.
+    record(state, None, jax.random.split(jax.random.PRNGKey(cfg.num_chunks), len(labels)), 0)
     for chunk in range(cfg.num_chunks):
         state, metrics = run_chunk(state)
         jax.block_until_ready(metrics["env_steps"])  # so that the clock sees this chunk done, not dispatched
@@ -111,16 +127,7 @@ def main(argv=None) -> int:
         if not (cfg.evaluation_due(chunk) or last):
             continue
         eval_keys = jax.random.split(jax.random.PRNGKey(chunk), len(labels))
-        returns = np.asarray(evaluate(state, eval_keys)["eval_return"])
-        steps, wall = int(np.asarray(metrics["env_steps"])[0]), time.perf_counter() - t0
-        diagnostics = {k: np.asarray(metrics[k]) for k in DIAGNOSTICS}
-        rows += [{"variant": label, "seed": i % args.seeds, "env_steps": steps, "wall_time": round(wall, 1),
-                  "eval_return": float(r), **{k: float(v[i]) for k, v in diagnostics.items()}}
-                 for i, (label, r) in enumerate(zip(labels, returns))]
-        means = {label: np.mean([r["eval_return"] for r in rows[-len(labels):] if r["variant"] == label])
-                 for label, _ in runs}
-        print(f"{steps:,} env steps per run, {wall:.0f} s: " + "; ".join(f"{k} {v:.0f}" for k, v in means.items()),
-              flush=True)
+        record(state, metrics, eval_keys, int(np.asarray(metrics["env_steps"])[0]))
         if last and also is not None:  # the same policies and episode starts, scored in the second env
             other = jax.jit(jax.vmap(pj.make_trainer(also).evaluate))
             returns = np.asarray(other(state, eval_keys)["eval_return"])
@@ -142,10 +149,12 @@ def mean_sd(values) -> str:
 
 
 def summary_lines(rows: list[dict], labels: list[str], marks: list[float], also_label: str = "") -> list[str]:
-    """Per variant: eval return at each wall-clock mark (the last evaluation at or before it; '-' before
-    the first), the final one (and the second env's), and the best evaluation's mean over seeds."""
+    """Per variant: the untrained policies' eval return (the rows at 0 env steps; '-' without them), the eval
+    return at each wall-clock mark (the last evaluation at or before it; '-' before the first), the final
+    one (and the second env's), and the best evaluation's mean over seeds."""
     also = also_label and "also_eval_return" in rows[-1]
-    head = ([f"eval at {m:g} s" for m in marks] + ["final eval"] + ([f"final, {also_label}"] if also else [])
+    head = (["untrained"] + [f"eval at {m:g} s" for m in marks] + ["final eval"]
+            + ([f"final, {also_label}"] if also else [])
             + ["best eval (mean)", "env steps per run", "seconds"])
     lines = ["| variant | " + " | ".join(head) + " |", "|---" * (len(head) + 1) + "|"]
     for label in labels:
@@ -153,7 +162,9 @@ def summary_lines(rows: list[dict], labels: list[str], marks: list[float], also_
         times = sorted({r["wall_time"] for r in mine})
         at = lambda t: [r["eval_return"] for r in mine if r["wall_time"] == t]  # noqa: E731
         # '-' for a mark before the first evaluation or after the last (the final column has that one)
-        cells = [mean_sd(at(max(w for w in times if w <= m))) if times[0] <= m <= times[-1] else "-" for m in marks]
+        untrained = [r["eval_return"] for r in mine if r["env_steps"] == 0]
+        cells = [mean_sd(untrained) if untrained else "-"]
+        cells += [mean_sd(at(max(w for w in times if w <= m))) if times[0] <= m <= times[-1] else "-" for m in marks]
         cells.append(mean_sd(at(times[-1])))
         if also:
             cells.append(mean_sd([r["also_eval_return"] for r in mine if r["wall_time"] == times[-1]]))

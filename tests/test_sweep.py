@@ -43,17 +43,20 @@ def test_a_tiny_sweep_writes_one_row_per_run_and_evaluation(tmp_path):
     assert sweep.main(base + ["--grid", "agent.actor_lr=1e-3,1e-4", "--seeds", "2", "--out", str(tmp_path),
                               "--also-eval", "env.episode_length=3"]) == 0
     rows = list(csv.DictReader(open(tmp_path / "sweep.csv")))
-    assert len(rows) == 2 * 2 * 2  # 64 env steps = 4 chunks, evaluated every 2: 2 evaluations x 4 runs
+    # 64 env steps = 4 chunks, evaluated every 2, after the untrained policies: 3 evaluations x 4 runs
+    assert len(rows) == 3 * 2 * 2
+    assert [int(r["env_steps"]) for r in rows[::4]] == [0, 32, 64] and float(rows[0]["wall_time"]) == 0
     assert {(r["variant"], r["seed"]) for r in rows} == {(f"agent.actor_lr={lr}", s) for lr in ("0.001", "0.0001")
                                                          for s in ("0", "1")}
-    assert all(np.isfinite(float(r["eval_return"])) and np.isfinite(float(r["q"])) for r in rows)
-    assert {float(r["param_noise_sigma"]) for r in rows} != {0.0}  # adaptive noise by default: sigma is logged
+    assert all(np.isfinite(float(r["eval_return"])) for r in rows)
+    assert [r["q"] for r in rows[:4]] == [""] * 4 and all(np.isfinite(float(r["q"])) for r in rows[4:])
+    assert {float(r["param_noise_sigma"]) for r in rows[4:]} != {0.0}  # adaptive noise by default: sigma is logged
     # The final policies were scored again in 3-step episodes: only the last rows have that score. `fast` pays
     # its position, which a policy that always accelerates takes to dt^2 (1 + 3 + 6) = 0.004 in 3 steps (and
     # to 0.146 in the 12 steps of the training env).
-    assert [r["also_eval_return"] for r in rows[:4]] == [""] * 4
-    assert all(0 <= float(r["also_eval_return"]) <= 0.004 + 1e-6 for r in rows[4:])
-    assert any(float(r["eval_return"]) > 0.004 + 1e-6 for r in rows[4:])  # so the bound above says something
+    assert [r["also_eval_return"] for r in rows[:8]] == [""] * 8
+    assert all(0 <= float(r["also_eval_return"]) <= 0.004 + 1e-6 for r in rows[8:])
+    assert any(float(r["eval_return"]) > 0.004 + 1e-6 for r in rows[8:])  # so the bound above says something
     table = (tmp_path / "sweep.md").read_text()
     assert "| agent.actor_lr=0.001 |" in table and "| agent.actor_lr=0.0001 |" in table
     assert "| final, env.episode_length=3 |" in table
@@ -64,8 +67,14 @@ def test_the_summary_reports_each_mark_from_the_last_evaluation_at_or_before_it(
     rows = [{"variant": "a", "seed": seed, "env_steps": int(t) * 10, "wall_time": t, "eval_return": value + seed}
             for t, value in ((30.0, 10.0), (90.0, 20.0), (200.0, 40.0)) for seed in (0, 1, 2)]
     lines = sweep.summary_lines(rows, ["a"], [20, 60, 90, 180, 300])
-    assert lines[0] == ("| variant | eval at 20 s | eval at 60 s | eval at 90 s | eval at 180 s | eval at 300 s | "
-                        "final eval | best eval (mean) | env steps per run | seconds |")
-    # means 11, 21, 41 with sd 1 over the three seeds; nothing before 30 s and nothing measured at 300 s
-    assert lines[2] == ("| a | - | 11.0 +- 1.0 (3) | 21.0 +- 1.0 (3) | 21.0 +- 1.0 (3) | - | 41.0 +- 1.0 (3) | "
+    assert lines[0] == ("| variant | untrained | eval at 20 s | eval at 60 s | eval at 90 s | eval at 180 s | "
+                        "eval at 300 s | final eval | best eval (mean) | env steps per run | seconds |")
+    # means 11, 21, 41 with sd 1 over the three seeds; nothing before 30 s and nothing measured at 300 s,
+    # and no untrained evaluation given
+    assert lines[2] == ("| a | - | - | 11.0 +- 1.0 (3) | 21.0 +- 1.0 (3) | 21.0 +- 1.0 (3) | - | 41.0 +- 1.0 (3) | "
                         "41.0 | 2,000 | 200 |")
+    # With the untrained policies' rows (0 steps, 0 s), those are the untrained column, and the return at 20 s.
+    untrained = [{"variant": "a", "seed": seed, "env_steps": 0, "wall_time": 0.0, "eval_return": -5.0 - 2 * seed}
+                 for seed in (0, 1, 2)]
+    lines = sweep.summary_lines(untrained + rows, ["a"], [20, 60])
+    assert lines[2].startswith("| a | -7.0 +- 2.0 (3) | -7.0 +- 2.0 (3) | 11.0 +- 1.0 (3) | 41.0 +- 1.0 (3) |")
