@@ -95,28 +95,32 @@ def update(agent: AgentState, batch: dict, weights, cfg: Config, hp: Hyperparams
 
 def _update(agent: AgentState, batch: dict, weights, cfg: Config, hp: Hyperparams, nets: Networks):
     obs, next_obs = batch["obs"], batch["next_obs"]
-    target = jax.lax.stop_gradient(td_target(
-        nets, agent.target_actor, agent.target_critic, hp.reward_scale * batch["reward"], next_obs,
-        batch["terminated"], batch.get("discount", hp.gamma)))  # n-step transitions carry gamma^m
+    with jax.named_scope("td_target"):  # the scopes label the kernels in a profile
+        target = jax.lax.stop_gradient(td_target(
+            nets, agent.target_actor, agent.target_critic, hp.reward_scale * batch["reward"], next_obs,
+            batch["terminated"], batch.get("discount", hp.gamma)))  # n-step transitions carry gamma^m
     actor_tx, critic_tx = optimizers(cfg, hp)
 
-    (c_loss, td), c_grads = jax.value_and_grad(critic_loss, has_aux=True)(
-        agent.critic, nets, obs, batch["action"], target, weights, hp.critic_l2)
-    c_updates, critic_opt = critic_tx.update(c_grads, agent.critic_opt, agent.critic)
-    critic = optax.apply_updates(agent.critic, c_updates)
+    with jax.named_scope("critic_step"):
+        (c_loss, td), c_grads = jax.value_and_grad(critic_loss, has_aux=True)(
+            agent.critic, nets, obs, batch["action"], target, weights, hp.critic_l2)
+        c_updates, critic_opt = critic_tx.update(c_grads, agent.critic_opt, agent.critic)
+        critic = optax.apply_updates(agent.critic, c_updates)
 
     # The actor climbs the just-updated critic, or (baselines' DDPG, which computes both gradients
     # in one session run) the critic the batch started with.
-    a_loss, a_grads = jax.value_and_grad(actor_loss)(
-        agent.actor, critic if cfg.agent.actor_after_critic else agent.critic, nets, obs)
-    a_updates, actor_opt = actor_tx.update(a_grads, agent.actor_opt, agent.actor)
-    actor = optax.apply_updates(agent.actor, a_updates)
+    with jax.named_scope("actor_step"):
+        a_loss, a_grads = jax.value_and_grad(actor_loss)(
+            agent.actor, critic if cfg.agent.actor_after_critic else agent.critic, nets, obs)
+        a_updates, actor_opt = actor_tx.update(a_grads, agent.actor_opt, agent.actor)
+        actor = optax.apply_updates(agent.actor, a_updates)
 
-    agent = AgentState(
-        actor=actor, critic=critic,
-        target_actor=soft_update(agent.target_actor, actor, hp.tau),
-        target_critic=soft_update(agent.target_critic, critic, hp.tau),
-        actor_opt=actor_opt, critic_opt=critic_opt)
+    with jax.named_scope("soft_targets"):
+        agent = AgentState(
+            actor=actor, critic=critic,
+            target_actor=soft_update(agent.target_actor, actor, hp.tau),
+            target_critic=soft_update(agent.target_critic, critic, hp.tau),
+            actor_opt=actor_opt, critic_opt=critic_opt)
     td_abs = jnp.mean(jnp.abs(td), axis=-1)
     metrics = {"critic_loss": c_loss, "actor_loss": a_loss, "td_abs": jnp.mean(td_abs), "q": jnp.mean(target)}
     return agent, td_abs, metrics

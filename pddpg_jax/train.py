@@ -143,14 +143,18 @@ def learn(parts: Parts, state: TrainState, key) -> tuple[TrainState, dict]:
         last = cfg.total_updates - 1
         progress = jnp.minimum(state.updates / last, 1.0) if last > 0 else 1.0
         beta = 1.0 - (1.0 - hp.beta0) * (1.0 - progress)
-        batch, indices, weights = buffer.sample(state.replay, k_sample, cfg.train.batch_size, beta)
-        inputs = {**batch, "obs": policy.normalize(state.normalizer, batch["obs"]),
-                  "next_obs": policy.normalize(state.normalizer, batch["next_obs"])}
+        # The named scopes label the kernels in a profile (experiments/profile_update.py).
+        with jax.named_scope("replay_sample"):
+            batch, indices, weights = buffer.sample(state.replay, k_sample, cfg.train.batch_size, beta)
+            inputs = {**batch, "obs": policy.normalize(state.normalizer, batch["obs"]),
+                      "next_obs": policy.normalize(state.normalizer, batch["next_obs"])}
         agent_state, td_abs, metrics = agent_lib.update(state.agent, inputs, weights, cfg, hp, parts.nets)
-        noise_state = parts.exploration.adapt(state.noise, k_adapt, agent_state.actor, inputs["obs"], hp,
-                                              state.updates)
-        state = state.replace(agent=agent_state, replay=buffer.update(state.replay, indices, td_abs),
-                              noise=noise_state, updates=state.updates + 1)
+        with jax.named_scope("noise_adapt"):
+            noise_state = parts.exploration.adapt(state.noise, k_adapt, agent_state.actor, inputs["obs"], hp,
+                                                  state.updates)
+        with jax.named_scope("replay_update"):
+            replay = buffer.update(state.replay, indices, td_abs)
+        state = state.replace(agent=agent_state, replay=replay, noise=noise_state, updates=state.updates + 1)
         return state, {**metrics, "beta": beta}
 
     u = cfg.train.updates_per_iteration

@@ -1,0 +1,153 @@
+"""Where one update's time goes on the device: a jax.profiler trace of bench_update's update program
+(--repeats x U updates in one jitted loop on a full buffer), its kernels summed by the named scope they
+were traced in (train.learn and agent.update name theirs: SCOPES), beside the update's wall-clock.
+
+Kernel time per update well below the wall-clock per update means the device waits between kernels
+(launch overhead, host work); kernel time close to it means the kernels themselves are the cost. On a
+CPU the traced events are XLA's thunks, and they nest (a loop's time holds its body's): rough shares only.
+
+    python experiments/profile_update.py --out experiments/results/profile.md
+    python experiments/profile_update.py --variants pddpg batch_256 --out profile.md
+    python experiments/profile_update.py --quick        # tiny CPU smoke run
+"""
+from __future__ import annotations
+
+import argparse
+import collections
+import glob
+import re
+import tempfile
+
+import jax
+
+import bench_train
+import bench_update
+import report
+from pddpg_jax import train
+
+# The named scopes of one update, in the order it runs them (pddpg_jax/train.py, pddpg_jax/agent.py).
+SCOPES = ("replay_sample", "td_target", "critic_step", "actor_step", "soft_targets", "noise_adapt", "replay_update")
+# Timeline lines the profiler derives from the kernels themselves: counting them would count twice.
+DERIVED_LINES = ("XLA Modules", "XLA Ops", "XLA TraceMe", "Framework Name Scope", "Framework Ops", "Steps",
+                 "Source code")
+PROGRAM = "profiled_updates"  # the jitted function's name, which names its HLO module
+
+
+def op_scopes(hlo_text: str) -> dict[str, str]:
+    """{HLO instruction name: the innermost of SCOPES in its op_name metadata, else 'other'}. (A program
+    from a persistent compilation cache keeps the metadata it was compiled with, even if a scope was
+    renamed since.)"""
+    scopes = {}
+    for line in hlo_text.splitlines():
+        m = re.match(r"\s*(?:ROOT )?%?([\w.\-]+) = .*?op_name=\"([^\"]*)\"", line)
+        if m:
+            parts = m.group(2).split("/")
+            scopes[m.group(1)] = next((p for p in reversed(parts) if p in SCOPES), "other")
+    return scopes
+
+
+def kernel_events(profile) -> list[tuple[str, str, float]]:
+    """(hlo_op, event name, duration in ns) of the update program's kernels. On a GPU these are the
+    device planes' stream events; without a device plane (the CPU), the host events that name an hlo_op."""
+    planes = [p for p in profile.planes if p.name.startswith("/device:")]
+    out = []
+    for plane in planes or profile.planes:
+        for line in plane.lines:
+            if line.name in DERIVED_LINES:
+                continue
+            for e in line.events:
+                stats = dict(e.stats)
+                module = str(stats.get("hlo_module", ""))
+                if (stats.get("hlo_op") or planes) and (not module or PROGRAM in module):
+                    out.append((str(stats.get("hlo_op", "")), e.name, e.duration_ns))
+    return out
+
+
+def summarise(events, scopes: dict[str, str], updates: int):
+    """({scope: (kernels, us) per update}, [(kernel, scope, count, us) per update, largest first])."""
+    by_scope = collections.defaultdict(lambda: [0, 0.0])
+    by_kernel = collections.defaultdict(lambda: [0, 0.0])
+    for op, name, ns in events:
+        scope = scopes.get(op, "other" if op else "(no HLO op: copies, library calls)")
+        for table, key in ((by_scope, scope), (by_kernel, (op or name, scope))):
+            table[key][0] += 1
+            table[key][1] += ns / 1e3
+    per = lambda t: {k: (n / updates, us / updates) for k, (n, us) in t.items()}  # noqa: E731
+    kernels = sorted(((k, s, n, us) for (k, s), (n, us) in per(by_kernel).items()), key=lambda r: -r[3])
+    return per(by_scope), kernels
+
+
+def profile_variant(variant: str, cfg, repeats: int, calls: int) -> dict:
+    """Time the update program (median of `calls`), then trace `calls` more calls of it."""
+    parts = train.make_parts(cfg)
+
+    def profiled_updates(state):
+        return jax.lax.fori_loop(0, repeats, lambda i, s: train.learn(parts, s, jax.random.fold_in(s.key, i))[0],
+                                 state)
+    job = bench_train.Job(variant, jax.jit(profiled_updates, donate_argnums=0),
+                          jax.jit(lambda key: bench_update.full_buffer_state(parts, key)), (jax.random.PRNGKey(0),))
+    bench_train.compile_all([job], 1)
+    updates = repeats * cfg.train.updates_per_iteration
+    wall_us = bench_train.seconds_per_call(job, calls) / updates * 1e6
+    state = jax.block_until_ready(job.compiled(job.compiled_init(*job.init_args)))
+    with tempfile.TemporaryDirectory() as trace_dir:
+        jax.profiler.start_trace(trace_dir)
+        for _ in range(calls):
+            state = jax.block_until_ready(job.compiled(state))
+        jax.profiler.stop_trace()
+        profile = jax.profiler.ProfileData.from_file(glob.glob(f"{trace_dir}/**/*.xplane.pb", recursive=True)[0])
+        events = kernel_events(profile)
+    by_scope, kernels = summarise(events, op_scopes(job.compiled.as_text()), calls * updates)
+    return {"wall_us": wall_us, "by_scope": by_scope, "kernels": kernels}
+
+
+def report_lines(variant: str, result: dict, top: int) -> list[str]:
+    wall, by_scope = result["wall_us"], result["by_scope"]
+    kernel_us = sum(us for _, us in by_scope.values())
+    kernels = sum(n for n, _ in by_scope.values())
+    lines = [f"## {variant}", "",
+             f"Wall-clock {wall:.1f} us per update; its kernels take {kernel_us:.1f} us ({kernel_us / wall:.0%} "
+             f"of it), {kernels:.0f} kernels per update (mean {kernel_us / max(kernels, 1):.1f} us each).", "",
+             "| scope | kernels per update | us per update | share of kernel time |", "|---|---|---|---|"]
+    order = [s for s in (*SCOPES, "other") if s in by_scope] + [s for s in by_scope if s not in (*SCOPES, "other")]
+    lines += [f"| {s} | {by_scope[s][0]:.1f} | {by_scope[s][1]:.1f} | {by_scope[s][1] / kernel_us:.0%} |"
+              for s in order]
+    lines += ["", f"The {top} largest kernels:", "", "| kernel (HLO op) | scope | per update | us per update |",
+              "|---|---|---|---|"]
+    lines += [f"| {k[:60]} | {s} | {n:.2f} | {us:.2f} |" for k, s, n, us in result["kernels"][:top]]
+    return lines + [""]
+
+
+def main(argv=None):
+    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--env", default="ant")
+    p.add_argument("--variants", nargs="+", default=["pddpg"], choices=list(bench_update.VARIANTS))
+    p.add_argument("--num-envs", type=int, default=1024)
+    p.add_argument("--updates", type=int, default=8, help="U, updates per learn call")
+    p.add_argument("--batch", type=int, default=4096)
+    p.add_argument("--capacity", type=int, default=2**20)
+    p.add_argument("--repeats", type=int, default=25, help="learn calls (U updates each) per profiled call")
+    p.add_argument("--calls", type=int, default=3, help="calls timed, then as many traced")
+    p.add_argument("--top", type=int, default=15, help="kernels listed")
+    p.add_argument("--out", default=None)
+    p.add_argument("--quick", action="store_true", help="tiny sizes on the `fast` env (CPU smoke test)")
+    args = p.parse_args(argv)
+    if args.quick:
+        args.env, args.num_envs, args.updates, args.batch, args.capacity, args.repeats, args.calls = \
+            "fast", 8, 2, 32, 1024, 2, 1
+
+    lines = report.header("profile_update", f"{args.env}, {args.num_envs} envs, U = {args.updates}, batch "
+                          f"{args.batch}, buffer {args.capacity:,} (full), {args.repeats} x U updates per call")
+    base = bench_train.make_config(args.env, args.num_envs, args.updates, 1, args.batch, args.capacity)
+    results = {}
+    for v in args.variants:
+        results[v] = profile_variant(v, bench_update.override(base, bench_update.VARIANTS[v]), args.repeats,
+                                     args.calls)
+        lines += report_lines(v, results[v], args.top)
+        print("\n".join(report_lines(v, results[v], args.top)), flush=True)
+        report.write(args.out, lines)
+    return results
+
+
+if __name__ == "__main__":
+    main()

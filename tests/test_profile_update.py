@@ -1,0 +1,46 @@
+"""experiments/profile_update.py: kernels attributed to the update's named scopes, per update."""
+import sys
+from pathlib import Path
+
+import pytest
+
+sys.path.insert(0, str(Path(__file__).parent.parent / "experiments"))
+import profile_update  # noqa: E402
+
+HLO = """ENTRY %main (x: f32[4]) -> f32[4] {
+  %fusion.3 = f32[4]{0} fusion(f32[4]{0} %x), kind=kLoop, calls=%f, metadata={op_name="jit(p)/while/body/critic_step/dot_general"}
+  %cublas-gemm.1 = f32[4]{0} custom-call(%fusion.3), metadata={op_name="jit(p)/td_target/critic_step/mul"}
+  ROOT %copy = f32[4]{0} copy(f32[4]{0} %cublas-gemm.1), metadata={op_name="jit(p)/while/body/add"}
+  %tuple = (f32[4]{0}) tuple(%copy)
+}
+"""
+
+
+def test_each_instruction_gets_the_innermost_scope_it_was_traced_in():
+    assert profile_update.op_scopes(HLO) == {"fusion.3": "critic_step", "cublas-gemm.1": "critic_step",
+                                             "copy": "other"}
+
+
+def test_the_summary_is_per_update_and_lists_the_largest_kernels_first():
+    events = [("fusion.3", "k", 3000.0), ("fusion.3", "k", 1000.0), ("copy", "c", 500.0), ("", "memcpy", 100.0)]
+    by_scope, kernels = profile_update.summarise(events, {"fusion.3": "critic_step", "copy": "other"}, updates=2)
+    assert by_scope["critic_step"] == (1.0, 2.0) and by_scope["other"] == (0.5, 0.25)
+    assert [k for k, *_ in kernels] == ["fusion.3", "copy", "memcpy"]
+    assert kernels[0] == ("fusion.3", "critic_step", 1.0, 2.0)
+
+
+@pytest.fixture(scope="module")
+def quick_profile(tmp_path_factory):
+    out = tmp_path_factory.mktemp("profile") / "profile.md"
+    return profile_update.main(["--quick", "--out", str(out)])["pddpg"], out.read_text()
+
+
+def test_a_real_trace_finds_kernels_in_every_part_of_an_update(quick_profile):
+    result, text = quick_profile
+    # On the CPU the traced events are XLA's thunks; each part of the update launches some.
+    for scope in ("replay_sample", "td_target", "critic_step", "actor_step", "soft_targets", "replay_update"):
+        kernels, us = result["by_scope"][scope]
+        assert kernels >= 1 and us > 0, scope
+    # The two gradient steps hold the networks' matrix work: more time than sampling's bookkeeping.
+    assert result["by_scope"]["critic_step"][1] > result["by_scope"]["replay_update"][1]
+    assert result["wall_us"] > 0 and "| critic_step |" in text and "largest kernels" in text
