@@ -151,11 +151,12 @@ def mean_sd(values) -> str:
 def summary_lines(rows: list[dict], labels: list[str], marks: list[float], also_label: str = "") -> list[str]:
     """Per variant: the untrained policies' eval return (the rows at 0 env steps; '-' without them), the eval
     return at each wall-clock mark (the last evaluation at or before it; '-' before the first), the final
-    one (and the second env's), and the best evaluation's mean over seeds."""
+    one (and the second env's), the best evaluation's mean over seeds, and how many seeds' final return
+    beats every seed's untrained one."""
     also = also_label and "also_eval_return" in rows[-1]
     head = (["untrained"] + [f"eval at {m:g} s" for m in marks] + ["final eval"]
             + ([f"final, {also_label}"] if also else [])
-            + ["best eval (mean)", "env steps per run", "seconds"])
+            + ["best eval (mean)", "seeds above untrained", "env steps per run", "seconds"])
     lines = ["| variant | " + " | ".join(head) + " |", "|---" * (len(head) + 1) + "|"]
     for label in labels:
         mine = [r for r in rows if r["variant"] == label]
@@ -169,7 +170,10 @@ def summary_lines(rows: list[dict], labels: list[str], marks: list[float], also_
         if also:
             cells.append(mean_sd([r["also_eval_return"] for r in mine if r["wall_time"] == times[-1]]))
         best = max(np.mean(at(t)) for t in times)
-        cells += [f"{best:.1f}", f"{mine[-1]['env_steps']:,}", f"{times[-1]:.0f}"]
+        final = at(times[-1])
+        # a seed has learned when its final return beats every seed's untrained one
+        above = f"{sum(r > max(untrained) for r in final)}/{len(final)}" if untrained else "-"
+        cells += [f"{best:.1f}", above, f"{mine[-1]['env_steps']:,}", f"{times[-1]:.0f}"]
         lines.append(f"| {label} | " + " | ".join(cells) + " |")
     return lines
 

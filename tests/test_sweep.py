@@ -68,13 +68,17 @@ def test_the_summary_reports_each_mark_from_the_last_evaluation_at_or_before_it(
             for t, value in ((30.0, 10.0), (90.0, 20.0), (200.0, 40.0)) for seed in (0, 1, 2)]
     lines = sweep.summary_lines(rows, ["a"], [20, 60, 90, 180, 300])
     assert lines[0] == ("| variant | untrained | eval at 20 s | eval at 60 s | eval at 90 s | eval at 180 s | "
-                        "eval at 300 s | final eval | best eval (mean) | env steps per run | seconds |")
+                        "eval at 300 s | final eval | best eval (mean) | seeds above untrained | env steps per run | "
+                        "seconds |")
     # means 11, 21, 41 with sd 1 over the three seeds; nothing before 30 s and nothing measured at 300 s,
     # and no untrained evaluation given
     assert lines[2] == ("| a | - | - | 11.0 +- 1.0 (3) | 21.0 +- 1.0 (3) | 21.0 +- 1.0 (3) | - | 41.0 +- 1.0 (3) | "
-                        "41.0 | 2,000 | 200 |")
+                        "41.0 | - | 2,000 | 200 |")
     # With the untrained policies' rows (0 steps, 0 s), those are the untrained column, and the return at 20 s.
     untrained = [{"variant": "a", "seed": seed, "env_steps": 0, "wall_time": 0.0, "eval_return": -5.0 - 2 * seed}
                  for seed in (0, 1, 2)]
     lines = sweep.summary_lines(untrained + rows, ["a"], [20, 60])
-    assert lines[2].startswith("| a | -7.0 +- 2.0 (3) | -7.0 +- 2.0 (3) | 11.0 +- 1.0 (3) | 41.0 +- 1.0 (3) |")
+    assert lines[2].startswith("| a | -7.0 +- 2.0 (3) | -7.0 +- 2.0 (3) | 11.0 +- 1.0 (3) | 41.0 +- 1.0 (3) | 41.0 | 3/3 |")
+    # A seed whose final return does not beat the best untrained seed (-5) has not learned.
+    rows[-1]["eval_return"] = -6.0
+    assert "| 2/3 |" in sweep.summary_lines(untrained + rows, ["a"], [20, 60])[2]
