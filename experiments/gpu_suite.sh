@@ -31,7 +31,8 @@
 #                   of each variant of its grid (defaults_grid below) vmapped in one program, for that env's
 #                   seconds. DEFAULTS_LANES="env:s,env:s env:s": one word per lane, lanes run concurrently and
 #                   share the card (so a run's wall-clock is an upper bound of its own on a free card), each
-#                   lane's runs one after another. DEFAULTS_ARGS: more overrides for every run.
+#                   lane's runs one after another. DEFAULTS_ARGS: more overrides for every run; DEFAULTS_GRID=0:
+#                   no grid, each env's defaults only (3 seeds).
 #                   Results in $OUT/defaults/<env>/
 #   sweep           experiments/sweep.py on ant: SWEEP_GRID variants (default critic_l2 x critic_lr, 4 runs)
 #                   vmapped in one program for SWEEP_SECONDS (default 420), results in $OUT/sweep
@@ -48,7 +49,7 @@ run_part() { local name=$1 limit=$2 ok=0; shift 2; [[ $1 == --ok ]] && { ok=$2; 
   echo "$name: rc=$rc in $((SECONDS - t0)) s" | tee -a "$OUT/parts.txt"
   [[ " $ok " == *" $rc "* ]] || failed+=("$name (rc=$rc)"); }
 # The variants each env's default run is swept over (its default value first), and what else it reports.
-defaults_grid() { case $1 in
+defaults_grid() { [[ ${DEFAULTS_GRID:-1} == 0 ]] && return; case $1 in  # DEFAULTS_GRID=0: the defaults only
   inverted_pendulum|inverted_double_pendulum|reacher|pusher) ;;  # small tasks: the defaults, 3 seeds
   ant) ;;  # its defaults were tuned on it (gamma 0.97 among them)
   swimmer) echo "--grid agent.gamma=0.97,0.999" ;;  # swimmer's reward needs a long horizon in TD3/SAC benchmarks
