@@ -96,8 +96,8 @@ def test_preset_paper_is_baselines_ddpg_on_every_env():
     assert split(compose(["env=hopper", "preset=paper", "algo=ddpg"]))[0].replay.prioritized is False
 
 
-def test_the_planar_walkers_cut_only_the_line_search_and_the_paper_keeps_their_solver():
-    for env in ("halfcheetah", "hopper", "walker2d"):
+def test_the_costly_solvers_cut_only_the_line_search_and_the_paper_keeps_theirs():
+    for env in ("halfcheetah", "hopper", "walker2d", "humanoidstandup"):
         e = split(compose([f"env={env}"]))[0].env
         assert (e.solver_iterations, e.ls_iterations) == (0, 4), env  # the env's own iterations, 4 line-search steps
         e = split(compose([f"env={env}", "preset=paper"]))[0].env
