@@ -23,14 +23,12 @@ import jax
 import bench_train
 import bench_update
 import report
-from pddpg_jax import train
 
 # The named scopes of one update, in the order it runs them (pddpg_jax/train.py, pddpg_jax/agent.py).
 SCOPES = ("replay_sample", "td_target", "critic_step", "actor_step", "soft_targets", "noise_adapt", "replay_update")
 # Timeline lines the profiler derives from the kernels themselves: counting them would count twice.
 DERIVED_LINES = ("XLA Modules", "XLA Ops", "XLA TraceMe", "Framework Name Scope", "Framework Ops", "Steps",
                  "Source code")
-PROGRAM = "profiled_updates"  # the jitted function's name, which names its HLO module
 
 
 def op_scopes(hlo_text: str) -> dict[str, str]:
@@ -46,9 +44,9 @@ def op_scopes(hlo_text: str) -> dict[str, str]:
     return scopes
 
 
-def kernel_events(profile) -> list[tuple[str, str, float]]:
-    """(hlo_op, event name, duration in ns) of the update program's kernels. On a GPU these are the
-    device planes' stream events; without a device plane (the CPU), the host events that name an hlo_op."""
+def kernel_events(profile, module_name: str) -> list[tuple[str, str, float]]:
+    """(hlo_op, event name, duration in ns) of the kernels of HLO module `module_name`. On a GPU these are
+    the device planes' stream events; without a device plane (the CPU), the host events that name an hlo_op."""
     planes = [p for p in profile.planes if p.name.startswith("/device:")]
     out = []
     for plane in planes or profile.planes:
@@ -58,7 +56,7 @@ def kernel_events(profile) -> list[tuple[str, str, float]]:
             for e in line.events:
                 stats = dict(e.stats)
                 module = str(stats.get("hlo_module", ""))
-                if (stats.get("hlo_op") or planes) and (not module or PROGRAM in module):
+                if (stats.get("hlo_op") or planes) and (not module or module.startswith(module_name)):
                     out.append((str(stats.get("hlo_op", "")), e.name, e.duration_ns))
     return out
 
@@ -78,15 +76,11 @@ def summarise(events, scopes: dict[str, str], updates: int):
 
 
 def profile_variant(variant: str, cfg, repeats: int, calls: int) -> dict:
-    """Time the update program (median of `calls`), then trace `calls` more calls of it."""
-    parts = train.make_parts(cfg)
-
-    def profiled_updates(state):
-        return jax.lax.fori_loop(0, repeats, lambda i, s: train.learn(parts, s, jax.random.fold_in(s.key, i))[0],
-                                 state)
-    job = bench_train.Job(variant, jax.jit(profiled_updates, donate_argnums=0),
-                          jax.jit(lambda key: bench_update.full_buffer_state(parts, key)), (jax.random.PRNGKey(0),))
+    """Time bench_update's update program (median of `calls`), then trace `calls` more calls of it."""
+    job = bench_update.update_job(variant, cfg, repeats)
     bench_train.compile_all([job], 1)
+    hlo = job.compiled.as_text()
+    module_name = re.match(r"HloModule ([\w.\-]+)", hlo).group(1)
     updates = repeats * cfg.train.updates_per_iteration
     wall_us = bench_train.seconds_per_call(job, calls) / updates * 1e6
     state = jax.block_until_ready(job.compiled(job.compiled_init(*job.init_args)))
@@ -96,8 +90,8 @@ def profile_variant(variant: str, cfg, repeats: int, calls: int) -> dict:
             state = jax.block_until_ready(job.compiled(state))
         jax.profiler.stop_trace()
         profile = jax.profiler.ProfileData.from_file(glob.glob(f"{trace_dir}/**/*.xplane.pb", recursive=True)[0])
-        events = kernel_events(profile)
-    by_scope, kernels = summarise(events, op_scopes(job.compiled.as_text()), calls * updates)
+        events = kernel_events(profile, module_name)
+    by_scope, kernels = summarise(events, op_scopes(hlo), calls * updates)
     return {"wall_us": wall_us, "by_scope": by_scope, "kernels": kernels}
 
 
