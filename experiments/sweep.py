@@ -12,8 +12,9 @@ whichever comes first. `--also-eval key=value ...` evaluates the final policies 
 those overrides make (e.g. `env.solver_iterations=0 env.ls_iterations=0`: trained on cheaper physics,
 scored on the env's own). Written to --out after every evaluation, so a run stopped from outside
 keeps what it did: `sweep.md` (per variant, mean and sd over seeds: the untrained policies' eval return,
-evaluated first at 0 s, then the eval return at the `--marks` wall-clock seconds, the final and the best), `sweep.csv` (every evaluation of every run,
-beside that chunk's train return, Q, critic loss and noise sigma) and `sweep.png` (curves).
+evaluated first at 0 s, then the eval return at the `--marks` wall-clock seconds, the final and the
+best, and how many seeds' final return beats every untrained one), `sweep.csv` (every evaluation of
+every run, beside that chunk's train return, Q, critic loss and noise sigma) and `sweep.png` (curves).
 Wall-clock counts from before the first chunk, so it includes run_chunk's compilation.
 """
 from __future__ import annotations

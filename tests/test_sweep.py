@@ -78,7 +78,8 @@ def test_the_summary_reports_each_mark_from_the_last_evaluation_at_or_before_it(
     untrained = [{"variant": "a", "seed": seed, "env_steps": 0, "wall_time": 0.0, "eval_return": -5.0 - 2 * seed}
                  for seed in (0, 1, 2)]
     lines = sweep.summary_lines(untrained + rows, ["a"], [20, 60])
-    assert lines[2].startswith("| a | -7.0 +- 2.0 (3) | -7.0 +- 2.0 (3) | 11.0 +- 1.0 (3) | 41.0 +- 1.0 (3) | 41.0 | 3/3 |")
+    assert lines[2].startswith("| a | -7.0 +- 2.0 (3) | -7.0 +- 2.0 (3) | 11.0 +- 1.0 (3) | 41.0 +- 1.0 (3) | "
+                               "41.0 | 3/3 |")
     # A seed whose final return does not beat the best untrained seed (-5) has not learned.
     rows[-1]["eval_return"] = -6.0
     assert "| 2/3 |" in sweep.summary_lines(untrained + rows, ["a"], [20, 60])[2]
