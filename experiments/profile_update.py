@@ -44,10 +44,13 @@ def op_scopes(hlo_text: str) -> dict[str, str]:
     return scopes
 
 
-def kernel_events(profile, module_name: str) -> list[tuple[str, str, float]]:
-    """(hlo_op, event name, duration in ns) of the kernels of HLO module `module_name`. On a GPU these are
-    the device planes' stream events; without a device plane (the CPU), the host events that name an hlo_op."""
+def kernel_events(profile, module_name: str) -> tuple[str, list[tuple[str, str, float]]]:
+    """(where they came from, [(hlo_op, event name, duration in ns)]) of the kernels of HLO module
+    `module_name`. On a GPU these are the device planes' stream events; without a device plane (the CPU,
+    or a GPU whose trace lacks one), the host events that name an hlo_op."""
     planes = [p for p in profile.planes if p.name.startswith("/device:")]
+    source = ("device planes: " + ", ".join(p.name for p in planes) if planes
+              else "host events (the trace has no device plane)")
     out = []
     for plane in planes or profile.planes:
         for line in plane.lines:
@@ -58,7 +61,7 @@ def kernel_events(profile, module_name: str) -> list[tuple[str, str, float]]:
                 module = str(stats.get("hlo_module", ""))
                 if (stats.get("hlo_op") or planes) and (not module or module.startswith(module_name)):
                     out.append((str(stats.get("hlo_op", "")), e.name, e.duration_ns))
-    return out
+    return source, out
 
 
 def summarise(events, scopes: dict[str, str], updates: int):
@@ -90,9 +93,9 @@ def profile_variant(variant: str, cfg, repeats: int, calls: int) -> dict:
             state = jax.block_until_ready(job.compiled(state))
         jax.profiler.stop_trace()
         profile = jax.profiler.ProfileData.from_file(glob.glob(f"{trace_dir}/**/*.xplane.pb", recursive=True)[0])
-        events = kernel_events(profile, module_name)
+        source, events = kernel_events(profile, module_name)
     by_scope, kernels = summarise(events, op_scopes(hlo), calls * updates)
-    return {"wall_us": wall_us, "by_scope": by_scope, "kernels": kernels}
+    return {"wall_us": wall_us, "by_scope": by_scope, "kernels": kernels, "source": source}
 
 
 def report_lines(variant: str, result: dict, top: int) -> list[str]:
@@ -101,7 +104,8 @@ def report_lines(variant: str, result: dict, top: int) -> list[str]:
     kernels = sum(n for n, _ in by_scope.values())
     lines = [f"## {variant}", "",
              f"Wall-clock {wall:.1f} us per update; its kernels take {kernel_us:.1f} us ({kernel_us / wall:.0%} "
-             f"of it), {kernels:.0f} kernels per update (mean {kernel_us / max(kernels, 1):.1f} us each).", "",
+             f"of it), {kernels:.0f} kernels per update (mean {kernel_us / max(kernels, 1):.1f} us each). "
+             f"Traced: {result['source']}.", "",
              "| scope | kernels per update | us per update | share of kernel time |", "|---|---|---|---|"]
     order = [s for s in (*SCOPES, "other") if s in by_scope] + [s for s in by_scope if s not in (*SCOPES, "other")]
     lines += [f"| {s} | {by_scope[s][0]:.1f} | {by_scope[s][1]:.1f} | {by_scope[s][1] / kernel_us:.0%} |"

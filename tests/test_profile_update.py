@@ -44,3 +44,4 @@ def test_a_real_trace_finds_kernels_in_every_part_of_an_update(quick_profile):
     # The two gradient steps hold the networks' matrix work: more time than sampling's bookkeeping.
     assert result["by_scope"]["critic_step"][1] > result["by_scope"]["replay_update"][1]
     assert result["wall_us"] > 0 and "| critic_step |" in text and "largest kernels" in text
+    assert "Traced: host events (the trace has no device plane)." in text  # the CPU has none
