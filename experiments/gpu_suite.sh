@@ -20,8 +20,8 @@
 #                   default --envs ant --scale 0.2: a fifth of Brax's published budget), PEERS_SECONDS (540)
 #   update  ~6 min  bench_update: one update and one training iteration (ant, 1024 envs, U=8, batch 4096) by
 #                   variant: precision, flat optimizer, unrolled updates, PDDPG vs DDPG, ablations; the stages
-#   profile         profile_update (not yet run on a GPU): a jax.profiler trace of the default update (and batch 256's; PROFILE_VARIANTS):
-#                   kernel time by the update's named scopes, against its wall-clock
+#   profile         profile_update (not yet run on a GPU): a jax.profiler trace of the default update (and
+#                   batch 256's; PROFILE_VARIANTS): kernel time by the update's named scopes, against its wall-clock
 #   acting          bench_acting: acting cost, parameter noise materialised vs exact form, vs Gaussian
 #   noise  ~1 min   bench_noise: parameter-noise resampling before/now at 1024-32768 envs
 #   noise_seeds ~2 min  the same for 8 and 32 vmapped seeds x 1024 envs
