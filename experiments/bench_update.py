@@ -149,28 +149,36 @@ def one_update_kernels(configs: dict, workers: int) -> dict:
         return {v: kernel_count(text) for v, text in zip(lowered, texts)}
 
 
+# The update's shapes, as the command line gives them, and --quick's tiny ones (a CPU smoke test).
+QUICK_SHAPES = {"env": "fast", "num_envs": 8, "updates": 2, "batch": 32, "capacity": 1024, "repeats": 2}
+
+
+def add_shape_arguments(p: argparse.ArgumentParser):
+    """--env, --num-envs, --updates, --batch, --capacity, --repeats and --quick (profile_update has them too)."""
+    p.add_argument("--env", default="ant")
+    p.add_argument("--num-envs", type=int, default=1024)
+    p.add_argument("--updates", type=int, default=8, help="U, updates per iteration (per learn call)")
+    p.add_argument("--batch", type=int, default=4096)
+    p.add_argument("--capacity", type=int, default=2**20)
+    p.add_argument("--repeats", type=int, default=25, help="learn calls (U updates each) per timed call")
+    p.add_argument("--quick", action="store_true", help="tiny sizes on the `fast` env (CPU smoke test)")
+
+
 def main():
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("--env", default="ant")
+    add_shape_arguments(p)
     p.add_argument("--variants", nargs="+", default=list(VARIANTS), choices=list(VARIANTS))
     p.add_argument("--section", nargs="+", default=["update", "stages", "iteration"],
                    choices=["update", "stages", "iteration"])
     p.add_argument("--iteration-variants", nargs="+", default=["pddpg", "ddpg", "flat_unroll", "flat_unroll_bf16"],
                    choices=list(VARIANTS), help="the variants of the iteration section (each an MJX compile)")
-    p.add_argument("--num-envs", type=int, default=1024)
-    p.add_argument("--updates", type=int, default=8, help="U, updates per iteration")
-    p.add_argument("--batch", type=int, default=4096)
-    p.add_argument("--capacity", type=int, default=2**20)
-    p.add_argument("--repeats", type=int, default=25, help="learn calls (U updates each) per timed call")
     p.add_argument("--steps", type=int, default=20, help="iterations per timed call (iteration section)")
     p.add_argument("--timings", type=int, default=3, help="timed calls per program (the median is reported)")
     p.add_argument("--workers", type=int, default=8, help="concurrent compilations")
     p.add_argument("--out", default=None)
-    p.add_argument("--quick", action="store_true", help="tiny sizes on the `fast` env (CPU smoke test)")
     args = p.parse_args()
     if args.quick:
-        args.env, args.num_envs, args.updates, args.batch, args.capacity = "fast", 8, 2, 32, 1024
-        args.repeats, args.steps, args.timings = 2, 2, 1
+        vars(args).update(QUICK_SHAPES, steps=2, timings=1)
 
     lines = report.header("bench_update", f"{args.env}, {args.num_envs} envs, U = {args.updates}, batch "
                           f"{args.batch}, buffer {args.capacity:,} (full), adaptive parameter noise")

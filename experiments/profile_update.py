@@ -118,21 +118,14 @@ def report_lines(variant: str, result: dict, top: int) -> list[str]:
 
 def main(argv=None):
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("--env", default="ant")
+    bench_update.add_shape_arguments(p)
     p.add_argument("--variants", nargs="+", default=["pddpg"], choices=list(bench_update.VARIANTS))
-    p.add_argument("--num-envs", type=int, default=1024)
-    p.add_argument("--updates", type=int, default=8, help="U, updates per learn call")
-    p.add_argument("--batch", type=int, default=4096)
-    p.add_argument("--capacity", type=int, default=2**20)
-    p.add_argument("--repeats", type=int, default=25, help="learn calls (U updates each) per profiled call")
     p.add_argument("--calls", type=int, default=3, help="calls timed, then as many traced")
     p.add_argument("--top", type=int, default=15, help="kernels listed")
     p.add_argument("--out", default=None)
-    p.add_argument("--quick", action="store_true", help="tiny sizes on the `fast` env (CPU smoke test)")
     args = p.parse_args(argv)
     if args.quick:
-        args.env, args.num_envs, args.updates, args.batch, args.capacity, args.repeats, args.calls = \
-            "fast", 8, 2, 32, 1024, 2, 1
+        vars(args).update(bench_update.QUICK_SHAPES, calls=1)
 
     lines = report.header("profile_update", f"{args.env}, {args.num_envs} envs, U = {args.updates}, batch "
                           f"{args.batch}, buffer {args.capacity:,} (full), {args.repeats} x U updates per call")
@@ -141,8 +134,9 @@ def main(argv=None):
     for v in args.variants:
         results[v] = profile_variant(v, bench_update.override(base, bench_update.VARIANTS[v]), args.repeats,
                                      args.calls)
-        lines += report_lines(v, results[v], args.top)
-        print("\n".join(report_lines(v, results[v], args.top)), flush=True)
+        section = report_lines(v, results[v], args.top)
+        print("\n".join(section), flush=True)
+        lines += section
         report.write(args.out, lines)
     return results
 
