@@ -94,19 +94,14 @@ def run_pddpg(env_name: str, overrides: list[str], timesteps: int | None, record
     """Our defaults for the env, evaluated per the config and when stopped: after the step budget or
     once `seconds` of wall-clock have passed, whichever comes first."""
     from pddpg_jax.cli_config import parse
-    from pddpg_jax.programs import CompilingProgram
     from pddpg_jax.train import make_trainer, run_keys
     extra = [f"train.total_steps={timesteps}"] if timesteps else []
     cfg, _, _, _ = parse([f"env={env_name}", *overrides, *extra])
     t0 = time.perf_counter()
     trainer = make_trainer(cfg)
     k_init, k_eval = run_keys(jax.random.PRNGKey(cfg.seed))
-    shape = jax.eval_shape(trainer.init, k_init)
-    # The three compile at once, as in `pddpg_jax.run`; each call waits for its own program.
-    init = CompilingProgram(jax.jit(trainer.init), k_init, name="init")
-    run_chunk = CompilingProgram(jax.jit(trainer.run_chunk, donate_argnums=0), shape, name="run_chunk")
-    evaluate = CompilingProgram(jax.jit(trainer.evaluate), shape, k_eval, name="evaluate")
-    state = init(k_init)
+    state = jax.jit(trainer.init)(k_init)
+    run_chunk, evaluate = jax.jit(trainer.run_chunk, donate_argnums=0), jax.jit(trainer.evaluate)
     for chunk in range(cfg.num_chunks):
         state, _ = run_chunk(state)
         jax.block_until_ready(state.env_steps)  # the clock should see the chunk done, not dispatched

@@ -22,7 +22,6 @@
 #                   variant: precision, flat optimizer, unrolled updates, PDDPG vs DDPG, ablations; the stages
 #   profile         profile_update (not yet run on a GPU): a jax.profiler trace of the default update (and
 #                   batch 256's; PROFILE_VARIANTS): kernel time by the update's named scopes, against its wall-clock
-#   startup ~4 min  bench_startup: ant's three programs compiled one after another vs at once, 2 processes each
 #   acting          bench_acting: acting cost, parameter noise materialised vs exact form, vs Gaussian
 #   noise  ~1 min   bench_noise: parameter-noise resampling before/now at 1024-32768 envs
 #   noise_seeds ~2 min  the same for 8 and 32 vmapped seeds x 1024 envs
@@ -88,7 +87,6 @@ part() {
     update) run_part update 420 python3 experiments/bench_update.py --out "$OUT/update.md" ;;
     profile) run_part profile 150 python3 experiments/profile_update.py --variants ${PROFILE_VARIANTS:-pddpg batch_256} \
              --out "$OUT/profile.md" ;;
-    startup) run_part startup 300 python3 experiments/bench_startup.py --env ant --repeats 2 --out "$OUT/startup.md" ;;
     acting) run_part acting 150 python3 experiments/bench_acting.py --num-envs 1024 32768 --out "$OUT/acting.md" ;;
     noise) run_part noise 150 python3 experiments/bench_noise.py --seeds 1 --out "$OUT/noise.md" ;;
     noise_seeds) run_part noise_seeds 120 python3 experiments/bench_noise.py --num-envs 1024 --seeds 8 32 --starts 0 3 32 \
@@ -110,7 +108,7 @@ part() {
     sweep) local seconds=${SWEEP_SECONDS:-420}
            run_part sweep $((seconds + 90)) python3 experiments/sweep.py env=ant noise=adaptive \
              ${SWEEP_GRID:---grid agent.critic_l2=0,1e-2 agent.critic_lr=1e-3,3e-4} --seconds "$seconds" --out "$OUT/sweep" ;;
-    *) echo "unknown part $1 (replay bench envs goals flags solver reset same paper_speed peers update profile startup acting noise noise_seeds learn defaults sweep)"; exit 2 ;;
+    *) echo "unknown part $1 (replay bench envs goals flags solver reset same paper_speed peers update profile acting noise noise_seeds learn defaults sweep)"; exit 2 ;;
   esac
 }
 parts=("$@"); ((${#parts[@]})) || parts=(replay bench)

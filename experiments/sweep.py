@@ -15,8 +15,7 @@ keeps what it did: `sweep.md` (per variant, mean and sd over seeds: the untraine
 evaluated first at 0 s, then the eval return at the `--marks` wall-clock seconds, the final and the
 best, and how many seeds' final return beats every untrained one), `sweep.csv` (every evaluation of
 every run, beside that chunk's train return, Q, critic loss and noise sigma) and `sweep.png` (curves).
-Wall-clock counts from before the trainer is built, so it includes every compilation (the three programs
-compile at once, as in `pddpg_jax.run`).
+Wall-clock counts from before the first chunk, so it includes run_chunk's compilation.
 """
 from __future__ import annotations
 
@@ -35,7 +34,6 @@ import pddpg_jax as pj
 import report
 from pddpg_jax.cli_config import UsageError, parse
 from pddpg_jax.config import TRACED_FIELDS, ConfigError
-from pddpg_jax.programs import CompilingProgram
 
 
 # Training metrics of the last chunk, kept beside each evaluation to explain a curve.
@@ -98,18 +96,15 @@ def main(argv=None) -> int:
     labels = [label for label, _ in runs for _ in range(args.seeds)]
     hps = jax.tree.map(lambda *x: jnp.stack(x), *[hp for _, hp in runs for _ in range(args.seeds)])
     keys = jax.random.split(jax.random.PRNGKey(cfg.seed), len(labels))
-    t0 = time.perf_counter()  # every mark includes the compilations
     trainer = pj.make_trainer(cfg)
-    init = jax.jit(jax.vmap(trainer.init))
-    state_shape = jax.eval_shape(init, keys, hps)
-    # All three compile at once (pddpg_jax.programs); each call waits for its own program.
-    init = CompilingProgram(init, keys, hps, name="init")
-    run_chunk = CompilingProgram(jax.jit(jax.vmap(trainer.run_chunk), donate_argnums=0), state_shape, name="run_chunk")
-    evaluate = CompilingProgram(jax.jit(jax.vmap(trainer.evaluate)), state_shape, keys, name="evaluate")
+    state = jax.jit(jax.vmap(trainer.init))(keys, hps)
+    run_chunk = jax.jit(jax.vmap(trainer.run_chunk), donate_argnums=0)
+    evaluate = jax.jit(jax.vmap(trainer.evaluate))
     also_label = " ".join(args.also_eval)
     print(f"{len(runs)} variants x {args.seeds} seeds = {len(labels)} runs of {cfg.env.name}, "
           f"{cfg.train.num_envs} envs each, in one program", flush=True)
-    state, rows = init(keys, hps), []
+
+    rows, t0 = [], time.perf_counter()
 
     def record(state, metrics, keys, steps):
         returns = np.asarray(evaluate(state, keys)["eval_return"])

@@ -22,7 +22,6 @@ import jax
 import yaml
 
 from pddpg_jax import rundir
-from pddpg_jax.programs import CompilingProgram
 from pddpg_jax.cli_config import RunOptions, UsageError, help_text, parse
 from pddpg_jax.config import Config
 
@@ -84,7 +83,6 @@ class Session:
         # Only now: bad input above must leave nothing behind.
         lock = rundir.lock(self.dir) if self.resume else rundir.create(self.dir, self.resolved)
         with lock:  # no other run may write this directory until this one ends
-            self.compile_ahead()  # only now: a run refused above must not wait for its compilations
             state, start_chunk = self.start_or_resume()
             previous = {sig: signal.signal(sig, self.on_signal) for sig in (signal.SIGINT, signal.SIGTERM)}
             try:
@@ -109,27 +107,18 @@ class Session:
         if self.trainer_hook is not None:
             trainer = self.trainer_hook(trainer)
         self.trainer = trainer
-        self.state_shape = jax.eval_shape(trainer.init, jax.random.PRNGKey(0))
-        self.check_memory()
         self.run_chunk = jax.jit(trainer.run_chunk, donate_argnums=0)
         self.init, self.place = jax.jit(trainer.init), lambda state: state
-        self.evaluate = jax.jit(trainer.evaluate)
         num_devices = self.opts.devices or jax.local_device_count()
-        self.sharded = num_devices > 1
-        if self.sharded:  # one agent, its envs split over the devices
+        if num_devices > 1:  # one agent, its envs split over the devices
             from pddpg_jax.sharding import make_mesh, shard_envs
             try:
                 self.init, self.run_chunk, self.place = shard_envs(trainer, make_mesh(num_devices))
             except ValueError as e:
                 raise RunError(str(e), EXIT_USAGE) from None
-
-    def compile_ahead(self):
-        """Starts the programs' compilations, all at once; the first call of each waits for its own."""
-        key = jax.random.PRNGKey(0)  # for its shape
-        self.init = CompilingProgram(self.init, key, name="init")
-        self.run_chunk = CompilingProgram(self.run_chunk, self.state_shape, name="run_chunk")
-        if not self.sharded:  # else it compiles when first given the sharded state
-            self.evaluate = CompilingProgram(self.evaluate, self.state_shape, key, name="evaluate")
+        self.evaluate = jax.jit(trainer.evaluate)
+        self.state_shape = jax.eval_shape(trainer.init, jax.random.PRNGKey(0))
+        self.check_memory()
 
     def check_memory(self):
         """The training state (replay buffer, env states, perturbations...) must fit the device."""
