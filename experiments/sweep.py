@@ -15,7 +15,7 @@ keeps what it did: `sweep.md` (per variant, mean and sd over seeds: the untraine
 evaluated first at 0 s, then the eval return at the `--marks` wall-clock seconds, the final and the
 best, and how many seeds' final return beats every untrained one), `sweep.csv` (every evaluation of
 every run, beside that chunk's train return, Q, critic loss and noise sigma) and `sweep.png` (curves).
-Wall-clock counts from before the first chunk, so it includes run_chunk's compilation.
+Wall-clock counts from before the trainer is built, so it includes every compilation.
 """
 from __future__ import annotations
 
@@ -96,6 +96,7 @@ def main(argv=None) -> int:
     labels = [label for label, _ in runs for _ in range(args.seeds)]
     hps = jax.tree.map(lambda *x: jnp.stack(x), *[hp for _, hp in runs for _ in range(args.seeds)])
     keys = jax.random.split(jax.random.PRNGKey(cfg.seed), len(labels))
+    t0 = time.perf_counter()  # every mark includes every compilation, init's too
     trainer = pj.make_trainer(cfg)
     state = jax.jit(jax.vmap(trainer.init))(keys, hps)
     run_chunk = jax.jit(jax.vmap(trainer.run_chunk), donate_argnums=0)
@@ -104,7 +105,7 @@ def main(argv=None) -> int:
     print(f"{len(runs)} variants x {args.seeds} seeds = {len(labels)} runs of {cfg.env.name}, "
           f"{cfg.train.num_envs} envs each, in one program", flush=True)
 
-    rows, t0 = [], time.perf_counter()
+    rows = []
 
     def record(state, metrics, keys, steps):
         returns = np.asarray(evaluate(state, keys)["eval_return"])
