@@ -20,8 +20,9 @@
 #                   default --envs ant --scale 0.2: a fifth of Brax's published budget), PEERS_SECONDS (540)
 #   update  ~6 min  bench_update: one update and one training iteration (ant, 1024 envs, U=8, batch 4096) by
 #                   variant: precision, flat optimizer, unrolled updates, PDDPG vs DDPG, ablations; the stages
-#   profile         profile_update (not yet run on a GPU): a jax.profiler trace of the default update (and
-#                   batch 256's; PROFILE_VARIANTS): kernel time by the update's named scopes, against its wall-clock
+#   profile ~2 min  profile_update: a jax.profiler trace of the default update (and batch 256's; PROFILE_VARIANTS),
+#                   its kernel time against its wall-clock, with command buffers (kernels by name) and without
+#                   (kernels by the update's named scopes). One variant took 40 s on an H100.
 #   acting          bench_acting: acting cost, parameter noise materialised vs exact form, vs Gaussian
 #   noise  ~1 min   bench_noise: parameter-noise resampling before/now at 1024-32768 envs
 #   noise_seeds ~2 min  the same for 8 and 32 vmapped seeds x 1024 envs
@@ -85,8 +86,11 @@ part() {
              --variants pddpg:adaptive:cumsum pddpg:adaptive:tree ddpg:adaptive --repeats 2 --out "$OUT/paper_speed.md" ;;
     peers) run_part peers "${PEERS_SECONDS:-540}" python3 experiments/bench_peers.py ${PEERS_ARGS:---envs ant --scale 0.2} --out "$OUT/peers" ;;
     update) run_part update 420 python3 experiments/bench_update.py --out "$OUT/update.md" ;;
-    profile) run_part profile 150 python3 experiments/profile_update.py --variants ${PROFILE_VARIANTS:-pddpg batch_256} \
-             --out "$OUT/profile.md" ;;
+    profile) # twice: the real wall-clock and kernels by name (command buffers on), then kernels by scope (off)
+             run_part profile 150 python3 experiments/profile_update.py --variants ${PROFILE_VARIANTS:-pddpg batch_256} \
+             --out "$OUT/profile.md"
+             run_part profile_nocb 150 python3 experiments/profile_update.py --variants ${PROFILE_VARIANTS:-pddpg batch_256} \
+             --command-buffers off --out "$OUT/profile_nocb.md" ;;
     acting) run_part acting 150 python3 experiments/bench_acting.py --num-envs 1024 32768 --out "$OUT/acting.md" ;;
     noise) run_part noise 150 python3 experiments/bench_noise.py --seeds 1 --out "$OUT/noise.md" ;;
     noise_seeds) run_part noise_seeds 120 python3 experiments/bench_noise.py --num-envs 1024 --seeds 8 32 --starts 0 3 32 \

@@ -8,13 +8,19 @@ CPU the traced events are XLA's thunks, and they nest (a loop's time holds its b
 
     python experiments/profile_update.py --out experiments/results/profile.md
     python experiments/profile_update.py --variants pddpg batch_256 --out profile.md
+    python experiments/profile_update.py --command-buffers off --out profile_nocb.md   # kernels by scope on a GPU
     python experiments/profile_update.py --quick        # tiny CPU smoke run
+
+On a GPU, XLA runs most of the update inside command buffers (CUDA graphs), whose kernels all name the
+buffer rather than their HLO op: the default run gives the update's real wall-clock and its kernels by
+name, `--command-buffers off` their scopes.
 """
 from __future__ import annotations
 
 import argparse
 import collections
 import glob
+import os
 import re
 import tempfile
 
@@ -26,6 +32,8 @@ import report
 
 # The named scopes of one update, in the order it runs them (pddpg_jax/train.py, pddpg_jax/agent.py).
 SCOPES = ("replay_sample", "td_target", "critic_step", "actor_step", "soft_targets", "noise_adapt", "replay_update")
+# XLA's command buffers (CUDA graphs) hold many kernels, each of which names the buffer as its hlo_op.
+IN_COMMAND_BUFFER = "(in a command buffer)"
 # Timeline lines the profiler derives from the kernels themselves: counting them would count twice.
 DERIVED_LINES = ("XLA Modules", "XLA Ops", "XLA TraceMe", "Framework Name Scope", "Framework Ops", "Steps",
                  "Source code")
@@ -65,12 +73,17 @@ def kernel_events(profile, module_name: str) -> tuple[str, list[tuple[str, str, 
 
 
 def summarise(events, scopes: dict[str, str], updates: int):
-    """({scope: (kernels, us) per update}, [(kernel, scope, count, us) per update, largest first])."""
+    """({scope: (kernels, us) per update}, [(kernel, scope, count, us) per update, largest first]). A
+    kernel that ran inside a command buffer names the buffer as its hlo_op: it is listed by its own name,
+    under IN_COMMAND_BUFFER."""
     by_scope = collections.defaultdict(lambda: [0, 0.0])
     by_kernel = collections.defaultdict(lambda: [0, 0.0])
     for op, name, ns in events:
-        scope = scopes.get(op, "other" if op else "(no HLO op: copies, library calls)")
-        for table, key in ((by_scope, scope), (by_kernel, (op or name, scope))):
+        if op.startswith("command_buffer"):
+            scope, kernel = IN_COMMAND_BUFFER, f"{name} [{op}]"
+        else:
+            scope, kernel = scopes.get(op, "other" if op else "(no HLO op: copies, library calls)"), op or name
+        for table, key in ((by_scope, scope), (by_kernel, (kernel, scope))):
             table[key][0] += 1
             table[key][1] += ns / 1e3
     per = lambda t: {k: (n / updates, us / updates) for k, (n, us) in t.items()}  # noqa: E731
@@ -110,6 +123,10 @@ def report_lines(variant: str, result: dict, top: int) -> list[str]:
     order = [s for s in (*SCOPES, "other") if s in by_scope] + [s for s in by_scope if s not in (*SCOPES, "other")]
     lines += [f"| {s} | {by_scope[s][0]:.1f} | {by_scope[s][1]:.1f} | {by_scope[s][1] / kernel_us:.0%} |"
               for s in order]
+    if IN_COMMAND_BUFFER in by_scope:
+        lines += ["", f"{by_scope[IN_COMMAND_BUFFER][1] / kernel_us:.0%} of the kernel time ran inside XLA's command "
+                  "buffers (CUDA graphs), whose kernels name the buffer instead of their HLO op: "
+                  "`--command-buffers off` attributes them to the scopes, at the cost of one launch per kernel."]
     lines += ["", f"The {top} largest kernels:", "", "| kernel (HLO op) | scope | per update | us per update |",
               "|---|---|---|---|"]
     lines += [f"| {k[:60]} | {s} | {n:.2f} | {us:.2f} |" for k, s, n, us in result["kernels"][:top]]
@@ -122,13 +139,18 @@ def main(argv=None):
     p.add_argument("--variants", nargs="+", default=["pddpg"], choices=list(bench_update.VARIANTS))
     p.add_argument("--calls", type=int, default=3, help="calls timed, then as many traced")
     p.add_argument("--top", type=int, default=15, help="kernels listed")
+    p.add_argument("--command-buffers", choices=("on", "off"), default="on",
+                   help="off: XLA launches every kernel itself (no CUDA graphs), so each names its HLO op")
     p.add_argument("--out", default=None)
     args = p.parse_args(argv)
     if args.quick:
         vars(args).update(bench_update.QUICK_SHAPES, calls=1)
+    if args.command_buffers == "off":  # XLA reads its flags when the backend starts: at the first device use
+        os.environ["XLA_FLAGS"] = f"{os.environ.get('XLA_FLAGS', '')} --xla_gpu_enable_command_buffer=".strip()
 
     lines = report.header("profile_update", f"{args.env}, {args.num_envs} envs, U = {args.updates}, batch "
-                          f"{args.batch}, buffer {args.capacity:,} (full), {args.repeats} x U updates per call")
+                          f"{args.batch}, buffer {args.capacity:,} (full), {args.repeats} x U updates per call, "
+                          f"command buffers {args.command_buffers}")
     base = bench_train.make_config(args.env, args.num_envs, args.updates, 1, args.batch, args.capacity)
     results = {}
     for v in args.variants:

@@ -29,6 +29,18 @@ def test_the_summary_is_per_update_and_lists_the_largest_kernels_first():
     assert kernels[0] == ("fusion.3", "critic_step", 1.0, 2.0)
 
 
+def test_kernels_in_a_command_buffer_are_listed_by_name_and_the_report_says_how_to_attribute_them():
+    events = [("command_buffer_9", "loop_add_fusion_2", 3000.0), ("command_buffer_9", "sm90_gemm", 1000.0),
+              ("command_buffer_9", "sm90_gemm", 1000.0), ("fusion.3", "k", 1000.0)]
+    by_scope, kernels = profile_update.summarise(events, {"fusion.3": "critic_step"}, updates=1)
+    assert by_scope[profile_update.IN_COMMAND_BUFFER] == (3, 5.0) and by_scope["critic_step"] == (1, 1.0)
+    assert kernels[:2] == [("loop_add_fusion_2 [command_buffer_9]", profile_update.IN_COMMAND_BUFFER, 1, 3.0),
+                           ("sm90_gemm [command_buffer_9]", profile_update.IN_COMMAND_BUFFER, 2, 2.0)]
+    text = "\n".join(profile_update.report_lines("v", {"wall_us": 6.0, "by_scope": by_scope, "kernels": kernels,
+                                                       "source": "device planes"}, top=5))
+    assert "83% of the kernel time ran inside XLA's command buffers" in text and "--command-buffers off" in text
+
+
 @pytest.fixture(scope="module")
 def quick_profile(tmp_path_factory):
     out = tmp_path_factory.mktemp("profile") / "profile.md"
