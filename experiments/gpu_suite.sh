@@ -104,7 +104,7 @@ part() {
            for lane in "${lanes[@]}"; do
              ( for r in ${lane//,/ }; do local env=${r%%:*} seconds=${r#*:}
                  run_part "defaults_$env" $((seconds + 120)) python3 experiments/sweep.py "env=$env" \
-                   train.eval_every_chunks=10 ${DEFAULTS_ARGS:-} $(defaults_grid "$env") --seeds 3 \
+                   train.eval_every_chunks=4 ${DEFAULTS_ARGS:-} $(defaults_grid "$env") --seeds 3 \
                    --seconds "$seconds" --marks 60 120 180 300 --out "$OUT/defaults/$env"; done ) & done; wait
            for r in ${lanes[*]//,/ }; do local env=${r%%:*}
              [[ -s $OUT/defaults/$env/sweep.md ]] || failed+=("defaults_$env (no results)")
