@@ -87,10 +87,10 @@ part() {
     peers) run_part peers "${PEERS_SECONDS:-540}" python3 experiments/bench_peers.py ${PEERS_ARGS:---envs ant --scale 0.2} --out "$OUT/peers" ;;
     update) run_part update 420 python3 experiments/bench_update.py --out "$OUT/update.md" ;;
     profile) # twice: the real wall-clock and kernels by name (command buffers on), then kernels by scope (off)
-             run_part profile 150 python3 experiments/profile_update.py --variants ${PROFILE_VARIANTS:-pddpg batch_256} \
-             --out "$OUT/profile.md"
-             run_part profile_nocb 150 python3 experiments/profile_update.py --variants ${PROFILE_VARIANTS:-pddpg batch_256} \
-             --command-buffers off --out "$OUT/profile_nocb.md" ;;
+             local variants=${PROFILE_VARIANTS:-pddpg batch_256}
+             run_part profile 150 python3 experiments/profile_update.py --variants $variants --out "$OUT/profile.md"
+             run_part profile_nocb 150 python3 experiments/profile_update.py --variants $variants \
+               --command-buffers off --out "$OUT/profile_nocb.md" ;;
     acting) run_part acting 150 python3 experiments/bench_acting.py --num-envs 1024 32768 --out "$OUT/acting.md" ;;
     noise) run_part noise 150 python3 experiments/bench_noise.py --seeds 1 --out "$OUT/noise.md" ;;
     noise_seeds) run_part noise_seeds 120 python3 experiments/bench_noise.py --num-envs 1024 --seeds 8 32 --starts 0 3 32 \
