@@ -1,13 +1,17 @@
-"""How long does the paper's experiment take? Times `preset=paper` training (one chunk = one epoch of
-2,000 env steps per run) with several runs vmapped in one program, and projects a task's grid.
+"""How long does the paper's grid take? Times one task's grid program under `preset=paper`: all 8
+variants ({DDPG, PDDPG} x {none, gaussian, ou, adaptive}) x S seeds vmapped in one compiled program
+(train.variants_as_data), one chunk = one epoch of 2,000 env steps of every run.
 
-    python experiments/bench_paper.py --envs hopper --runs 5 40 --variants pddpg:adaptive:cumsum ddpg:adaptive \
+    python experiments/bench_paper.py --envs hopper halfcheetah humanoid:2,5 --seeds 5 10 20 \
         --out experiments/results/paper_speed.md
 
-A variant is algo:noise[:replay method]. Each row is one compiled program of `runs` vmapped runs
-(seeds) of one variant, timed as the median of --repeats chunks after a warm-up chunk; the programs
-are compiled concurrently first (XLA compiles without the GIL). "8 programs" projects the grid of
-2 algorithms x 4 noises, each variant its own program of `runs` seeds, one after another.
+An env may name its own seed counts (`humanoid:2,5`); the others use --seeds.
+Every row's program is compiled first, --workers at a time (its compile seconds are wall-clock with
+others compiling beside it: an upper bound of its own); then each runs a warm-up epoch and times
+the median of --repeats epochs, one program at a time, and projects the whole task: compile +
+1,000 epochs. A row whose training state would not
+fit the device's memory is reported as such, not run. `--variants` limits the grid (e.g. one variant
+for a single-variant program's speed: `--single pddpg:adaptive`). `--set` adds overrides.
 """
 from __future__ import annotations
 
@@ -17,64 +21,104 @@ import statistics
 import time
 
 import jax
+import numpy as np
 
 import pddpg_jax as pj
 import report
+from pddpg_jax import variants as variants_lib
 from pddpg_jax.cli_config import compose, split
 
 
-def paper_config(env: str, variant: str, extra=()) -> pj.Config:
-    algo, noise, *method = variant.split(":")
-    overrides = [f"env={env}", "preset=paper", f"noise={noise}", f"algo={algo}", *extra]
-    return split(compose(overrides + [f"replay.method={m}" for m in method]))[0]
+def paper_config(env: str, extra=()) -> pj.Config:
+    return split(compose([f"env={env}", "preset=paper", *extra]))[0]
 
 
-def compile_program(cfg: pj.Config, runs: int):
-    """(compiled init, compiled run_chunk, keys, compile seconds) for `runs` vmapped runs."""
+def state_bytes(trainer, keys, hp) -> int:
+    shapes = jax.eval_shape(jax.vmap(trainer.init), keys, hp)
+    return sum(int(np.prod(x.shape)) * x.dtype.itemsize for x in jax.tree.leaves(shapes))
+
+
+def device_bytes() -> int | None:
+    stats = jax.devices()[0].memory_stats() or {}
+    return stats.get("bytes_limit")
+
+
+def program(cfg: pj.Config, names, seeds: int, single: bool):
+    """(trainer, keys, hparams) of the grid program (or, single, of names[0]'s own program)."""
+    if single:
+        cfg = variants_lib.variant_config(cfg, names[0])
+        runs = seeds
+        hp = jax.tree.map(lambda x: np.stack([x] * runs), pj.hyperparams(cfg))
+    else:
+        cfg = variants_lib.grid_config(cfg)
+        runs = len(names) * seeds
+        hp = variants_lib.grid_hyperparams(cfg, names, seeds)
+    return pj.make_trainer(cfg), jax.random.split(jax.random.PRNGKey(0), runs), hp
+
+
+def compile_row(trainer, keys, hp):
+    """(compiled init, compiled run_chunk, compile seconds)."""
     t0 = time.perf_counter()
-    trainer = pj.make_trainer(cfg)
-    keys = jax.random.split(jax.random.PRNGKey(0), runs)
-    init = jax.jit(jax.vmap(trainer.init)).lower(keys).compile()
-    state = jax.eval_shape(jax.vmap(trainer.init), keys)
-    run_chunk = jax.jit(jax.vmap(trainer.run_chunk), donate_argnums=0).lower(state).compile()
-    return init, run_chunk, keys, time.perf_counter() - t0
+    init = jax.jit(jax.vmap(trainer.init)).lower(keys, hp).compile()
+    shapes = jax.eval_shape(jax.vmap(trainer.init), keys, hp)
+    run_chunk = jax.jit(jax.vmap(trainer.run_chunk), donate_argnums=0).lower(shapes).compile()
+    return init, run_chunk, time.perf_counter() - t0
 
 
-def seconds_per_chunk(init, run_chunk, keys, repeats: int) -> float:
-    state, metrics = jax.block_until_ready(run_chunk(init(keys)))  # warm-up
+def seconds_per_chunk(init, run_chunk, keys, hp, repeats: int) -> float:
+    """The median seconds of a chunk, after a warm-up chunk."""
+    state, metrics = jax.block_until_ready(run_chunk(init(keys, hp)))  # warm-up
     times = []
     for _ in range(repeats):
         t0 = time.perf_counter()
         state, metrics = jax.block_until_ready(run_chunk(state))
         times.append(time.perf_counter() - t0)
-    assert bool(metrics["finite"].all()), "non-finite training"
+    assert bool(np.all(metrics["finite"])), "non-finite training"
     return statistics.median(times)
 
 
 def main(argv=None):
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("--envs", nargs="+", default=["hopper"])
-    p.add_argument("--runs", nargs="+", type=int, default=[5, 40])
-    p.add_argument("--variants", nargs="+", default=["pddpg:adaptive"], help="algo:noise[:replay method]")
+    p.add_argument("--envs", nargs="+", default=["hopper"], help="env or env:S,S (its own seeds per variant)")
+    p.add_argument("--seeds", nargs="+", type=int, default=[5, 10, 20], help="seeds per variant")
+    p.add_argument("--variants", nargs="+", default=list(variants_lib.VARIANTS), help="algo:noise")
+    p.add_argument("--single", action="store_true", help="time --variants[0]'s own program instead of the grid's")
     p.add_argument("--repeats", type=int, default=3)
-    p.add_argument("--workers", type=int, default=8, help="programs compiled at once")
-    p.add_argument("--set", nargs="*", default=[], help="more key=value overrides (e.g. a small replay.capacity)")
+    p.add_argument("--workers", type=int, default=8, help="programs compiled at once (XLA compiles without the GIL)")
+    p.add_argument("--set", nargs="*", default=[], help="more key=value overrides (e.g. replay.method=cumsum)")
     p.add_argument("--out", default=None)
     args = p.parse_args(argv)
-    lines = [*report.header("bench_paper", "preset=paper; one chunk = one epoch (2,000 env steps) of every run"),
-             "| env | variant | runs vmapped | compile s | ms per epoch (all runs) | updates/s per run | "
-             "1,000 epochs, s | 8 programs like it, min |", "|---|---|---|---|---|---|---|---|"]
+    lines = [*report.header("bench_paper", "preset=paper; one chunk = one epoch (2,000 env steps of every run); "
+                            "a task = 1,000 epochs", f"overrides: {' '.join(args.set) or 'none'}"),
+             "| env | program | runs vmapped | state GB | compile s | ms per epoch | updates/s per run | "
+             "projected task, s (compile + 1,000 epochs) |", "|---|---|---|---|---|---|---|---|"]
     print("\n".join(lines), flush=True)
-    jobs = [(env, variant, runs) for env in args.envs for variant in args.variants for runs in args.runs]
-    configs = [paper_config(env, variant, args.set) for env, variant, _ in jobs]  # Hydra: one at a time
+    limit = device_bytes()
+    rows = []  # (env, what, trainer, keys, hp, bytes): every program that fits, built first (Hydra: one at a time)
+    for item in args.envs:
+        env, _, own = item.partition(":")
+        cfg = paper_config(env, args.set)
+        for seeds in [int(k) for k in own.split(",")] if own else args.seeds:
+            trainer, keys, hp = program(cfg, args.variants, seeds, args.single)
+            what = f"{args.variants[0]} alone" if args.single else f"grid of {len(args.variants)} variants x {seeds} seeds"
+            rows.append((env, what, trainer, keys, hp, state_bytes(trainer, keys, hp)))
+    fits = lambda size: limit is None or size <= 0.9 * limit
     with concurrent.futures.ThreadPoolExecutor(args.workers) as pool:
-        programs = list(pool.map(lambda i: compile_program(configs[i], jobs[i][2]), range(len(jobs))))
-    for (env, variant, runs), cfg, (init, run_chunk, keys, compile_s) in zip(jobs, configs, programs):
-        updates_per_epoch = cfg.train.iterations_per_chunk * cfg.train.updates_per_iteration
-        seconds = seconds_per_chunk(init, run_chunk, keys, args.repeats)
-        lines.append(f"| {env} | {variant} | {runs} | {compile_s:.0f} | {seconds * 1e3:.1f} | "
-                     f"{updates_per_epoch / seconds:,.0f} | {seconds * 1000:,.0f} | {8 * seconds * 1000 / 60:.1f} |")
-        print(lines[-1], flush=True)
+        compiled = [pool.submit(compile_row, trainer, keys, hp) if fits(size) else None
+                    for _, _, trainer, keys, hp, size in rows]
+        for (env, what, trainer, keys, hp, size), job in zip(rows, compiled):
+            row = f"| {env} | {what} | {len(keys)} | {size / 1e9:.1f} |"
+            if job is None:
+                lines.append(f"{row} does not fit ({limit / 1e9:.0f} GB) | | | |")
+            else:
+                init, run_chunk, compile_s = job.result()
+                seconds = seconds_per_chunk(init, run_chunk, keys, hp, args.repeats)
+                updates = trainer.config.train.iterations_per_chunk * trainer.config.train.updates_per_iteration
+                lines.append(f"{row} {compile_s:.0f} | {seconds * 1e3:.1f} | {updates / seconds:,.0f} | "
+                             f"{compile_s + 1000 * seconds:,.0f} |")
+                del init, run_chunk  # frees the program's device memory before the next row runs
+            print(lines[-1], flush=True)
+            report.write(args.out, lines)  # after every row: a call cut short keeps the rows done
     report.write(args.out, lines)
 
 

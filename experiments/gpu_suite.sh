@@ -15,7 +15,9 @@
 #   reset  ~3 min   bench_train: raw env rate with auto-reset "fresh" (a fresh random reset every step) vs
 #                   "first" (Brax's: back to the first state), ant and humanoid at 1024 and 32768 envs
 #   same            experiments/same_results.py for each tree of SAME_TREES (two: compared), one process each
-#   paper_speed     bench_paper: preset=paper epochs per second on hopper, 40 vmapped runs, 3 variants
+#   paper_speed ~5 min  bench_paper: the paper grid's program (8 variants x S seeds vmapped, preset=paper) on hopper,
+#                   halfcheetah and humanoid (PAPER_SPEED_ENVS) at S = 5, 10, 20 (humanoid: 2, 5), ms per epoch and the
+#                   projected task, all compiled at once; then hopper at S = 10 with replay.method=cumsum (the preset: blocks)
 #   peers           bench_peers: Brax PPO/SAC beside PDDPG, eval return vs wall-clock (PEERS_ARGS,
 #                   default --envs ant --scale 0.2: a fifth of Brax's published budget), PEERS_SECONDS (540)
 #   update  ~6 min  bench_update: one update and one training iteration (ant, 1024 envs, U=8, batch 4096) by
@@ -82,13 +84,16 @@ part() {
            for ((j = 1; j <= i; j++)); do [[ -s $OUT/same_$j.json ]] || failed+=("same_$j (no results)"); done
            ((i == 2)) && python3 experiments/same_results.py --compare "$OUT/same_1.json" "$OUT/same_2.json" \
              > "$OUT/same.log" 2>&1 ;;
-    paper_speed) run_part paper_speed 270 python3 experiments/bench_paper.py --envs hopper --runs 40 \
-             --variants pddpg:adaptive:cumsum pddpg:adaptive:tree ddpg:adaptive --repeats 2 --out "$OUT/paper_speed.md" ;;
+    paper_speed) run_part paper_speed 330 python3 experiments/bench_paper.py --envs ${PAPER_SPEED_ENVS:-hopper halfcheetah humanoid:2,5} \
+               --seeds 5 10 20 --repeats 3 --out "$OUT/paper_speed.md"
+             run_part paper_speed_cumsum 120 python3 experiments/bench_paper.py --envs hopper --seeds 10 --repeats 3 \
+               --set replay.method=cumsum --out "$OUT/paper_speed_cumsum.md" ;;
     peers) run_part peers "${PEERS_SECONDS:-540}" python3 experiments/bench_peers.py ${PEERS_ARGS:---envs ant --scale 0.2} --out "$OUT/peers" ;;
     update) run_part update 420 python3 experiments/bench_update.py --out "$OUT/update.md" ;;
     profile) # twice: the real wall-clock and kernels by name (command buffers on), then kernels by scope (off)
              local variants=${PROFILE_VARIANTS:-pddpg batch_256}
-             run_part profile 150 python3 experiments/profile_update.py --variants $variants --out "$OUT/profile.md"
+             [[ ${PROFILE_NOCB_ONLY:-0} == 1 ]] ||
+               run_part profile 150 python3 experiments/profile_update.py --variants $variants --out "$OUT/profile.md"
              run_part profile_nocb 150 python3 experiments/profile_update.py --variants $variants \
                --command-buffers off --out "$OUT/profile_nocb.md" ;;
     acting) run_part acting 150 python3 experiments/bench_acting.py --num-envs 1024 32768 --out "$OUT/acting.md" ;;

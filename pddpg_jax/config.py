@@ -32,7 +32,9 @@ ACTIVATIONS = ("relu", "tanh", "elu", "gelu", "swish")
 # which is TF32 on an H100; the dot algorithm preset asks for bf16 inputs for real).
 MATMUL_PRECISIONS = {"default": None, "float32": "float32", "tensorfloat32": "tensorfloat32",
                      "bfloat16": "BF16_BF16_F32"}
-REPLAY_METHODS = ("tree", "cumsum")
+REPLAY_METHODS = ("tree", "cumsum", "blocks")
+INITIALIZERS = ("flax", "tf")  # agent.initializers (networks.py)
+ADAPT_BATCHES = ("train", "uniform")  # noise.adapt_batch
 INT32_MAX = 2**31 - 1  # counters (env steps, updates) are int32 on the device
 
 
@@ -72,6 +74,14 @@ class NoiseConfig:
                         kinds=("adaptive",))
     adapt_every: int = knob(50, "adapt the parameter-noise sigma every this many updates", kinds=("adaptive",))
     adapt_factor: float = knob(1.01, "sigma *= factor below delta, /= factor above", kinds=("adaptive",))
+    perturbed_copy: bool = knob(False, "each env acts with a perturbed copy theta + sigma eps of the actor, taken when "
+                                       "its episode starts and held (baselines); false: the perturbation follows "
+                                       "the current actor and sigma at every step", kinds=("adaptive",))
+    copy_refresh_updates: int = knob(0, "with perturbed_copy: also retake every env's copy once this many updates "
+                                        "have passed since the last (0: only at episode starts)", kinds=("adaptive",))
+    adapt_batch: str = knob("train", "states sigma's distance is measured on: train (the update's batch) | uniform (a "
+                                     "fresh batch drawn uniformly from the buffer, as baselines: the same kind of "
+                                     "states for DDPG and PDDPG)", kinds=("adaptive",))
     env_scale_min: float = knob(1.0, "per-env noise scales: env i's std is sigma x s_i, s_i evenly spaced from this "
                                      "(env 0) to 1 (the last env); 1: the same noise in every env",
                                 kinds=("gaussian", "ou", "adaptive"))
@@ -84,7 +94,8 @@ class ReplayConfig:
     alpha: float = knob(0.6, "prioritization exponent; 0 is stratified uniform with unit weights", traced=True)
     beta0: float = knob(0.4, "initial IS-weight exponent, annealed linearly to 1 at the last update", traced=True)
     eps: float = knob(1e-6, "priority = |td| + eps")
-    method: str = knob("cumsum", "cumsum (prefix sums, faster on an H100) or tree (sum tree)")
+    method: str = knob("cumsum", "cumsum (prefix sums over the buffer, faster on an H100 at large batches) | tree "
+                                 "(sum tree) | blocks (per-block sums kept: for small batches and many vmapped runs)")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -106,6 +117,12 @@ class AgentConfig:
                             traced=True)
     reward_scale: float = knob(1.0, "rewards are multiplied by this in the TD target", traced=True)
     normalize_observations: bool = knob(True, "normalise observations by running mean and std")
+    obs_var_floor: float = knob(0.0, "normalisation's std is sqrt(max(var, this)) (baselines: 1e-2); 0: sqrt(var + 1e-8)")
+    initializers: str = knob("flax", "flax (lecun-normal kernels, final layer's kernel and bias uniform +-3e-3) | tf "
+                                     "(baselines under TensorFlow: glorot-uniform kernels, zero biases, final kernel "
+                                     "uniform +-3e-3)")
+    bootstrap_time_limits: bool = knob(True, "the TD target bootstraps through a time-limit end (false: stored as "
+                                             "terminal, as baselines stores gym's done)")
     obs_clip: float = knob(5.0, "normalised observations are clipped to [-obs_clip, obs_clip]")
     max_grad_norm: float = knob(0.0, "clip gradients to this global norm (0: no clipping)")
     n_step: int = knob(1, "n-step returns: the TD target sums n rewards (fewer where the episode ends) and "
@@ -130,6 +147,9 @@ class TrainConfig:
     num_eval_envs: int = knob(16, "evaluation episodes (one per env) of the deterministic actor")
     eval_every_chunks: int = knob(20, "evaluate every this many chunks (and after the last)")
     epoch_steps: int = knob(2000, "the paper's epoch (env steps), the x axis of its curves")
+    variants_as_data: bool = knob(False, "one program for every noise kind and both replays, chosen per run by "
+                                         "Hyperparams.noise_kind and .prioritized (the paper's grid; each run "
+                                         "computes every kind's exploration and both samplers)")
     unroll_updates: bool = knob(False, "unroll the U updates of an iteration into straight-line code "
                                        "(no device loop between them; a longer compile)")
 
@@ -145,11 +165,16 @@ SECTIONS = {"env": EnvConfig, "noise": NoiseConfig, "replay": ReplayConfig,
 # inside one compiled program, everything else (sizes, U, noise kind...) is static.
 TRACED_FIELDS = {name: f"{section}.{name}" for section, cls in SECTIONS.items() for name in _fields_of(cls, "traced")}
 
+# Which variant a run is, as data: read only by a program built with train.variants_as_data (int32).
+VARIANT_FIELDS = ("noise_kind", "prioritized")
+
 Hyperparams = struct.dataclass(type("Hyperparams", (), {
-    "__annotations__": {name: "jax.Array" for name in TRACED_FIELDS},
+    "__annotations__": {name: "jax.Array" for name in (*TRACED_FIELDS, *VARIANT_FIELDS)},
     "__module__": __name__,
-    "__doc__": "The traced scalars of a Config (one float32 array per field marked traced): part of the "
-               "training state, so vmappable and saved. Fields: " + ", ".join(TRACED_FIELDS) + "."}))
+    "__doc__": "The traced scalars of a Config (one float32 array per field marked traced) and its variant "
+               "(noise_kind: the index of noise.kind in noise.KINDS, prioritized: 0 or 1; int32, read only by a "
+               "train.variants_as_data program): part of the training state, so vmappable and saved. Fields: "
+               + ", ".join((*TRACED_FIELDS, *VARIANT_FIELDS)) + "."}))
 
 
 def noise_fields(kind: str) -> tuple[str, ...]:
@@ -337,6 +362,8 @@ def validate(cfg: Config) -> None:
     _check(n.delta > 0, f"noise.delta={n.delta} must be > 0")
     _check(n.adapt_every > 0, f"noise.adapt_every={n.adapt_every} must be > 0")
     _check(n.adapt_factor > 1, f"noise.adapt_factor={n.adapt_factor} must be > 1")
+    _check(n.copy_refresh_updates >= 0, f"noise.copy_refresh_updates={n.copy_refresh_updates} must be >= 0")
+    _one_of("noise.adapt_batch", n.adapt_batch, ADAPT_BATCHES)
     _check(0 <= n.env_scale_min <= 1, f"noise.env_scale_min={n.env_scale_min} must be in [0, 1]")
     _check(0 < r.capacity <= 2**30, f"replay.capacity={r.capacity} must be in [1, {2**30:,}]")
     _check(0 <= r.alpha <= 1, f"replay.alpha={r.alpha} must be in [0, 1]")
@@ -356,6 +383,8 @@ def validate(cfg: Config) -> None:
     _check(a.critic_l2 >= 0, f"agent.critic_l2={a.critic_l2} must be >= 0")
     _check(a.reward_scale > 0, f"agent.reward_scale={a.reward_scale} must be > 0")
     _check(a.obs_clip > 0, f"agent.obs_clip={a.obs_clip} must be > 0")
+    _check(a.obs_var_floor >= 0, f"agent.obs_var_floor={a.obs_var_floor} must be >= 0")
+    _one_of("agent.initializers", a.initializers, INITIALIZERS)
     _check(1 <= a.n_step <= 1000, f"agent.n_step={a.n_step} must be in [1, 1000]")
     _one_of("agent.update_precision", a.update_precision, MATMUL_PRECISIONS)
     _check(a.max_grad_norm >= 0, f"agent.max_grad_norm={a.max_grad_norm} must be >= 0")
@@ -388,4 +417,6 @@ def hyperparams(cfg: Config) -> Hyperparams:
     values = {name: jnp.asarray(value(path), jnp.float32) for name, path in TRACED_FIELDS.items()}
     if not cfg.replay.prioritized:  # plain DDPG: uniform sampling, whatever replay.alpha says
         values["alpha"] = jnp.zeros((), jnp.float32)
+    values["noise_kind"] = jnp.asarray(NOISE_KINDS.index(cfg.noise.kind), jnp.int32)
+    values["prioritized"] = jnp.asarray(cfg.replay.prioritized, jnp.int32)
     return Hyperparams(**values)

@@ -45,19 +45,31 @@ class Exploration(NamedTuple):
 
 @struct.dataclass
 class ParamNoiseState:
-    perturbation: Any     # actor-shaped pytree with a leading num_envs axis
+    perturbation: Any     # actor-shaped pytree with a leading num_envs axis: eps, or the held copies
     sigma: jax.Array      # current parameter-noise std
     distance: jax.Array   # last measured action-space distance
+    since_copy: jax.Array = None  # held copies: updates since every env's copy was last retaken
+
+
+@struct.dataclass
+class PerRunState:
+    kind: jax.Array       # int32: the index, in the component's list, of the kind this run uses
+    states: tuple         # every kind's own state
 
 
 def make(kind: str, actor_apply: Callable, num_envs: int, action_size: int, adapt_every: int = 50,
-         adapt_factor: float = 1.01, env_scale_min: float = 1.0) -> Exploration:
-    """The exploration of noise kind `kind` (none | gaussian | ou | adaptive) for `num_envs` envs."""
-    if kind not in KINDS:
+         adapt_factor: float = 1.01, env_scale_min: float = 1.0, perturbed_copy: bool = False,
+         copy_refresh_updates: int = 0) -> Exploration:
+    """The exploration of noise kind `kind` (none | gaussian | ou | adaptive) for `num_envs` envs;
+    kind "per_run" holds all four, each run using KINDS[hp.noise_kind] (`per_run`)."""
+    if kind != "per_run" and kind not in KINDS:
         raise ValueError(f"noise kind {kind!r} is not valid; valid: {', '.join(KINDS)}")
-    return KINDS[kind](actor_apply=actor_apply, num_envs=num_envs, action_size=action_size,
-                       adapt_every=adapt_every, adapt_factor=adapt_factor,
-                       scales=env_scales(num_envs, env_scale_min))
+    options = dict(actor_apply=actor_apply, num_envs=num_envs, action_size=action_size, adapt_every=adapt_every,
+                   adapt_factor=adapt_factor, scales=env_scales(num_envs, env_scale_min),
+                   perturbed_copy=perturbed_copy, copy_refresh_updates=copy_refresh_updates)
+    if kind == "per_run":
+        return per_run(tuple(make_kind(**options) for make_kind in KINDS.values()))
+    return KINDS[kind](**options)
 
 
 def env_scales(num_envs: int, scale_min: float) -> jax.Array:
@@ -100,22 +112,51 @@ def ou_noise(actor_apply, num_envs, action_size, scales, **_) -> Exploration:
                        adapt=_unchanged, metrics=_no_metrics)
 
 
-def adaptive_parameter_noise(actor_apply, num_envs, adapt_every, adapt_factor, scales, **_) -> Exploration:
+def adaptive_parameter_noise(actor_apply, num_envs, adapt_every, adapt_factor, scales, perturbed_copy=False,
+                             copy_refresh_updates=0, **_) -> Exploration:
     """Per-env perturbed actors (env i's at std sigma s_i); sigma adapts every `adapt_every` updates
-    towards distance hp.delta, measured at std sigma."""
+    towards distance hp.delta, measured at std sigma.
+
+    By default each env keeps its direction eps_i and acts with the current actor and sigma,
+    theta + sigma s_i eps_i. With `perturbed_copy` each env acts with a copy theta + sigma s_i eps_i
+    formed when its episode starts and then held, as baselines does (ddpg.py reset() runs
+    perturb_policy_ops at every episode start: a fresh normal draw added to the actor's current
+    non-LayerNorm variables, the LayerNorm ones copied). Baselines makes ~500 updates per
+    1,000-step episode; a vectorised run stretches an episode over far more (80 envs x 40 updates
+    per step: 40,000), so `copy_refresh_updates` > 0 also retakes every env's copy once that many
+    updates have passed, at the next env step (preset=paper: 500)."""
     def init(key, params, hp):
-        return ParamNoiseState(sample_perturbations(key, params, num_envs), hp.sigma, jnp.zeros(()))
+        eps = sample_perturbations(key, params, num_envs)
+        if not perturbed_copy:
+            return ParamNoiseState(eps, hp.sigma, jnp.zeros(()))
+        return ParamNoiseState(held_copies(params, eps, hp.sigma * scales), hp.sigma, jnp.zeros(()),
+                               jnp.zeros((), jnp.int32))
 
     def act(state, key, params, obs, hp):
+        if perturbed_copy:
+            return jax.vmap(lambda p, o: actor_apply(p, o[None])[0])(state.perturbation, obs), state
         return perturbed_actions(actor_apply, params, state.perturbation, state.sigma * scales, obs), state
 
     def on_episode_end(state, key, params, done, hp):
-        return state.replace(perturbation=resample_where(key, state.perturbation, params, done))
+        if not perturbed_copy:
+            return state.replace(perturbation=resample_where(key, state.perturbation, params, done))
+        refresh = (copy_refresh_updates > 0) & (state.since_copy >= copy_refresh_updates)
+        retake = (done > 0) | refresh
+
+        def retake_copies(copies):  # env i's fresh eps from fold_in(key, i), as resample_where's
+            fresh = held_copies(params, sample_perturbations(key, params, num_envs), state.sigma * scales)
+            pick = lambda new, old: jnp.where(retake.reshape(retake.shape + (1,) * (old.ndim - 1)), new, old)
+            return jax.tree.map(pick, fresh, copies)
+
+        copies = jax.lax.cond(jnp.any(retake), retake_copies, lambda c: c, state.perturbation)
+        return state.replace(perturbation=copies, since_copy=jnp.where(refresh, 0, state.since_copy))
 
     def adapt(state, key, params, obs, hp, update):
         def measure(state):
             distance = action_distance(actor_apply, params, sample_perturbation(key, params), state.sigma, obs)
             return state.replace(sigma=adapt_sigma(state.sigma, distance, hp.delta, adapt_factor), distance=distance)
+        if perturbed_copy:
+            state = state.replace(since_copy=state.since_copy + 1)
         return jax.lax.cond(update % adapt_every == 0, measure, lambda state: state, state)
 
     return Exploration(init=init, act=act, on_episode_end=on_episode_end, adapt=adapt,
@@ -124,6 +165,34 @@ def adaptive_parameter_noise(actor_apply, num_envs, adapt_every, adapt_factor, s
 
 KINDS: dict[str, Callable[..., Exploration]] = {
     "none": no_noise, "gaussian": gaussian_noise, "ou": ou_noise, "adaptive": adaptive_parameter_noise}
+
+
+def per_run(kinds: tuple[Exploration, ...]) -> Exploration:
+    """One component for several kinds: a run uses kinds[hp.noise_kind] (may be traced), so runs of
+    every kind vmap in one program (the paper's grid). Every kind's functions run, on the same keys
+    as alone, and the run's kind is kept: its actions and state are exactly those of that kind
+    alone. A metric of another kind than the run's reads NaN."""
+    def init(key, params, hp):
+        return PerRunState(jnp.asarray(hp.noise_kind, jnp.int32), tuple(k.init(key, params, hp) for k in kinds))
+
+    def act(state, key, params, obs, hp):
+        outs = [k.act(s, key, params, obs, hp) for k, s in zip(kinds, state.states)]
+        action = jax.lax.select_n(state.kind, *(a for a, _ in outs))
+        return action, state.replace(states=tuple(s for _, s in outs))
+
+    def on_episode_end(state, key, params, done, hp):
+        return state.replace(states=tuple(k.on_episode_end(s, key, params, done, hp) for k, s in zip(kinds, state.states)))
+
+    def adapt(state, key, params, obs, hp, update):
+        return state.replace(states=tuple(k.adapt(s, key, params, obs, hp, update) for k, s in zip(kinds, state.states)))
+
+    def metrics(state):
+        out = {}
+        for i, (k, s) in enumerate(zip(kinds, state.states)):
+            out.update({name: jnp.where(state.kind == i, value, jnp.nan) for name, value in k.metrics(s).items()})
+        return out
+
+    return Exploration(init=init, act=act, on_episode_end=on_episode_end, adapt=adapt, metrics=metrics)
 
 
 # ----------------------------------------------------------------------------
@@ -172,6 +241,14 @@ def sample_perturbations(key, params, num_envs):
 
 def perturb(params, eps, sigma):
     return jax.tree.map(lambda p, e: p + sigma * e, params, eps)
+
+
+def held_copies(params, eps, sigma):
+    """Every env's perturbed actor theta + sigma_i eps_i (eps: a leading num_envs axis; sigma: a
+    scalar or a (num_envs, 1) column), LayerNorm parameters copied (their eps is 0)."""
+    sigma = jnp.reshape(jnp.broadcast_to(sigma, (jax.tree.leaves(eps)[0].shape[0], 1)), (-1,))
+    per_env = lambda e, s: perturb(params, e, s)
+    return jax.vmap(per_env)(eps, sigma)
 
 
 def perturbed_actions(actor_apply: Callable, params, eps, sigma, obs):

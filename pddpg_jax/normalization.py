@@ -28,10 +28,15 @@ def update(stats: RunningStats, batch: jnp.ndarray) -> RunningStats:
     return RunningStats(mean, m2, count)
 
 
-def normalize(stats: RunningStats, x: jnp.ndarray, clip: float, enabled: bool = True) -> jnp.ndarray:
+def normalize(stats: RunningStats, x: jnp.ndarray, clip: float, enabled: bool = True,
+              var_floor: float = 0.0) -> jnp.ndarray:
+    """(x - mean) / std, clipped to +-clip. std = sqrt(var + 1e-8), or with var_floor > 0
+    sqrt(max(var, var_floor)) as baselines' RunningMeanStd (1e-2): a feature that barely varies
+    is then not blown up to +-clip."""
     if not enabled:
         return x
-    std = jnp.sqrt(stats.m2 / jnp.maximum(stats.count, 1.0) + 1e-8)
+    var = stats.m2 / jnp.maximum(stats.count, 1.0)
+    std = jnp.sqrt(jnp.maximum(var, var_floor)) if var_floor > 0 else jnp.sqrt(var + 1e-8)
     # Before any data the stats are (0, ~0): leave inputs unscaled rather than dividing by 1e-4.
     std = jnp.where(stats.count > 1, std, 1.0)
     return jnp.clip((x - stats.mean) / std, -clip, clip)

@@ -11,6 +11,7 @@ functions, in the style of Optax and Flashbax)::
     probs = buf.probabilities(state)          # (capacity,), 0 on empty slots
 
     uni = replay.uniform(capacity=1_000_000)  # same interface, no prioritization
+    mixed = replay.either(capacity, is_prioritized, alpha=0.6)  # either, per run (may be traced)
 
 Nothing is jitted here: jit at the call site (``jax.jit(buf.add,
 donate_argnums=0)``, or inside one big ``lax.scan``). ``batch_size`` is static;
@@ -66,6 +67,11 @@ Prioritized replay (Schaul et al., 2016, proportional variant):
   same number with one rounding step fewer; ``alpha = 0`` gives exactly uniform
   probabilities and weights of exactly 1.
 
+``method="blocks"`` keeps the flat leaves and, beside them, each block's sum and
+smallest leaf, recomputed from the block's leaves whenever a write touches it;
+sampling reads the block sums and one block of leaves per draw, so its work is
+O(capacity / B + batch * B) rather than O(capacity): the backend for small
+batches and many vmapped runs (the paper's grid, batch 64).
 ``method="tree"`` keeps a sum tree and a min tree (:mod:`pddpg_jax.sum_tree`):
 O(log capacity) work per item, but one small kernel per tree level (~22 levels
 at 4M slots) for every add, sample and update; its block sums are the tree's
@@ -92,7 +98,7 @@ from pddpg_jax import sum_tree
 
 # Slot and tree-node indices are int32; a tree over 2**30 leaves has 2**31 nodes.
 MAX_CAPACITY = 2**30
-METHODS = ("tree", "cumsum")
+METHODS = ("tree", "cumsum", "blocks")
 
 PyTree = Any
 
@@ -396,8 +402,100 @@ def _cumsum_index(capacity: int) -> _PriorityIndex:
     )
 
 
+@flax.struct.dataclass
+class BlockLeaves:
+    """The "blocks" backend's state: the leaves, padded to whole blocks, and each block's sum and
+    smallest positive leaf, recomputed from the leaves of every block a write touches."""
+
+    leaves: jax.Array  # (num_blocks * block,) float32, zero past capacity
+    sums: jax.Array  # (num_blocks,) float32
+    mins: jax.Array  # (num_blocks,) float32, +inf for a block with no positive leaf
+
+
+def _blocks_index(capacity: int) -> _PriorityIndex:
+    """Flat leaves plus per-block sums and mins, kept up to date on every write.
+
+    Sampling reads the num_blocks block sums and, per draw, one block of leaves:
+    O(num_blocks + batch * block) work (65k leaves at batch 64 and 2**20 slots),
+    against the cumsum backend's O(capacity) per sample call. That matters when
+    batches are small and many runs are vmapped (the paper's grid: 80 runs of
+    batch 64 over 2**20 slots each), where prefix sums over every run's whole
+    buffer on every update would dominate. A write recomputes the sum and min of
+    each block it touches from that block's leaves (never by adding
+    differences), so nothing drifts and duplicate slots are harmless.
+    """
+    block = sum_tree.block_size(capacity)
+    num_blocks = -(-capacity // block)
+
+    def write(prio: BlockLeaves, slots, values):
+        leaves = prio.leaves.at[slots].set(values)
+        touched = slots // block
+        rows = leaves.reshape(num_blocks, block)[touched]  # (n, block)
+        sums = prio.sums.at[touched].set(jnp.sum(rows, axis=1))
+        mins = prio.mins.at[touched].set(jnp.min(jnp.where(rows > 0, rows, jnp.inf), axis=1))
+        return BlockLeaves(leaves, sums, mins)
+
+    def sample_slots(prio: BlockLeaves, key, batch_size):
+        block_prefix = _prefix_sums_at_positive(prio.sums, axis=0)
+        total = jnp.maximum(block_prefix[-1], 0.0)  # -inf only for an empty buffer
+        k_block, k_slot = jax.random.split(key)
+        targets = _stratified_targets(k_block, batch_size, total)
+        search = "scan" if sum_tree.rolled_loops() else "scan_unrolled"
+        blocks = jnp.minimum(jnp.searchsorted(block_prefix, targets, side="right", method=search), num_blocks - 1)
+        rows = prio.leaves.reshape(num_blocks, block)[blocks]  # (batch, block)
+        local = _prefix_sums_at_positive(rows, axis=1)
+        # The target inside the block is drawn against the end of the row's own prefix, so it
+        # always lands on a positive leaf of the row, whatever the stored sum rounded to.
+        mass = jnp.maximum(local[:, -1], 0.0)
+        inner = _below(jax.random.uniform(k_slot, (batch_size,), jnp.float32) * mass, mass)
+        # The row's prefixes are sorted, so the first one above `inner` is at the count of those
+        # at or below it: one reduction instead of a binary search's log2(block) gathers.
+        offset = jnp.sum(local <= inner[:, None], axis=1, dtype=jnp.int32)
+        return (blocks * block + offset).astype(jnp.int32)
+
+    return _PriorityIndex(
+        init=lambda: BlockLeaves(jnp.zeros((num_blocks * block,), jnp.float32),
+                                 jnp.zeros((num_blocks,), jnp.float32), jnp.full((num_blocks,), jnp.inf)),
+        write=write,
+        get=lambda prio, slots: prio.leaves[slots],
+        all_leaves=lambda prio: prio.leaves[:capacity],
+        min_leaf=lambda prio: jnp.min(prio.mins),
+        sample_slots=sample_slots,
+    )
+
+
 # ----------------------------------------------------------------------------
 # The buffers.
+
+
+_INDEXES = {"tree": _tree_index, "cumsum": _cumsum_index, "blocks": _blocks_index}
+
+
+def _proportional_draw(index: _PriorityIndex, capacity: int, state, key, batch_size: int, beta):
+    """(slots, IS weights) of a stratified proportional batch."""
+    _check_batch_size(batch_size, capacity)
+    _check_unit_interval("beta", beta)
+    # Clamp only matters for an empty buffer, where sampling is meaningless;
+    # it keeps the gathers in range.
+    slots = jnp.clip(index.sample_slots(state.priorities, key, batch_size), 0, capacity - 1)
+    leaves = index.get(state.priorities, slots)
+    # Stored items are exactly the positive leaves, since eps > 0.
+    min_leaf = index.min_leaf(state.priorities)
+    # (N P_i)^-beta / (N P_min)^-beta == (leaf_i / leaf_min)^-beta: N and the
+    # total cancel, and the ratio is exactly 1 when all leaves are equal.
+    weights = (leaves / min_leaf) ** (-jnp.asarray(beta, jnp.float32))
+    return slots, weights
+
+
+def _uniform_slots(size, key, batch_size: int):
+    """batch_size i.i.d. uniform draws from the stored slots [0, size)."""
+    return jax.random.randint(key, (batch_size,), 0, jnp.maximum(size, 1), dtype=jnp.int32)
+
+
+def uniform_slots(state: UniformState | PrioritizedState, key: jax.Array, batch_size: int) -> jax.Array:
+    """batch_size i.i.d. uniform slots of the stored items of either buffer's state, whatever its
+    priorities (e.g. the states parameter noise measures its distance on)."""
+    return _uniform_slots(state.size, key, batch_size)
 
 
 def prioritized(
@@ -409,14 +507,16 @@ def prioritized(
       capacity: number of slots (static int). The tree uses the next power of two.
       alpha: priority exponent in [0, 1]; may be traced (checked only if concrete).
       eps: added to |td| so no stored item has zero priority; > 0, may be traced.
-      method: "tree" (sum tree descent) or "cumsum" (prefix sums + binary searches),
-        both in two levels (blocks, then a slot within the block; module docstring).
+      method: "tree" (sum tree descent), "cumsum" (prefix sums + binary searches) or
+        "blocks" (per-block sums kept beside the leaves: for small batches and many
+        vmapped runs), all in two levels (blocks, then a slot within the block; module
+        docstring).
     """
     capacity = _check_capacity(capacity)
     _check_unit_interval("alpha", alpha)
     _check_eps(eps)
     _check_method(method)
-    index = _tree_index(capacity) if method == "tree" else _cumsum_index(capacity)
+    index = _INDEXES[method](capacity)
 
     def init(example_transition: PyTree) -> PrioritizedState:
         return PrioritizedState(
@@ -439,17 +539,7 @@ def prioritized(
         )
 
     def sample(state: PrioritizedState, key: jax.Array, batch_size: int, beta):
-        _check_batch_size(batch_size, capacity)
-        _check_unit_interval("beta", beta)
-        # Clamp only matters for an empty buffer, where sampling is meaningless;
-        # it keeps the gathers in range.
-        slots = jnp.clip(index.sample_slots(state.priorities, key, batch_size), 0, capacity - 1)
-        leaves = index.get(state.priorities, slots)
-        # Stored items are exactly the positive leaves, since eps > 0.
-        min_leaf = index.min_leaf(state.priorities)
-        # (N P_i)^-beta / (N P_min)^-beta == (leaf_i / leaf_min)^-beta: N and the
-        # total cancel, and the ratio is exactly 1 when all leaves are equal.
-        weights = (leaves / min_leaf) ** (-jnp.asarray(beta, jnp.float32))
+        slots, weights = _proportional_draw(index, capacity, state, key, batch_size, beta)
         return _gather(state.storage, slots), slots, weights
 
     def update(state: PrioritizedState, indices: jax.Array, td_errors: jax.Array):
@@ -465,7 +555,7 @@ def prioritized(
 
     def probabilities(state: PrioritizedState) -> jax.Array:
         leaves = index.all_leaves(state.priorities)
-        total = jnp.sum(leaves) if method == "cumsum" else sum_tree.total(state.priorities)
+        total = sum_tree.total(state.priorities) if method == "tree" else jnp.sum(leaves)
         return jnp.where(total > 0, leaves / jnp.where(total > 0, total, 1.0), 0.0)
 
     return ReplayBuffer(init, add, sample, update, probabilities, capacity)
@@ -489,9 +579,7 @@ def uniform(capacity: int) -> ReplayBuffer:
     def sample(state: UniformState, key: jax.Array, batch_size: int, beta=1.0):
         _check_batch_size(batch_size, capacity)
         _check_unit_interval("beta", beta)
-        slots = jax.random.randint(
-            key, (batch_size,), 0, jnp.maximum(state.size, 1), dtype=jnp.int32
-        )
+        slots = _uniform_slots(state.size, key, batch_size)
         return _gather(state.storage, slots), slots, jnp.ones((batch_size,), jnp.float32)
 
     def update(state: UniformState, indices: jax.Array, td_errors: jax.Array):
@@ -503,3 +591,34 @@ def uniform(capacity: int) -> ReplayBuffer:
         return jnp.where(stored, 1.0 / jnp.maximum(state.size, 1).astype(jnp.float32), 0.0)
 
     return ReplayBuffer(init, add, sample, update, probabilities, capacity)
+
+
+def either(
+    capacity: int, is_prioritized, alpha=0.6, eps=1e-6, method: str = "cumsum"
+) -> ReplayBuffer:
+    """Proportional prioritized or i.i.d. uniform replay, chosen per run by
+    ``is_prioritized`` (a bool that may be traced), so that one vmapped program
+    holds PDDPG and DDPG runs side by side (the paper's grid).
+
+    The state is the prioritized buffer's. A prioritized run samples, updates
+    and weights exactly as ``prioritized(capacity, alpha, eps, method)``; a
+    uniform run draws exactly what ``uniform(capacity)`` draws from the same key
+    (i.i.d. uniform slots, weights 1): both draws are made and one is kept. Its
+    priorities are still written, and never read.
+    """
+    per = prioritized(capacity, alpha, eps, method)
+    index = _INDEXES[method](capacity)
+    use_priorities = jnp.asarray(is_prioritized, bool)
+
+    def sample(state: PrioritizedState, key: jax.Array, batch_size: int, beta):
+        per_slots, per_weights = _proportional_draw(index, capacity, state, key, batch_size, beta)
+        slots = jnp.where(use_priorities, per_slots, _uniform_slots(state.size, key, batch_size))
+        weights = jnp.where(use_priorities, per_weights, 1.0)
+        return _gather(state.storage, slots), slots, weights
+
+    def probabilities(state: PrioritizedState) -> jax.Array:
+        stored = _stored_mask(state.size, capacity)
+        uniform_p = jnp.where(stored, 1.0 / jnp.maximum(state.size, 1).astype(jnp.float32), 0.0)
+        return jnp.where(use_priorities, per.probabilities(state), uniform_p)
+
+    return ReplayBuffer(per.init, per.add, sample, per.update, probabilities, capacity)

@@ -72,6 +72,9 @@ LEARNER_METRICS = ("critic_loss", "actor_loss", "td_abs", "q", "beta")
 
 def make_buffer(cfg: Config, hp: Hyperparams) -> replay.ReplayBuffer:
     r = cfg.replay
+    if cfg.train.variants_as_data:  # PER or i.i.d. uniform per run, by hp.prioritized
+        return replay.either(capacity=r.capacity, is_prioritized=hp.prioritized, alpha=hp.alpha, eps=r.eps,
+                             method=r.method)
     if not r.prioritized:
         return replay.uniform(capacity=r.capacity)
     return replay.prioritized(capacity=r.capacity, alpha=hp.alpha, eps=r.eps, method=r.method)
@@ -108,8 +111,10 @@ def act_and_store(parts: Parts, state: TrainState, k_random, k_explore, k_noise)
 
     env_state = parts.env.step(state.env_state, parts.policy.to_env(action))
     out = envs.step_outputs(env_state)
+    # Baselines stores gym's done, time-limit ends included, as terminal (agent.bootstrap_time_limits=false).
+    terminated = out["terminated"] if cfg.agent.bootstrap_time_limits else out["done"]
     transition = {"obs": state.env_state.obs, "action": action, "reward": out["reward"],
-                  "next_obs": out["next_obs"], "terminated": out["terminated"]}
+                  "next_obs": out["next_obs"], "terminated": terminated}
     done = out["done"]
     returns = state.episode_return + out["reward"]
     ended_returns = jnp.sum(jnp.where(done > 0, returns, 0.0))
@@ -150,11 +155,16 @@ def learn(parts: Parts, state: TrainState, key) -> tuple[TrainState, dict]:
                       "next_obs": policy.normalize(state.normalizer, batch["next_obs"])}
         agent_state, td_abs, metrics = agent_lib.update(state.agent, inputs, weights, cfg, hp, parts.nets)
         with jax.named_scope("noise_adapt"):
-            noise_state = parts.exploration.adapt(state.noise, k_adapt, agent_state.actor, inputs["obs"], hp,
+            adapt_obs = inputs["obs"]
+            if cfg.noise.adapt_batch == "uniform":  # baselines: memory.sample(batch_size), uniform for DDPG and PDDPG
+                k_adapt, k_states = jax.random.split(k_adapt)
+                slots = replay.uniform_slots(state.replay, k_states, cfg.train.batch_size)
+                adapt_obs = policy.normalize(state.normalizer, state.replay.storage["obs"][slots])
+            noise_state = parts.exploration.adapt(state.noise, k_adapt, agent_state.actor, adapt_obs, hp,
                                                   state.updates)
         with jax.named_scope("replay_update"):
-            replay = buffer.update(state.replay, indices, td_abs)
-        state = state.replace(agent=agent_state, replay=replay, noise=noise_state, updates=state.updates + 1)
+            stored = buffer.update(state.replay, indices, td_abs)
+        state = state.replace(agent=agent_state, replay=stored, noise=noise_state, updates=state.updates + 1)
         return state, {**metrics, "beta": beta}
 
     u = cfg.train.updates_per_iteration
@@ -226,8 +236,9 @@ def make_parts(cfg: Config, env=None) -> Parts:
         cfg=cfg, env=envs.vectorize(base_env, t.num_envs, e.episode_length, e.action_repeat, reset=e.reset),
         nets=nets,
         policy=policy,
-        exploration=noise.make(n.kind, nets.actor.apply, t.num_envs, action_size, n.adapt_every, n.adapt_factor,
-                               n.env_scale_min),
+        exploration=noise.make("per_run" if t.variants_as_data else n.kind, nets.actor.apply, t.num_envs,
+                               action_size, n.adapt_every, n.adapt_factor, n.env_scale_min, n.perturbed_copy,
+                               n.copy_refresh_updates),
         obs_size=envs.observation_size(base_env), action_size=action_size,
         evaluate_params=make_evaluate(base_env, policy, t.num_eval_envs, e.episode_length, e.action_repeat))
 

@@ -82,8 +82,9 @@ def test_preset_paper_is_baselines_ddpg_on_every_env():
     configs = {env: split(compose([f"env={env}", "preset=paper"]))[0] for env in ENV_NAMES if env != "fast"}
     for env, cfg in configs.items():
         assert cfg.env.episode_length == lengths.get(env, 1000), env
-        # Nothing an env group sets survives the preset: all else is the same for every env.
-        same = cfg.replace(env={"name": "ant", "episode_length": 1000})
+        # Nothing an env group sets survives the preset: all else is the same for every env, but the line
+        # search of the envs whose trajectories 4 steps leave unchanged.
+        same = cfg.replace(env={"name": "ant", "episode_length": 1000, "ls_iterations": 0})
         assert same == configs["ant"], env
     a, t, r, n = (getattr(configs["ant"], k) for k in ("agent", "train", "replay", "noise"))
     assert (a.actor_hidden, a.critic_hidden, a.critic_action_layer, a.layer_norm) == ((64, 64), (64, 64), 1, True)
@@ -94,12 +95,15 @@ def test_preset_paper_is_baselines_ddpg_on_every_env():
     assert t.num_envs * t.iterations_per_chunk == t.epoch_steps == 2000  # one chunk is one epoch
     assert t.total_steps == 1000 * t.epoch_steps and t.learning_starts == 0
     assert split(compose(["env=hopper", "preset=paper", "algo=ddpg"]))[0].replay.prioritized is False
+    # Closer to baselines where it changes the comparison (issue 22 item 3).
+    assert (a.bootstrap_time_limits, a.obs_var_floor, a.initializers, a.update_precision) == (False, 1e-2, "tf", "float32")
+    assert (n.perturbed_copy, n.copy_refresh_updates, n.adapt_batch, r.method) == (True, 500, "uniform", "blocks")
 
 
-def test_the_costly_solvers_cut_only_the_line_search_and_the_paper_keeps_theirs():
+def test_the_costly_solvers_cut_only_the_line_search_in_both_presets():
     for env in ("halfcheetah", "hopper", "walker2d", "humanoidstandup"):
-        e = split(compose([f"env={env}"]))[0].env
-        assert (e.solver_iterations, e.ls_iterations) == (0, 4), env  # the env's own iterations, 4 line-search steps
-        e = split(compose([f"env={env}", "preset=paper"]))[0].env
-        assert (e.solver_iterations, e.ls_iterations) == (0, 0), env
+        for preset in ("mjx", "paper"):  # the same trajectories (results/env_step.md), so the paper's too
+            e = split(compose([f"env={env}", f"preset={preset}"]))[0].env
+            assert (e.solver_iterations, e.ls_iterations) == (0, 4), (env, preset)  # own iterations, 4 line-search
+    assert split(compose(["env=pusher", "preset=paper"]))[0].env.ls_iterations == 0
     assert split(compose(["env=ant"]))[0].env.ls_iterations == 0  # Brax's own 1 and 4 already

@@ -16,7 +16,7 @@ from pddpg_jax import replay, sum_tree
 sys.path.insert(0, str(pathlib.Path(__file__).parents[1] / "experiments"))
 import replay_accuracy  # noqa: E402  (the float64 reference of the large-capacity test)
 
-METHODS = ["tree", "cumsum"]
+METHODS = ["tree", "cumsum", "blocks"]
 # Test inputs are NumPy arrays: each eager jnp op would compile a small program
 # of its own, which is most of the time a CPU test spends.
 EXAMPLE = {"obs": np.zeros((3,), np.float32), "reward": np.zeros((), np.float32)}
@@ -610,3 +610,27 @@ def test_sample_and_update_errors(kind):
 def test_init_error_on_empty_example():
     with pytest.raises(ValueError, match="example_transition must contain at least one array"):
         replay.prioritized(8).init({})
+
+
+def test_blocks_keeps_each_blocks_sum_and_min_equal_to_its_leaves():
+    # Many writes, duplicates included: every block's stored sum and min is recomputed from its leaves.
+    buf = replay.prioritized(capacity=3000, alpha=0.7, method="blocks")
+    state = buf.add(buf.init({"x": jnp.zeros(())}), {"x": jnp.zeros(2500)})
+    update = jax.jit(buf.update)
+    for i in range(30):
+        idx = jax.random.randint(jax.random.PRNGKey(i), (200,), 0, 2500).at[:20].set(7)  # slot 7 twenty times
+        state = update(state, idx, jax.random.exponential(jax.random.PRNGKey(100 + i), (200,)))
+    prio = state.priorities
+    block = prio.leaves.shape[0] // prio.sums.shape[0]
+    rows = np.asarray(prio.leaves).reshape(-1, block)
+    np.testing.assert_array_equal(np.asarray(prio.sums), np.asarray(jnp.sum(jnp.asarray(rows), axis=1)))
+    np.testing.assert_array_equal(np.asarray(prio.mins), np.where(rows > 0, rows, np.inf).min(axis=1))
+    # It draws exactly the cumsum backend's slots and weights from the same leaves and key.
+    cum = replay.prioritized(capacity=3000, alpha=0.7, method="cumsum")
+    cum_state = state.replace(priorities=prio.leaves[:3000])
+    for k in range(5):
+        key = jax.random.PRNGKey(k)
+        _, s1, w1 = buf.sample(state, key, 64, 0.5)
+        _, s2, w2 = cum.sample(cum_state, key, 64, 0.5)
+        np.testing.assert_array_equal(s1, s2)
+        np.testing.assert_allclose(w1, w2, rtol=1e-6)

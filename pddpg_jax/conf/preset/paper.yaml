@@ -19,6 +19,11 @@ agent:
   reward_scale: 1.0           # main.py --reward-scale
   normalize_observations: true  # main.py --normalize-observations
   obs_clip: 5.0               # ddpg.py DDPG(observation_range=(-5., 5.))
+  obs_var_floor: 1.0e-2       # common/mpi_running_mean_std.py: std = sqrt(max(var, 1e-2))
+  initializers: tf            # models.py: tf.layers.dense's glorot-uniform kernels and zero biases; the last
+                              # layers' kernels random_uniform_initializer(-3e-3, 3e-3), their biases zero
+  bootstrap_time_limits: false  # ddpg/training.py stores gym's done (time limits included) as terminal (terminal1)
+  update_precision: float32   # TF's float32 matmuls (JAX's default is TF32 on an H100)
   max_grad_norm: 0.0          # main.py --clip-norm None
   n_step: 1                   # ddpg.py: one-step TD targets
   clipped_double_q: false     # models.py: one critic
@@ -27,6 +32,10 @@ noise:
   delta: 0.2                  # AdaptiveParamNoiseSpec(initial_stddev=0.2, desired_action_stddev=0.2)
   adapt_factor: 1.01          # noise.py AdaptiveParamNoiseSpec(adoption_coefficient=1.01)
   adapt_every: 50             # training.py param_noise_adaption_interval=50 (train steps)
+  adapt_batch: uniform        # ddpg.py adapt_param_noise(): self.memory.sample(batch_size), baselines' uniform Memory
+  perturbed_copy: true        # ddpg.py reset() -> perturb_policy_ops at every episode start; the copy acts until the next
+  copy_refresh_updates: 500   # baselines makes 500 updates per 1,000-step episode (50 per 100 steps); 80 envs make
+                              # 40,000 per episode, so the copy is retaken every 500 updates as well
   ou_theta: 0.15              # noise.py OrnsteinUhlenbeckActionNoise(theta=.15, dt=1e-2)
   ou_dt: 0.01
   ou_mu: 0.0
@@ -36,7 +45,7 @@ replay:
   alpha: 0.6                  # deepq prioritized_replay_alpha
   beta0: 0.4                  # deepq prioritized_replay_beta0, annealed to 1 (here: at the last update)
   eps: 1.0e-06                # deepq prioritized_replay_eps
-  method: cumsum
+  method: blocks              # draws as cumsum does (tests/test_replay.py), without a pass over the buffer per update
 train:
   total_steps: 2000000        # the paper's 1,000 epochs
   epoch_steps: 2000           # main.py --nb-epoch-cycles 20 x --nb-rollout-steps 100

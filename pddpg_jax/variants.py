@@ -1,0 +1,45 @@
+"""The paper's variants, {DDPG, PDDPG} x {none, gaussian, ou, adaptive}, as data.
+
+A variant is "algo:noise" (ddpg: i.i.d. uniform replay, pddpg: proportional PER). `variant_config`
+gives a variant's own single-variant config (a lean program of its own); `grid_config` the config
+of one program that runs any variant, chosen per run by `Hyperparams.noise_kind` and
+`.prioritized` (train.variants_as_data), and `grid_hyperparams` the stacked hyperparameters of
+`seeds` runs of each variant, variant-major, for `jax.vmap(trainer.train)(keys, hparams)`.
+"""
+from __future__ import annotations
+
+from typing import Sequence
+
+import jax
+import jax.numpy as jnp
+
+from pddpg_jax.config import NOISE_KINDS, Config, Hyperparams, hyperparams
+
+ALGOS = {"ddpg": False, "pddpg": True}  # algo -> replay.prioritized
+VARIANTS = tuple(f"{algo}:{noise}" for algo in ALGOS for noise in NOISE_KINDS)
+
+
+def parse(variant: str) -> tuple[str, str]:
+    """("ddpg" | "pddpg", noise kind) of "algo:noise"; a ValueError names the valid ones."""
+    if variant not in VARIANTS:
+        raise ValueError(f"variant {variant!r} is not valid; valid: {', '.join(VARIANTS)}")
+    algo, noise = variant.split(":")
+    return algo, noise
+
+
+def variant_config(cfg: Config, variant: str) -> Config:
+    """cfg as the single-variant program of `variant`."""
+    algo, noise = parse(variant)
+    return cfg.replace(noise={"kind": noise}, replay={"prioritized": ALGOS[algo]}, train={"variants_as_data": False})
+
+
+def grid_config(cfg: Config) -> Config:
+    """cfg as one program for every variant (which one is each run's hyperparameters)."""
+    return cfg.replace(train={"variants_as_data": True})
+
+
+def grid_hyperparams(cfg: Config, variants: Sequence[str], seeds: int) -> Hyperparams:
+    """Hyperparams of `seeds` runs of each variant, stacked variant-major (run v * seeds + k is
+    seed k of variants[v]): each variant's own traced values, e.g. alpha 0 for DDPG."""
+    rows = [hyperparams(variant_config(cfg, v)) for v in variants for _ in range(seeds)]
+    return jax.tree.map(lambda *x: jnp.stack(x), *rows)
