@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # The GPU benchmarks, each under its own time limit, reports and logs in $OUT (default ./gpu_out).
-# On the GPU machine:  PDDPG_COMMIT=<hash> bash experiments/gpu_suite.sh [PART ...]   (default: replay bench)
+# On the GPU machine:  PDDPG_COMMIT=<hash> [PACK=$OUT/results.tgz OUT=/tmp/out] bash experiments/gpu_suite.sh [PART ...]
+# (default: replay bench)
 # (the hash from `git rev-parse --short HEAD` here: the device's git metadata can be stale)
 # Parts (an H100 or H200, compiles included; bench_train compiles up to 16 programs at a time, concurrently):
 #   replay ~2 min   bench_replay: sum tree, cumsum, uniform and flashbax
@@ -50,7 +51,11 @@ failed=()
 run_part() { local name=$1 limit=$2 ok=0; shift 2; [[ $1 == --ok ]] && { ok=$2; shift 2; }; local t0=$SECONDS rc
   timeout -s TERM -k 20 "$limit" "$@" > "$OUT/$name.log" 2>&1; rc=$?
   echo "$name: rc=$rc in $((SECONDS - t0)) s" | tee -a "$OUT/parts.txt"
-  [[ " $ok " == *" $rc "* ]] || failed+=("$name (rc=$rc)"); }
+  [[ " $ok " == *" $rc "* ]] || failed+=("$name (rc=$rc)")
+  pack; }
+# PACK=path: after every part, everything under $OUT goes into that one archive (the device returns at most 8
+# files), so a call cut short still returns the parts that finished.
+pack() { [[ -n ${PACK:-} ]] && tar czf "$PACK.tmp" -C "$OUT" . && mv "$PACK.tmp" "$PACK"; return 0; }
 # The variants each env's default run is swept over (its default value first), and what else it reports.
 defaults_grid() { [[ ${DEFAULTS_GRID:-1} == 0 ]] && return; case $1 in  # DEFAULTS_GRID=0: the defaults only
   inverted_pendulum|inverted_double_pendulum|reacher|pusher) ;;  # small tasks: the defaults, 3 seeds
