@@ -1,24 +1,27 @@
-"""The paper's experiment on one task: {DDPG, PDDPG} x {none, gaussian, ou, adaptive} x seeds.
+"""The paper's experiment on one task: {DDPG, PDDPG} x {none, gaussian, ou, adaptive} x seeds, one program.
 
-    python experiments/paper.py env=hopper --seeds 5 --out experiments/results/paper/hopper
+    python experiments/paper.py env=hopper --seeds 10 --out experiments/results/paper/hopper
     python experiments/paper.py env=hopper preset=mjx --seeds 3 --out runs/hopper_mjx train.total_steps=5e6
 
 The positional key=value arguments set the base config as for `python -m pddpg_jax.run`
 (`preset=paper` unless another preset is given). DDPG is `algo=ddpg` (i.i.d. uniform replay),
-PDDPG `algo=pddpg` (proportional PER). A variant's noise kind and replay buffer are static, so each
-of the 8 variants is one compiled program of --seeds vmapped runs; they run one after another.
-Seed k of a variant is the run `python -m pddpg_jax.run <overrides> algo=.. noise=.. seed=<seed+k>`.
+PDDPG `algo=pddpg` (proportional PER). All the variants asked for (--variants, default all 8) and
+their --seeds seeds run side by side in one compiled program (train.variants_as_data: a run's noise
+kind and replay are its hyperparameters), so a task costs one compilation and one pass of
+iterations. Seed k of a variant is the same run as `python -m pddpg_jax.run <overrides> algo=..
+noise=.. seed=<seed+k>` (to float tolerance: tests/test_variants.py).
 
-Written to --out: experiment.yaml (what ran), and per variant OUT/<algo>-<noise>/ with one run
-directory per seed (seed<k>/: config.yaml, metrics.jsonl, metrics.csv, as the CLI writes them), the
-vmapped state's checkpoints and, once finished, a file `done`; at the end the paper's figures and
-summary.md (`python -m pddpg_jax.plot OUT`). Interrupted (Ctrl-C or SIGTERM: after the current
-chunk, with a checkpoint; --seconds; a kill), the same command continues: finished variants are
-skipped and a started one resumes from its last checkpoint. Bad arguments: one line, exit 2.
+Written to --out: experiment.yaml (what ran), per variant OUT/<algo>-<noise>/ with one run directory
+per seed (seed<k>/: config.yaml, metrics.jsonl, metrics.csv, as the CLI writes them) and, once
+finished, a file `done`; the grid's checkpoints in OUT/checkpoints/ (unless --no-checkpoints); at the
+end the paper's figures and summary.md (`python -m pddpg_jax.plot OUT`). Interrupted (Ctrl-C or
+SIGTERM: after the current chunk, with a checkpoint; --seconds; a kill), the same command continues
+from the last checkpoint. Bad arguments: one line, exit 2.
 """
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import os
 import shutil
 import signal
@@ -31,13 +34,15 @@ import yaml
 
 import pddpg_jax as pj
 from pddpg_jax import checkpoint, rundir
+from pddpg_jax import variants as variants_lib
 from pddpg_jax.cli_config import UsageError, parse
+from pddpg_jax.config import TRACED_FIELDS
 from pddpg_jax.metrics_log import MetricsLog
 from pddpg_jax.progress import Progress
 from pddpg_jax.run import wait_for
 from pddpg_jax.train import run_keys
 
-VARIANTS = tuple(f"{algo}:{noise}" for algo in ("ddpg", "pddpg") for noise in ("none", "gaussian", "ou", "adaptive"))
+VARIANTS = variants_lib.VARIANTS
 EXIT_USAGE, EXIT_INTERRUPTED = 2, 130
 
 
@@ -60,8 +65,27 @@ def variant_configs(overrides: list[str], variants: list[str], seeds: int):
     return out
 
 
+def one_program(configs: dict) -> pj.Config:
+    """The grid program's config: the variants' configs may differ only in their noise kind, replay kind
+    and traced hyperparameters (a UsageError names the first static field that differs)."""
+    def static(cfg: pj.Config) -> dict:
+        flat = {f"{section}.{name}": value for section, fields in cfg.to_dict().items() if isinstance(fields, dict)
+                for name, value in fields.items()}
+        for path in (*TRACED_FIELDS.values(), "noise.kind", "replay.prioritized"):
+            flat.pop(path, None)
+        return flat
+    (first, (base, _)), *others = configs.items()
+    for variant, (cfg, _) in others:
+        differ = [k for k, v in static(cfg).items() if static(base)[k] != v]
+        if differ:
+            raise UsageError(f"{variant} and {first} differ in {differ[0]}, which one program cannot vary; set it "
+                             "for every variant")
+    return variants_lib.grid_config(base)
+
+
 class Experiment:
-    def __init__(self, out: str, configs: dict, seeds: int, seconds: float, checkpoint_every: int, quiet: bool):
+    def __init__(self, out: str, configs: dict, seeds: int, seconds: float, checkpoint_every: int | None,
+                 quiet: bool):
         self.out, self.configs, self.seeds = out, configs, seeds
         self.deadline = time.perf_counter() + seconds
         self.checkpoint_every, self.quiet = checkpoint_every, quiet
@@ -73,13 +97,11 @@ class Experiment:
     def run(self) -> int:
         previous = {sig: signal.signal(sig, self.on_signal) for sig in (signal.SIGINT, signal.SIGTERM)}
         try:
-            for variant in self.configs:
-                if os.path.exists(os.path.join(self.variant_dir(variant), "done")):
-                    print(f"{variant}: done already", flush=True)
-                    continue
-                if not self.run_variant(variant):
-                    print(f"stopped in {variant}; run the same command again to continue", flush=True)
-                    return EXIT_INTERRUPTED
+            if os.path.exists(os.path.join(self.out, "done")):
+                print("the grid is done already", flush=True)
+            elif not self.run_grid():
+                print("stopped; run the same command again to continue", flush=True)
+                return EXIT_INTERRUPTED
         finally:
             for sig, handler in previous.items():
                 signal.signal(sig, handler)
@@ -94,30 +116,39 @@ class Experiment:
         self.stop_signal = signal.Signals(signum).name
         print(f"{self.stop_signal}: stopping after this chunk, with a checkpoint", flush=True)
 
-    def run_variant(self, variant: str) -> bool:
-        """Trains one variant's seeds to the end (True) or until a stop (False, with a checkpoint)."""
-        cfg, resolved = self.configs[variant]
-        where = self.variant_dir(variant)
+    def runs(self):
+        """(variant, seed index, run directory, its resolved config) of every run, in the program's order."""
+        return [(v, k, os.path.join(self.variant_dir(v), f"seed{k}"), resolved)
+                for v, (_, resolved) in self.configs.items() for k in range(self.seeds)]
+
+    def run_grid(self) -> bool:
+        """Trains every run to the end (True) or until a stop (False, with a checkpoint unless disabled)."""
+        cfg = one_program(self.configs)
+        names = list(self.configs)
         trainer = pj.make_trainer(cfg)
-        keys = [run_keys(jax.random.PRNGKey(cfg.seed + k)) for k in range(self.seeds)]
+        hp = jax.tree.map(lambda *x: np.stack(x), *[pj.hyperparams(c) for c, _ in self.configs.values()
+                                                    for _ in range(self.seeds)])
+        keys = [run_keys(jax.random.PRNGKey(cfg.seed + k)) for _ in names for k in range(self.seeds)]
         init_keys, eval_keys = jax.numpy.stack([k for k, _ in keys]), jax.numpy.stack([k for _, k in keys])
         init = jax.jit(jax.vmap(trainer.init))
         run_chunk = jax.jit(jax.vmap(trainer.run_chunk), donate_argnums=0)
         evaluate = jax.jit(jax.vmap(trainer.evaluate))
-        mgr = rundir.checkpoints(where, keep=2)
-        seed_dirs = [os.path.join(where, f"seed{k}") for k in range(self.seeds)]
+        runs = self.runs()
+        mgr = rundir.checkpoints(os.path.join(self.out, "checkpoints"), keep=2) if self.checkpoint_every else None
         steps_per_chunk = cfg.train.num_envs * cfg.train.iterations_per_chunk
-        if mgr.latest_step() is None:  # new, or stopped before its first checkpoint: start over
-            for k, d in enumerate(seed_dirs):
-                shutil.rmtree(d, ignore_errors=True)
-                rundir.create(d, {**resolved, "seed": cfg.seed + k})
-            state, start, logs = init(init_keys), 0, [MetricsLog(d, tensorboard=False, resume_from_step=0) for d in seed_dirs]
+        if mgr is None or mgr.latest_step() is None:  # new, or stopped before its first checkpoint: start over
+            for variant, k, where, resolved in runs:
+                shutil.rmtree(where, ignore_errors=True)
+                rundir.create(where, {**resolved, "seed": cfg.seed + k})
+            state, start = init(init_keys, hp), 0
+            logs = [MetricsLog(where, tensorboard=False, resume_from_step=0) for _, _, where, _ in runs]
         else:
-            state, step, _ = checkpoint.restore(mgr, jax.eval_shape(init, init_keys))
-            start, logs = step // steps_per_chunk, [MetricsLog(d, tensorboard=False, resume_from_step=step) for d in seed_dirs]
-            print(f"{variant}: resuming from env step {step:,}", flush=True)
-        print(f"{variant}: {self.seeds} seeds of {cfg.env.name} in one program, {cfg.num_chunks} chunks of "
-              f"{steps_per_chunk:,} env steps per seed", flush=True)
+            state, step, _ = checkpoint.restore(mgr, jax.eval_shape(init, init_keys, hp))
+            start = step // steps_per_chunk
+            logs = [MetricsLog(where, tensorboard=False, resume_from_step=step) for _, _, where, _ in runs]
+            print(f"resuming from env step {step:,}", flush=True)
+        print(f"{len(names)} variants x {self.seeds} seeds of {cfg.env.name} in one program ({len(runs)} runs), "
+              f"{cfg.num_chunks} chunks of {steps_per_chunk:,} env steps per run", flush=True)
         progress = Progress(cfg.num_chunks * steps_per_chunk, start * steps_per_chunk, quiet=self.quiet)
         t0, finished = time.perf_counter(), True
         try:
@@ -126,18 +157,19 @@ class Experiment:
                     tc = time.perf_counter()
                     state, metrics = run_chunk(state)
                     metrics = jax.device_get(wait_for(metrics))
-                    metrics["env_steps_per_s"] = np.full(self.seeds, steps_per_chunk / (time.perf_counter() - tc))
+                    metrics["env_steps_per_s"] = np.full(len(runs), steps_per_chunk / (time.perf_counter() - tc))
                     if cfg.evaluation_due(chunk):
                         chunk_keys = jax.vmap(jax.random.fold_in, in_axes=(0, None))(eval_keys, chunk)
                         metrics.update(jax.device_get(evaluate(state, chunk_keys)))
-                    metrics["wall_time"] = np.full(self.seeds, time.perf_counter() - t0)
+                    metrics["wall_time"] = np.full(len(runs), time.perf_counter() - t0)
                     if not metrics["finite"].all():
-                        raise RuntimeError(f"{variant}: non-finite loss or parameters at chunk {chunk}")
+                        bad = [f"{v} seed{k}" for (v, k, _, _), ok in zip(runs, metrics["finite"]) if not ok]
+                        raise RuntimeError(f"non-finite loss or parameters at chunk {chunk}: {', '.join(bad)}")
                     rows = [log.write({k: v[i] for k, v in metrics.items()}) for i, log in enumerate(logs)]
                     progress.update(int(metrics["env_steps"][0]), rows[0], trained=bool(metrics["trained"].all()))
                     last = chunk == cfg.num_chunks - 1
                     stop = self.stop_signal is not None or time.perf_counter() > self.deadline
-                    if last or stop or (chunk + 1) % self.checkpoint_every == 0:
+                    if mgr is not None and (last or stop or (chunk + 1) % self.checkpoint_every == 0):
                         checkpoint.save(mgr, int(metrics["env_steps"][0]), state, "last")
                     if stop and not last:
                         finished = False
@@ -146,7 +178,9 @@ class Experiment:
             for log in logs:
                 log.close()
         if finished:
-            open(os.path.join(where, "done"), "w").close()
+            for v in names:
+                open(os.path.join(self.variant_dir(v), "done"), "w").close()
+            open(os.path.join(self.out, "done"), "w").close()
         return finished
 
 
@@ -158,10 +192,13 @@ def main(argv=None) -> int:
     p.add_argument("--out", required=True, help="the experiment directory")
     p.add_argument("--seconds", type=float, default=float("inf"), help="stop (with a checkpoint) after this much time")
     p.add_argument("--checkpoint-every", type=int, default=100, help="chunks between checkpoints")
+    p.add_argument("--no-checkpoints", action="store_true",
+                   help="write none (a GPU call whose state cannot leave the machine: the replay buffers)")
     p.add_argument("--quiet", action="store_true", help="one line per evaluation")
     args = p.parse_args(argv)
     try:
         configs = variant_configs(args.overrides, args.variants, args.seeds)
+        one_program(configs)
         if args.checkpoint_every < 1:
             raise UsageError(f"--checkpoint-every={args.checkpoint_every} must be >= 1")
         what = {"overrides": args.overrides, "variants": args.variants, "seeds": args.seeds}
@@ -178,7 +215,8 @@ def main(argv=None) -> int:
     os.makedirs(args.out, exist_ok=True)
     with open(saved, "w") as f:
         yaml.safe_dump(what, f, sort_keys=False)
-    return Experiment(args.out, configs, args.seeds, args.seconds, args.checkpoint_every, args.quiet).run()
+    every = None if args.no_checkpoints else args.checkpoint_every
+    return Experiment(args.out, configs, args.seeds, args.seconds, every, args.quiet).run()
 
 
 if __name__ == "__main__":

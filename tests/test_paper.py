@@ -31,9 +31,10 @@ def experiment(tmp_path_factory):
 
 def test_an_interrupted_experiment_continues_where_it_stopped(experiment):
     out, stopped, finished = experiment
-    assert stopped.returncode == 130 and "stopped in pddpg:none; run the same command again" in stopped.stdout, stopped.stderr
+    assert stopped.returncode == 130 and "stopped; run the same command again" in stopped.stdout, stopped.stderr
     assert finished.returncode == 0, finished.stderr
-    assert "pddpg:none: resuming from env step 200" in finished.stdout
+    assert "2 variants x 2 seeds of fast in one program (4 runs)" in finished.stdout
+    assert "resuming from env step 200" in finished.stdout
     for variant in ("pddpg-none", "ddpg-none"):
         assert (out / variant / "done").exists()
         rows = [read_jsonl(str(out / variant / f"seed{k}" / "metrics.jsonl")) for k in range(2)]
