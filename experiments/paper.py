@@ -153,7 +153,7 @@ class Experiment:
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("overrides", nargs="*", help="base config, as for python -m pddpg_jax.run (env=... etc.)")
-    p.add_argument("--seeds", type=int, default=5)
+    p.add_argument("--seeds", type=int, default=10)
     p.add_argument("--variants", nargs="+", default=list(VARIANTS), help="algo:noise, default all 8")
     p.add_argument("--out", required=True, help="the experiment directory")
     p.add_argument("--seconds", type=float, default=float("inf"), help="stop (with a checkpoint) after this much time")
