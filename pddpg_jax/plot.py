@@ -2,16 +2,21 @@
 
     python -m pddpg_jax.plot RUN_DIR_OR_EXPERIMENT_DIR [...] [--out DIR]
 
-Every run directory below the paths given (one holding config.yaml and metrics.jsonl, as
-`python -m pddpg_jax.run` and experiments/paper.py write them) is read and grouped by env, algorithm
-(PDDPG or DDPG) and noise; seeds of a group are its runs. Per env, in DIR (default: the first path):
-  fig1_<env>.png  PDDPG vs DDPG without noise        (the paper's Fig. 1)
-  fig2_<env>.png  PDDPG under each noise             (Fig. 2)
-  fig3_<env>.png  the best PDDPG+noise vs DDPG with that noise and without   (Fig. 3)
-each with overall reward, reward history and eval return against the paper's epoch, the mean over
-seeds and a 95% bootstrap band; a figure is skipped when its groups are missing. summary.md holds
-per group the final reward history and eval return as mean and IQM with 95% stratified-bootstrap
-intervals, and per noise the probability that PDDPG improves on DDPG (pddpg_jax.stats).
+Every run directory below the paths given (one holding config.yaml, as `python -m pddpg_jax.run` and
+experiments/paper.py write them) is read and grouped by env, algorithm (PDDPG or DDPG) and noise;
+seeds of a group are its runs. A run counts only once it has finished: its last logged env step has
+reached its config's train.total_steps. Unfinished runs are left out of every figure and number and
+listed as missing. In DIR (default: the first path), for each curve (reward_history: baselines'
+mean return of the last 100 training episodes; overall_reward: of all so far; eval_return: the
+deterministic actor's), one figure with one panel per env, as the paper's:
+  fig1_<curve>.png  PDDPG vs DDPG without noise        (the paper's Fig. 1)
+  fig2_<curve>.png  PDDPG under each noise             (Fig. 2)
+  fig3_<curve>.png  PDDPG with its best noise vs DDPG with that noise and without   (Fig. 3)
+return against the epoch (of train.epoch_steps env steps, as configured), the mean over seeds and its
+95% bootstrap band. Fig. 3's best noise is chosen on the selection seeds and drawn on the test seeds
+(`split_seeds`), so a lucky noise is not shown at its luckiest. summary.md holds per group the final
+reward history and eval return as mean and IQM with 95% intervals, per env and noise the
+probability that PDDPG improves on DDPG (pddpg_jax.stats), and the missing runs.
 """
 from __future__ import annotations
 
@@ -24,9 +29,15 @@ import numpy as np
 
 from pddpg_jax.metrics_log import read_jsonl
 
-CURVES = (("overall_reward", "overall reward (mean of all episodes)"),
-          ("reward_history", "reward history (last 100 episodes)"), ("eval_return", "eval return (deterministic)"))
+CURVES = {"reward_history": "reward history (mean return of the last 100 training episodes)",
+          "overall_reward": "overall reward (mean return of all training episodes)",
+          "eval_return": "eval return (deterministic actor)"}
 NOISES = ("none", "gaussian", "ou", "adaptive")
+ACTION_NOISES = NOISES[1:]  # the noises a "best noise" is chosen from
+# The paper's ten tasks, in its order: eight it names, humanoid and swimmer from the usual MuJoCo suite.
+# Any other env (the toy `fast` among them) is drawn if given but never counted among them.
+PAPER_TASKS = ("halfcheetah", "hopper", "walker2d", "ant", "reacher", "inverted_pendulum", "inverted_double_pendulum",
+               "humanoidstandup", "humanoid", "swimmer")
 
 
 def learning_curve(run_dir: str, title: str = "") -> str:
@@ -58,31 +69,72 @@ class Run(NamedTuple):
     env: str
     algo: str     # PDDPG | DDPG
     noise: str
+    seed: int
     rows: list
+    path: str
+    epoch_steps: int   # the config's train.epoch_steps: the x axis's unit
+    total_steps: int   # the config's train.total_steps: a run has finished when it logged this many
+
+    @property
+    def last_step(self) -> int:
+        return int(self.rows[-1]["env_steps"]) if self.rows else 0
+
+    @property
+    def finished(self) -> bool:
+        return self.last_step >= self.total_steps
 
 
 def find_runs(paths: list[str]) -> list[Run]:
-    """Every run directory at or below `paths`, with its group and metric rows."""
+    """Every run directory (holding config.yaml) at or below `paths`, finished or not."""
     from pddpg_jax.cli_config import split
     from pddpg_jax.rundir import saved_config
 
     runs = []
     for path in paths:
         for here, _, files in sorted(os.walk(path)):
-            if "config.yaml" in files and "metrics.jsonl" in files:
+            if "config.yaml" in files:
                 cfg = split(saved_config(here))[0]
                 rows = read_jsonl(os.path.join(here, "metrics.jsonl"))
-                if rows:
-                    runs.append(Run(str(cfg.env.name), "PDDPG" if cfg.replay.prioritized else "DDPG", cfg.noise.kind,
-                                    [{**r, "epoch": r.get("epoch", r["env_steps"] / cfg.train.epoch_steps)} for r in rows]))
+                e = cfg.train.epoch_steps
+                runs.append(Run(str(cfg.env.name), "PDDPG" if cfg.replay.prioritized else "DDPG", cfg.noise.kind,
+                                int(cfg.seed), [{**r, "epoch": r.get("epoch", r["env_steps"] / e)} for r in rows],
+                                here, e, cfg.train.total_steps))
     return runs
+
+
+def finished_and_missing(runs: list[Run]) -> tuple[list[Run], list[Run]]:
+    """(finished runs, unfinished ones): an unfinished run's last row is not its final score."""
+    return [r for r in runs if r.finished], [r for r in runs if not r.finished]
+
+
+def missing_lines(missing: list[Run]) -> list[str]:
+    """Markdown: the unfinished runs, left out of every figure and number."""
+    if not missing:
+        return ["Missing runs: none (every run found has finished)."]
+    lines = [f"Missing runs: {len(missing)} unfinished, left out of every figure and number:", "",
+             "| env | algorithm | noise | seed | env steps logged | of | run directory |", "|---|---|---|---|---|---|---|"]
+    for r in sorted(missing, key=lambda r: (r.env, r.algo, r.noise, r.seed)):
+        lines.append(f"| {r.env} | {r.algo} | {r.noise} | {r.seed} | {r.last_step:,} | {r.total_steps:,} | {r.path} |")
+    return lines
 
 
 def groups(runs: list[Run]) -> dict[tuple, list[Run]]:
     out: dict[tuple, list[Run]] = {}
-    for run in runs:
+    for run in sorted(runs, key=lambda r: r.seed):
         out.setdefault((run.env, run.algo, run.noise), []).append(run)
     return out
+
+
+def split_seeds(runs: list[Run]) -> tuple[list[Run], list[Run]]:
+    """(selection runs, test runs): even seeds choose (a best noise, a peak epoch), odd seeds test
+    the choice. Fixed by the seed alone, so a missing run moves no other run between the halves."""
+    return [r for r in runs if r.seed % 2 == 0], [r for r in runs if r.seed % 2 == 1]
+
+
+def ordered_envs(envs) -> list[str]:
+    """The paper's tasks in its order, then any other env."""
+    envs = set(envs)
+    return [t for t in PAPER_TASKS if t in envs] + sorted(envs - set(PAPER_TASKS))
 
 
 def curve(runs: list[Run], key: str) -> tuple[np.ndarray, np.ndarray]:
@@ -92,7 +144,7 @@ def curve(runs: list[Run], key: str) -> tuple[np.ndarray, np.ndarray]:
     return np.asarray(epochs), np.asarray([[p[e] for e in epochs] for p in per_run], np.float64)
 
 
-def final(runs: list[Run], key: str) -> np.ndarray:
+def final(runs: list[Run], key: str = "reward_history") -> np.ndarray:
     """Each run's last logged `key` (NaN if it logged none)."""
     return np.asarray([next((r[key] for r in reversed(run.rows) if r.get(key) is not None), np.nan) for run in runs])
 
@@ -101,58 +153,128 @@ def label(algo: str, noise: str) -> str:
     return f"{algo}" + ("" if noise == "none" else f" + {noise}")
 
 
-def figure(path: str, title: str, members: dict[str, list[Run]]) -> None:
+def epoch_label(runs: list[Run]) -> str:
+    """The x axis: 'epoch (2,000 env steps)', from the runs' own configs."""
+    sizes = sorted({r.epoch_steps for r in runs})
+    return "epoch (" + " / ".join(f"{s:,}" for s in sizes) + " env steps)" + (" MIXED" if len(sizes) > 1 else "")
+
+
+def best_noise(by_group: dict, env: str, algo: str = "PDDPG") -> str | None:
+    """The action noise under which `algo`'s final reward history, averaged over its selection
+    seeds (split_seeds), is highest; None when no noise has a selection run."""
+    scores = {}
+    for noise in ACTION_NOISES:
+        selection, _ = split_seeds(by_group.get((env, algo, noise), []))
+        x = final(selection)
+        if np.isfinite(x).any():
+            scores[noise] = float(np.nanmean(x))
+    return max(scores, key=scores.get) if scores else None
+
+
+def panel_labels(env: str, members: dict[str, list[Run]]) -> dict[str, str]:
+    """A panel's title and axis labels: the env, the epoch as its runs configured it, "return"."""
+    return {"title": env, "xlabel": epoch_label([r for runs in members.values() for r in runs]), "ylabel": "return"}
+
+
+def curves_figure(path: str, panels: dict[str, dict[str, list[Run]]], key: str, title: str) -> None:
+    """One figure, one panel per env: each group's mean curve of `key` over its runs, with its 95% band."""
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
     from pddpg_jax import stats
 
-    fig, axes = plt.subplots(1, len(CURVES), figsize=(15, 4))
-    for ax, (key, name) in zip(axes, CURVES):
-        for i, (name_of_group, runs) in enumerate(members.items()):
+    cols = min(5, len(panels))
+    rows = -(-len(panels) // cols)
+    fig, axes = plt.subplots(rows, cols, figsize=(3.6 * cols, 3.0 * rows + 0.6), squeeze=False)
+    colours = {}
+    for ax, (env, members) in zip(axes.flat, panels.items()):
+        for name, runs in members.items():
             epochs, values = curve(runs, key)
             if not len(epochs):
                 continue
-            mean, low, high = stats.band(values, seed=i) if len(runs) > 1 else (values[0], values[0], values[0])
-            ax.plot(epochs, mean, label=f"{name_of_group} ({len(runs)} seeds)", color=f"C{i}")
-            ax.fill_between(epochs, low, high, color=f"C{i}", alpha=0.2)
-        ax.set(xlabel="epoch (2,000 env steps)" if key != "eval_return" else "epoch", title=name)
-    axes[0].set_ylabel(title)
-    if axes[0].get_legend_handles_labels()[0]:
-        axes[0].legend(fontsize=8)
+            colour = colours.setdefault(name, f"C{len(colours)}")
+            mean, low, high = stats.band(values)
+            ax.plot(epochs, mean, label=f"{name} ({len(runs)})", color=colour)
+            ax.fill_between(epochs, low, high, color=colour, alpha=0.2)
+        ax.set(**panel_labels(env, members))
+        if ax.get_legend_handles_labels()[0]:
+            ax.legend(fontsize=6)
+    for ax in list(axes.flat)[len(panels):]:
+        ax.set_visible(False)
+    fig.suptitle(f"{title}; {CURVES.get(key, key)}; mean over seeds (seeds in brackets), 95% band", fontsize=9)
     fig.tight_layout()
     fig.savefig(path, dpi=100)
     plt.close(fig)
 
 
-def best_noise(by_group: dict, env: str) -> str | None:
-    """The noise under which PDDPG's final reward history (mean over seeds) is highest."""
-    scores = {n: final(by_group[(env, "PDDPG", n)], "reward_history") for n in NOISES[1:] if (env, "PDDPG", n) in by_group}
-    scores = {n: float(np.mean(x[np.isfinite(x)])) for n, x in scores.items() if np.isfinite(x).any()}
-    return max(scores, key=scores.get) if scores else None
-
-
-def figures(by_group: dict, out: str) -> list[str]:
-    written = []
-    for env in sorted({g[0] for g in by_group}):
-        has = lambda algo, noise: (env, algo, noise) in by_group
-        def members(*pairs):
-            return {label(a, n): by_group[(env, a, n)] for a, n in pairs if has(a, n)}
-        plans = {"fig1": [("PDDPG", "none"), ("DDPG", "none")], "fig2": [("PDDPG", n) for n in NOISES]}
+def paper_panels(by_group: dict) -> dict[str, dict[str, dict[str, list[Run]]]]:
+    """{figure: {env: {group label: runs}}} for the paper's Fig. 1-3; an env appears in a figure
+    when it has at least two of that figure's groups."""
+    figures = {"fig1": {}, "fig2": {}, "fig3": {}}
+    for env in ordered_envs(g[0] for g in by_group):
+        def members(pairs, test_only=False):
+            chosen = {label(a, n): by_group[(env, a, n)] for a, n in pairs if (env, a, n) in by_group}
+            if test_only:
+                chosen = {k: split_seeds(v)[1] for k, v in chosen.items()}
+            return {k: v for k, v in chosen.items() if v}
+        plans = {"fig1": members([("PDDPG", "none"), ("DDPG", "none")]),
+                 "fig2": members([("PDDPG", n) for n in NOISES])}
         noise = best_noise(by_group, env)
         if noise:
-            plans["fig3"] = [("PDDPG", noise), ("DDPG", noise), ("DDPG", "none")]
-        for name, pairs in plans.items():
-            chosen = members(*pairs)
+            plans["fig3"] = members([("PDDPG", noise), ("DDPG", noise), ("DDPG", "none")], test_only=True)
+        for name, chosen in plans.items():
             if len(chosen) >= 2:
-                path = os.path.join(out, f"{name}_{env}.png")
-                figure(path, f"{env}: {name}", chosen)
+                figures[name][env] = chosen
+    return figures
+
+
+FIGURE_TITLES = {"fig1": "Fig. 1: PDDPG vs DDPG, no noise", "fig2": "Fig. 2: PDDPG under each noise",
+                 "fig3": "Fig. 3: PDDPG with its best noise (chosen on even seeds) vs DDPG; odd (test) seeds"}
+
+
+def paper_figures(by_group: dict, out: str) -> list[str]:
+    """Writes fig1/2/3_<curve>.png into `out` (finished runs only in by_group); the paths written."""
+    written = []
+    for name, panels in paper_panels(by_group).items():
+        if not panels:
+            continue
+        for key in CURVES:
+            with_key = {env: {k: v for k, v in m.items() if len(curve(v, key)[0])} for env, m in panels.items()}
+            with_key = {env: m for env, m in with_key.items() if m}
+            if with_key:
+                path = os.path.join(out, f"{name}_{key}.png")
+                curves_figure(path, with_key, key, FIGURE_TITLES[name])
                 written.append(path)
     return written
 
 
-def summary(by_group: dict) -> list[str]:
-    """Markdown: per group the final scores with intervals, per env and noise PDDPG's improvement."""
+def interval_figure(path: str, estimates: dict, xlabel: str, title: str, reference: float | None = None) -> None:
+    """Each estimate (a stats.Estimate) as a point with its 95% interval, one row each, as rliable's
+    plot_interval_estimates draws them; `reference` draws a vertical line (0.5: no improvement)."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    names = list(estimates)
+    fig, ax = plt.subplots(figsize=(7, 0.45 * len(names) + 1.3))
+    for i, name in enumerate(names):
+        e = estimates[name]
+        low, high = (e.low, e.high) if np.isfinite([e.low, e.high]).all() else (e.value, e.value)
+        ax.plot([low, high], [i, i], color=f"C{i % 10}", linewidth=6, alpha=0.5, solid_capstyle="butt")
+        ax.plot([e.value], [i], "|", color="k", markersize=14)
+    if reference is not None:
+        ax.axvline(reference, color="gray", linestyle="--", linewidth=1)
+    ax.set_yticks(range(len(names)), names)
+    ax.invert_yaxis()
+    ax.set(xlabel=xlabel, title=title)
+    fig.tight_layout()
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+
+
+def summary(by_group: dict, missing: list[Run]) -> list[str]:
+    """Markdown: per group the final scores with intervals, per env and noise PDDPG's improvement
+    on DDPG, and the missing runs (by_group holds finished runs only)."""
     from pddpg_jax import stats
 
     lines = ["| env | algorithm | noise | seeds | final reward history: mean [95% CI] | IQM [95% CI] | "
@@ -166,14 +288,14 @@ def summary(by_group: dict) -> list[str]:
                      [f"{scores[0]:.1f}" if len(scores) else "-", "-"]
         lines.append(f"| {env} | {algo} | {noise} | {len(runs)} | " + " | ".join(cells) + " |")
     lines += ["", "Probability that a PDDPG run's final reward history beats a DDPG run's, same env and noise "
-              "(0.5: no difference), with its 95% stratified-bootstrap interval:", "",
+              "(0.5: no difference), with its 95% stratified-bootstrap interval (all finished seeds):", "",
               "| env | noise | P(PDDPG > DDPG) [95% CI] |", "|---|---|---|"]
     for env, algo, noise in sorted(by_group):
         if algo == "PDDPG" and (env, "DDPG", noise) in by_group:
-            p = stats.probability_of_improvement(final(by_group[(env, "PDDPG", noise)], "reward_history"),
-                                                 final(by_group[(env, "DDPG", noise)], "reward_history"))
-            lines.append(f"| {env} | {noise} | {p.value:.2f} [{p.low:.2f}, {p.high:.2f}] |")
-    return lines
+            p = stats.probability_of_improvement(final(by_group[(env, "PDDPG", noise)]),
+                                                 final(by_group[(env, "DDPG", noise)]))
+            lines.append(f"| {env} | {noise} | {p.fmt()} |")
+    return lines + [""] + missing_lines(missing)
 
 
 def main(argv=None) -> int:
@@ -182,27 +304,25 @@ def main(argv=None) -> int:
     p.add_argument("paths", nargs="+", help="run directories, or directories holding them (an experiment)")
     p.add_argument("--out", default=None, help="where the figures and summary.md go (default: the first path)")
     args = p.parse_args(argv)
-    missing = [path for path in args.paths if not os.path.isdir(path)]
-    if missing:
-        print(f"error: {missing[0]!r} is not a directory", file=sys.stderr)
+    missing_paths = [path for path in args.paths if not os.path.isdir(path)]
+    if missing_paths:
+        print(f"error: {missing_paths[0]!r} is not a directory", file=sys.stderr)
         return 2
-    runs = find_runs(args.paths)
+    runs, missing = finished_and_missing(find_runs(args.paths))
     if not runs:
-        print(f"error: no run directory (config.yaml and metrics.jsonl) under {', '.join(args.paths)}", file=sys.stderr)
+        print(f"error: no finished run (config.yaml, and metrics.jsonl up to train.total_steps) under "
+              f"{', '.join(args.paths)}" + (f"; {len(missing)} unfinished" if missing else ""), file=sys.stderr)
         return 2
     out = args.out or args.paths[0]
     os.makedirs(out, exist_ok=True)
-    try:
-        by_group = groups(runs)
-        written = figures(by_group, out)
-        lines = summary(by_group)
-    except ImportError as e:
-        print(f"error: {e}", file=sys.stderr)
-        return 1
+    by_group = groups(runs)
+    written = paper_figures(by_group, out)
+    lines = summary(by_group, missing)
     with open(os.path.join(out, "summary.md"), "w") as f:
         f.write("\n".join(lines) + "\n")
     print("\n".join(lines))
-    print(f"\n{len(runs)} runs in {len(by_group)} groups; wrote {', '.join(written + [os.path.join(out, 'summary.md')])}")
+    print(f"\n{len(runs)} finished runs in {len(by_group)} groups, {len(missing)} unfinished; wrote "
+          f"{', '.join(written + [os.path.join(out, 'summary.md')])}")
     return 0
 
 

@@ -47,7 +47,7 @@ def test_an_interrupted_experiment_continues_where_it_stopped(experiment):
 
 def test_the_experiment_ends_with_the_papers_figure_and_the_statistics(experiment):
     out, _, finished = experiment
-    assert (out / "fig1_fast.png").stat().st_size > 0  # PDDPG vs DDPG without noise
+    assert (out / "fig1_reward_history.png").stat().st_size > 0  # PDDPG vs DDPG without noise, a panel per env
     summary = (out / "summary.md").read_text()
     assert "| fast | PDDPG | none | 2 |" in summary and "| fast | DDPG | none | 2 |" in summary
     assert "| fast | none | " in summary.split("P(PDDPG > DDPG)")[1]
@@ -58,7 +58,7 @@ def test_plot_reads_any_set_of_runs(experiment, tmp_path):
     proc = subprocess.run([sys.executable, "-m", "pddpg_jax.plot", str(out / "pddpg-none"), str(out / "ddpg-none"),
                            "--out", str(tmp_path)], capture_output=True, text=True, timeout=600)
     assert proc.returncode == 0, proc.stderr
-    assert "4 runs in 2 groups" in proc.stdout and (tmp_path / "fig1_fast.png").exists()
+    assert "4 finished runs in 2 groups, 0 unfinished" in proc.stdout and (tmp_path / "fig1_reward_history.png").exists()
     missing = subprocess.run([sys.executable, "-m", "pddpg_jax.plot", str(tmp_path / "nowhere")], capture_output=True,
                              text=True, timeout=120)
     assert missing.returncode == 2 and missing.stderr.startswith("error: ") and len(missing.stderr.splitlines()) == 1
