@@ -186,13 +186,12 @@ def curves_figure(path: str, panels: dict[str, dict[str, list[Run]]], key: str, 
     cols = min(5, len(panels))
     rows = -(-len(panels) // cols)
     fig, axes = plt.subplots(rows, cols, figsize=(3.6 * cols, 3.0 * rows + 0.6), squeeze=False)
-    colours = {}
     for ax, (env, members) in zip(axes.flat, panels.items()):
-        for name, runs in members.items():
+        for i, (name, runs) in enumerate(members.items()):  # colour by place: Fig. 3's roles keep theirs
             epochs, values = curve(runs, key)
             if not len(epochs):
                 continue
-            colour = colours.setdefault(name, f"C{len(colours)}")
+            colour = f"C{i}"
             mean, low, high = stats.band(values)
             ax.plot(epochs, mean, label=f"{name} ({len(runs)})", color=colour)
             ax.fill_between(epochs, low, high, color=colour, alpha=0.2)
