@@ -57,12 +57,16 @@ def test_grids_with_no_effect_claim_nothing():
     grids: the data cannot tell, so the verdict is unclear (the old report had "marginal" and "does
     not help" held on 18 of 20 such grids, counting unclear as held)."""
     rng = np.random.default_rng(0)
-    held = {}
+    held, words = {}, []
     for _ in range(20):
         for key, word in verdicts(grid(rng, sd=300, wobble=300)).items():
             held.setdefault(key[0], []).append(word == "held")
+            words.append((key, word))
     rates = {claim: np.mean(h) for claim, h in held.items()}
     assert max(rates.values()) <= 0.1, rates
+    # Coverage: a directional claim is unclear exactly when the interval of P(X > Y) holds the truth, 0.5.
+    directional = [w for (c, _), w in words if c in ("PDDPG learns faster than DDPG", "noise helps PDDPG")]
+    assert np.mean([w == "unclear" for w in directional]) >= 0.9
     assert rates["PDDPG with its best noise is ahead of DDPG with its best noise on 8 of 10 tasks"] == 0
 
 
