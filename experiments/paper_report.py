@@ -185,7 +185,7 @@ def claims(by_group: dict, bounds: dict, reps: int = stats.REPS) -> list[Claim]:
             out.append(Claim(what, task, "unclear", "no runs with noise"))
             continue
         x, y = final(split_seeds(get(task, "PDDPG", noise))[1]), final(split_seeds(get(task, "PDDPG", "none"))[1])
-        chosen = f"its best noise {noise}, chosen on even seeds, vs none on odd seeds"
+        chosen = f"its best noise, {noise}, chosen on even seeds; vs none, both on odd seeds"
         if helps:
             word, numbers = compare(x, y, reps)
             out.append(Claim(f"{what} ({chosen})", task, word, numbers))
