@@ -19,7 +19,7 @@
 #   paper_speed ~5 min  bench_paper: the paper grid's program (8 variants x S seeds vmapped, preset=paper) on hopper,
 #                   halfcheetah and humanoid (PAPER_SPEED_ENVS) at S = 5, 10, 20 (humanoid: 2, 5), ms per epoch and the
 #                   projected task, all compiled at once; then hopper at S = 10 with replay.method=cumsum (the preset: blocks)
-#   paper           PAPER_TASKS' grids under preset=paper (PAPER_SEEDS, default 10), each packed as $OUT/paper_<task>.tgz
+#   paper           PAPER_TASKS' grids under preset=paper (PAPER_SEEDS, default 10), each packed as $OUT/paper_<task>.tar.xz
 #   peers           bench_peers: Brax PPO/SAC beside PDDPG, eval return vs wall-clock (PEERS_ARGS,
 #                   default --envs ant --scale 0.2: a fifth of Brax's published budget), PEERS_SECONDS (540)
 #   update  ~6 min  bench_update: one update and one training iteration (ant, 1024 envs, U=8, batch 4096) by
@@ -95,16 +95,23 @@ part() {
              run_part paper_speed_cumsum 120 python3 experiments/bench_paper.py --envs hopper --seeds 10 --repeats 3 \
                --set replay.method=cumsum --out "$OUT/paper_speed_cumsum.md" ;;
     paper) # PAPER_TASKS="hopper ...": each task's whole grid (experiments/paper.py, 8 variants x PAPER_SEEDS seeds in one
-           # program, preset=paper) for at most PAPER_SECONDS, then one archive per task, $OUT/paper_<task>.tgz: the runs'
-           # CSV/JSONL/config, figures, summary, experiment.yaml, the card, the commit and the command
+           # program, preset=paper) for at most PAPER_SECONDS, then one archive per task, $OUT/paper_<task>.tar.xz: the
+           # runs' CSV and config, figures, summary, experiment.yaml, the card, the commit and the command
            # (experiments/paper_unpack.py puts it into experiments/results/paper/<task>/).
            local task seconds=${PAPER_SECONDS:-480} dir
            for task in ${PAPER_TASKS:?"PAPER_TASKS=task ..."}; do dir=/tmp/paper/$task; rm -rf "$dir"
-             local cmd="python3 experiments/paper.py env=$task --seeds ${PAPER_SEEDS:-10} --out $dir --quiet --no-checkpoints --seconds $((seconds - 40)) ${PAPER_ARGS:-}"
+             local cmd="python3 experiments/paper.py env=$task ${PAPER_ARGS:-} --seeds ${PAPER_SEEDS:-10} --out $dir --quiet --no-checkpoints --seconds $((seconds - 40))"
              run_part "paper_$task" "$seconds" --ok "0 130" $cmd
-             cp "$OUT/gpu.txt" "$dir/card.txt"; echo "${PDDPG_COMMIT:-$(git rev-parse --short HEAD)}" > "$dir/commit.txt"
+             mkdir -p "$dir"; cp "$OUT/gpu.txt" "$dir/card.txt"; echo "${PDDPG_COMMIT:-$(git rev-parse --short HEAD)}" > "$dir/commit.txt"
              { echo "$cmd"; date -u; } > "$dir/command.txt"; cp "$OUT/paper_$task.log" "$dir/log.txt"
-             tar czf "$OUT/paper_$task.tgz" -C /tmp/paper --exclude=checkpoints "$task"; done ;;
+             # metrics.jsonl stays behind (paper_unpack.py rebuilds it from metrics.csv, which holds the same
+             # columns): 80 runs x 1,000 rows of both would near the device's 16 MiB a file; if the archive
+             # still passes 15 MB, it goes as two, DDPG's runs and the rest.
+             tar cJf "$OUT/paper_$task.tar.xz" -C /tmp/paper --exclude=checkpoints --exclude=metrics.jsonl "$task"
+             if (($(stat -c %s "$OUT/paper_$task.tar.xz") > 15000000)); then
+               tar cJf "$OUT/paper_${task}_ddpg.tar.xz" -C /tmp/paper --exclude=metrics.jsonl "$task"/ddpg-*
+               tar cJf "$OUT/paper_$task.tar.xz" -C /tmp/paper --exclude=checkpoints --exclude=metrics.jsonl \
+                 --exclude="$task/ddpg-*" "$task"; fi; done ;;
     peers) run_part peers "${PEERS_SECONDS:-540}" python3 experiments/bench_peers.py ${PEERS_ARGS:---envs ant --scale 0.2} --out "$OUT/peers" ;;
     update) run_part update 420 python3 experiments/bench_update.py --out "$OUT/update.md" ;;
     profile) # twice: the real wall-clock and kernels by name (command buffers on), then kernels by scope (off)

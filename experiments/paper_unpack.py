@@ -1,22 +1,30 @@
 """Unpacks the archives a GPU call's `gpu_suite.sh paper TASK...` part returns into the results tree.
 
-    python experiments/paper_unpack.py /work/.device/.../paper_hopper.tgz ... [--into experiments/results/paper]
+    python experiments/paper_unpack.py /work/.device/.../paper_hopper.tar.xz ... [--into experiments/results/paper]
 
-Each archive holds one task's directory (its runs, figures, summary, card.txt, commit.txt,
-command.txt, log.txt); it replaces <into>/<task>/. Then it lists what each task holds.
+Each archive holds (part of) one task's directory: its runs (config.yaml, metrics.csv), figures,
+summary, card.txt, commit.txt, command.txt, log.txt. The first archive of a task replaces
+<into>/<task>/, later ones of the same task (a task packed in two) add to it. Every run's
+metrics.jsonl, left out of the archive to keep it small, is rebuilt from its metrics.csv, which
+holds the same columns. Then it lists what each task holds.
 """
 from __future__ import annotations
 
 import argparse
+import csv
+import json
 import os
 import shutil
 import sys
 import tarfile
 import tempfile
 
+from pddpg_jax.metrics_log import COLUMNS
 
-def unpack(archive: str, into: str) -> str:
-    """Extracts `archive` (one top-level task directory) into `into`; returns the task's path."""
+
+def unpack(archive: str, into: str, seen: set) -> str:
+    """Extracts `archive` (one top-level task directory) into `into`, replacing the task's directory
+    unless an earlier archive of this call (in `seen`) brought it; returns the task's path."""
     with tarfile.open(archive) as tar, tempfile.TemporaryDirectory(dir=into) as tmp:
         tops = {m.name.lstrip("./").split("/")[0] for m in tar.getmembers() if m.name.strip("./")}
         if len(tops) != 1:
@@ -24,30 +32,50 @@ def unpack(archive: str, into: str) -> str:
         tar.extractall(tmp, filter="data")
         (task,) = tops
         target = os.path.join(into, task)
-        shutil.rmtree(target, ignore_errors=True)
-        shutil.move(os.path.join(tmp, task), target)
+        if target not in seen:
+            shutil.rmtree(target, ignore_errors=True)
+            seen.add(target)
+        shutil.copytree(os.path.join(tmp, task), target, dirs_exist_ok=True)
     return target
 
 
+def jsonl_from_csv(run_dir: str) -> None:
+    """metrics.jsonl as metrics_log.MetricsLog writes it, from the same rows' CSV."""
+    with open(os.path.join(run_dir, "metrics.csv"), newline="") as f:
+        rows = list(csv.DictReader(f))
+    with open(os.path.join(run_dir, "metrics.jsonl"), "w") as f:
+        for row in rows:
+            values = {k: (float(row[k]) if row.get(k) not in (None, "") else None) for k in COLUMNS}
+            values["env_steps"] = int(values["env_steps"])
+            f.write(json.dumps(values) + "\n")
+
+
 def describe(task_dir: str) -> str:
-    runs = sum("metrics.csv" in files for _, _, files in os.walk(task_dir))
+    runs = [here for here, _, files in os.walk(task_dir) if "metrics.csv" in files]
     done = os.path.exists(os.path.join(task_dir, "done"))
-    card = open(os.path.join(task_dir, "card.txt")).read().strip() if os.path.exists(os.path.join(task_dir, "card.txt")) else "?"
-    return f"{task_dir}: {runs} runs, {'finished' if done else 'NOT finished'}, card: {card}"
+    card = os.path.join(task_dir, "card.txt")
+    card = open(card).read().strip() if os.path.exists(card) else "?"
+    return f"{task_dir}: {len(runs)} runs, {'finished' if done else 'NOT finished'}, card: {card}"
 
 
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("archives", nargs="+")
-    p.add_argument("--into", default=os.path.join(os.path.dirname(__file__), "results", "paper"))
+    p.add_argument("--into", default=os.path.join(os.path.dirname(os.path.abspath(__file__)), "results", "paper"))
     args = p.parse_args(argv)
     os.makedirs(args.into, exist_ok=True)
-    for archive in args.archives:
-        try:
-            print(describe(unpack(archive, args.into)))
-        except (OSError, ValueError, tarfile.TarError) as e:
-            print(f"error: {e}", file=sys.stderr)
-            return 1
+    tasks: set = set()
+    try:
+        for archive in args.archives:
+            unpack(archive, args.into, tasks)
+    except (OSError, ValueError, tarfile.TarError) as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 1
+    for target in sorted(tasks):
+        for here, _, files in os.walk(target):
+            if "metrics.csv" in files and "metrics.jsonl" not in files:
+                jsonl_from_csv(here)
+        print(describe(target))
     return 0
 
 

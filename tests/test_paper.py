@@ -81,3 +81,19 @@ def test_another_experiment_in_the_same_directory_is_refused(experiment):
     out, _, _ = experiment
     proc = paper(*TINY, "--variants", "pddpg:ou", "--out", str(out))
     assert proc.returncode == 2 and "holds another experiment" in proc.stderr
+
+
+def test_a_packed_task_unpacks_with_the_same_metrics(experiment, tmp_path):
+    # What gpu_suite.sh's paper part sends back: the task without its metrics.jsonl (rebuilt from the CSV).
+    import tarfile
+    out, _, _ = experiment
+    archive = tmp_path / "paper_fast.tar.xz"
+    with tarfile.open(archive, "w:xz") as tar:
+        tar.add(out, arcname="fast", filter=lambda m: None if m.name.endswith("metrics.jsonl") else m)
+    proc = subprocess.run([sys.executable, str(ROOT / "experiments" / "paper_unpack.py"), str(archive),
+                           "--into", str(tmp_path / "results")], capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 0, proc.stderr
+    assert "fast: 4 runs, finished" in proc.stdout
+    for run in ("pddpg-none/seed0", "ddpg-none/seed1"):
+        assert read_jsonl(str(tmp_path / "results" / "fast" / run / "metrics.jsonl")) == \
+            read_jsonl(str(out / run / "metrics.jsonl"))
