@@ -136,6 +136,17 @@ def act_and_store(parts: Parts, state: TrainState, k_random, k_explore, k_noise)
     return state, {"episodes": jnp.sum(done), "episode_return_sum": ended_returns}
 
 
+def adaptation_states(parts: Parts, state: TrainState, key, batch_obs) -> tuple[jax.Array, jax.Array]:
+    """(key left for the adaptation, the normalised states parameter noise measures its distance on):
+    the update's batch, or with noise.adapt_batch=uniform a fresh batch drawn uniformly from the
+    buffer, whatever its priorities (baselines' adapt_param_noise: memory.sample(batch_size))."""
+    if parts.cfg.noise.adapt_batch != "uniform":
+        return key, batch_obs
+    key, k_states = jax.random.split(key)
+    slots = replay.uniform_slots(state.replay, k_states, batch_obs.shape[0])
+    return key, parts.policy.normalize(state.normalizer, state.replay.storage["obs"][slots])
+
+
 def learn(parts: Parts, state: TrainState, key) -> tuple[TrainState, dict]:
     """U gradient updates, each on a fresh prioritized (or uniform) batch; metrics averaged."""
     cfg, policy = parts.cfg, parts.policy
@@ -155,11 +166,7 @@ def learn(parts: Parts, state: TrainState, key) -> tuple[TrainState, dict]:
                       "next_obs": policy.normalize(state.normalizer, batch["next_obs"])}
         agent_state, td_abs, metrics = agent_lib.update(state.agent, inputs, weights, cfg, hp, parts.nets)
         with jax.named_scope("noise_adapt"):
-            adapt_obs = inputs["obs"]
-            if cfg.noise.adapt_batch == "uniform":  # baselines: memory.sample(batch_size), uniform for DDPG and PDDPG
-                k_adapt, k_states = jax.random.split(k_adapt)
-                slots = replay.uniform_slots(state.replay, k_states, cfg.train.batch_size)
-                adapt_obs = policy.normalize(state.normalizer, state.replay.storage["obs"][slots])
+            k_adapt, adapt_obs = adaptation_states(parts, state, k_adapt, inputs["obs"])
             noise_state = parts.exploration.adapt(state.noise, k_adapt, agent_state.actor, adapt_obs, hp,
                                                   state.updates)
         with jax.named_scope("replay_update"):

@@ -1,0 +1,98 @@
+"""preset=paper's options that follow baselines' DDPG (issue 22 item 3), each on its own."""
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+import pddpg_jax as pj
+from helpers import small_config
+from pddpg_jax import networks, noise, normalization, replay
+from pddpg_jax.train import adaptation_states, make_parts
+
+
+def test_time_limit_ends_are_stored_as_terminal_only_when_asked():
+    # `fast` never terminates: every episode ends by its 12-step time limit.
+    def stored(bootstrap):
+        cfg = small_config("gaussian", total_steps=160, iterations_per_chunk=20).replace(
+            agent={"bootstrap_time_limits": bootstrap})
+        trainer = pj.make_trainer(cfg)
+        state, _ = jax.jit(trainer.run_chunk)(jax.jit(trainer.init)(jax.random.PRNGKey(0)))
+        return np.asarray(state.replay.storage["terminated"][:160])
+    assert stored(True).sum() == 0
+    terminal = stored(False)  # 8 envs x 20 steps: each env's steps 12 end an episode
+    assert terminal.sum() == 8 and set(np.flatnonzero(terminal) // 8) == {11}
+
+
+def _actor():
+    actor = networks.Actor(2, (8,), layer_norm=True)
+    return actor, actor.init(jax.random.PRNGKey(0), jnp.zeros((1, 3)))
+
+
+def test_a_held_copy_acts_until_its_env_starts_anew_or_the_refresh_comes():
+    actor, params = _actor()
+    explore = noise.make("adaptive", actor.apply, 4, 2, perturbed_copy=True, copy_refresh_updates=3)
+    hp = pj.hyperparams(pj.Config(noise="adaptive"))
+    state = explore.init(jax.random.PRNGKey(1), params, hp)
+    obs = jax.random.normal(jax.random.PRNGKey(2), (4, 3))
+    first, _ = explore.act(state, None, params, obs, hp)
+    eps = noise.sample_perturbations(jax.random.PRNGKey(1), params, 4)
+    expected = jnp.stack([actor.apply(noise.perturb(params, jax.tree.map(lambda e: e[i], eps), 0.2), obs[i:i + 1])[0]
+                          for i in range(4)])
+    np.testing.assert_allclose(first, expected, rtol=1e-5, atol=1e-6)
+    newer = jax.tree.map(lambda p: p + 0.5, params)  # the actor learns: the copies do not follow
+    np.testing.assert_allclose(explore.act(state, None, newer, obs, hp)[0], first, rtol=1e-6)
+    # env 1's episode starts: its copy is retaken from the current actor; the others keep theirs.
+    done = jnp.array([0.0, 1.0, 0.0, 0.0])
+    state = explore.on_episode_end(state, jax.random.PRNGKey(3), newer, done, hp)
+    after, _ = explore.act(state, None, newer, obs, hp)
+    np.testing.assert_allclose(np.asarray(after)[[0, 2, 3]], np.asarray(first)[[0, 2, 3]], rtol=1e-6)
+    fresh = noise.held_copies(newer, noise.sample_perturbations(jax.random.PRNGKey(3), newer, 4), 0.2)
+    np.testing.assert_allclose(after[1], actor.apply(jax.tree.map(lambda c: c[1], fresh), obs[1:2])[0], rtol=1e-5)
+    # LayerNorm parameters are copied, not perturbed.
+    np.testing.assert_array_equal(fresh["params"]["MLP_0"]["LayerNorm_0"]["scale"][1],
+                                  newer["params"]["MLP_0"]["LayerNorm_0"]["scale"])
+    # After 3 updates every env's copy is retaken at the next step.
+    for u in range(3):
+        state = explore.adapt(state, jax.random.PRNGKey(10 + u), newer, obs, hp, u + 1)
+    state = explore.on_episode_end(state, jax.random.PRNGKey(4), newer, jnp.zeros(4), hp)
+    refreshed, _ = explore.act(state, None, newer, obs, hp)
+    assert not np.allclose(np.asarray(refreshed)[[0, 2, 3]], np.asarray(first)[[0, 2, 3]], atol=1e-3)
+    assert int(state.since_copy) == 0
+
+
+def test_sigma_is_adapted_on_a_uniform_batch_whatever_the_priorities():
+    cfg = small_config("adaptive").replace(noise={"adapt_batch": "uniform"}, agent={"normalize_observations": False})
+    parts = make_parts(cfg)
+    state = jax.jit(lambda k: pj.make_trainer(cfg).init(k))(jax.random.PRNGKey(0))
+    buffer = replay.prioritized(cfg.replay.capacity, alpha=1.0)
+    obs = jnp.arange(512, dtype=jnp.float32)[:, None] * jnp.ones((1, parts.obs_size))
+    stored = buffer.add(state.replay, {**jax.tree.map(lambda x: jnp.zeros((512,) + x.shape[1:], x.dtype),
+                                                      state.replay.storage), "obs": obs})
+    stored = buffer.update(stored, jnp.arange(512), jnp.where(jnp.arange(512) == 0, 1e6, 0.0))  # slot 0 holds all
+    state = state.replace(replay=stored)
+    batch_obs = jnp.zeros((16, parts.obs_size))
+    _, states = adaptation_states(parts, state, jax.random.PRNGKey(1), batch_obs)
+    rows = np.asarray(states[:, 0])
+    assert len(set(rows)) > 10 and rows.max() > 100  # drawn over the whole buffer, not by priority
+    train_parts = parts._replace(cfg=cfg.replace(noise={"adapt_batch": "train"}))
+    assert adaptation_states(train_parts, state, jax.random.PRNGKey(1), batch_obs)[1] is batch_obs
+
+
+def test_the_std_floor_keeps_a_still_feature_from_being_blown_up():
+    stats = normalization.update(normalization.init(2), jnp.array([[0.0, 0.0], [2.0, 1e-3]]))
+    x = jnp.array([[1.0, 1e-3]])
+    np.testing.assert_allclose(normalization.normalize(stats, x, 5.0, var_floor=1e-2), [[0.0, 0.005]], rtol=1e-5)
+    assert float(normalization.normalize(stats, x, 5.0)[0, 1]) > 0.9  # sqrt(var + 1e-8): a 200 times larger input
+
+
+def test_tf_initializers_are_baselines():
+    actor = networks.Actor(3, (64, 64), layer_norm=True, initializers="tf")
+    p = actor.init(jax.random.PRNGKey(0), jnp.zeros((1, 17)))["params"]
+    hidden = p["MLP_0"]["Dense_0"]
+    limit = np.sqrt(6 / (17 + 64))  # glorot uniform
+    assert np.abs(hidden["kernel"]).max() <= limit and np.abs(hidden["kernel"]).max() > 0.9 * limit
+    np.testing.assert_array_equal(hidden["bias"], 0.0)
+    assert np.abs(p["Dense_0"]["kernel"]).max() <= 3e-3
+    np.testing.assert_array_equal(p["Dense_0"]["bias"], 0.0)
+    flax_final = networks.Actor(3, (64, 64)).init(jax.random.PRNGKey(0), jnp.zeros((1, 17)))["params"]["Dense_0"]
+    assert np.abs(flax_final["bias"]).max() > 0  # the library's default keeps its small random final bias
