@@ -84,7 +84,7 @@ def one_program(configs: dict) -> pj.Config:
 
 
 class Experiment:
-    def __init__(self, out: str, configs: dict, seeds: int, seconds: float, checkpoint_every: int | None,
+    def __init__(self, out: str, configs: dict, seeds: range, seconds: float, checkpoint_every: int | None,
                  quiet: bool):
         self.out, self.configs, self.seeds = out, configs, seeds
         self.deadline = time.perf_counter() + seconds
@@ -119,7 +119,7 @@ class Experiment:
     def runs(self):
         """(variant, seed index, run directory, its resolved config) of every run, in the program's order."""
         return [(v, k, os.path.join(self.variant_dir(v), f"seed{k}"), resolved)
-                for v, (_, resolved) in self.configs.items() for k in range(self.seeds)]
+                for v, (_, resolved) in self.configs.items() for k in self.seeds]
 
     def run_grid(self) -> bool:
         """Trains every run to the end (True) or until a stop (False, with a checkpoint unless disabled)."""
@@ -127,8 +127,8 @@ class Experiment:
         names = list(self.configs)
         trainer = pj.make_trainer(cfg)
         hp = jax.tree.map(lambda *x: np.stack(x), *[pj.hyperparams(c) for c, _ in self.configs.values()
-                                                    for _ in range(self.seeds)])
-        keys = [run_keys(jax.random.PRNGKey(cfg.seed + k)) for _ in names for k in range(self.seeds)]
+                                                    for _ in self.seeds])
+        keys = [run_keys(jax.random.PRNGKey(cfg.seed + k)) for _ in names for k in self.seeds]
         init_keys, eval_keys = jax.numpy.stack([k for k, _ in keys]), jax.numpy.stack([k for _, k in keys])
         init = jax.jit(jax.vmap(trainer.init))
         run_chunk = jax.jit(jax.vmap(trainer.run_chunk), donate_argnums=0)
@@ -147,7 +147,7 @@ class Experiment:
             start = step // steps_per_chunk
             logs = [MetricsLog(where, tensorboard=False, resume_from_step=step) for _, _, where, _ in runs]
             print(f"resuming from env step {step:,}", flush=True)
-        print(f"{len(names)} variants x {self.seeds} seeds of {cfg.env.name} in one program ({len(runs)} runs), "
+        print(f"{len(names)} variants x {len(self.seeds)} seeds of {cfg.env.name} in one program ({len(runs)} runs), "
               f"{cfg.num_chunks} chunks of {steps_per_chunk:,} env steps per run", flush=True)
         progress = Progress(cfg.num_chunks * steps_per_chunk, start * steps_per_chunk, quiet=self.quiet)
         t0, finished = time.perf_counter(), True
@@ -188,6 +188,9 @@ def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("overrides", nargs="*", help="base config, as for python -m pddpg_jax.run (env=... etc.)")
     p.add_argument("--seeds", type=int, default=10)
+    p.add_argument("--first-seed", type=int, default=0,
+                   help="seed index of the first run (seeds K .. K+seeds-1): a task whose buffers do not fit one "
+                        "card splits its seeds over calls, e.g. --seeds 5 then --seeds 5 --first-seed 5")
     p.add_argument("--variants", nargs="+", default=list(VARIANTS), help="algo:noise, default all 8")
     p.add_argument("--out", required=True, help="the experiment directory")
     p.add_argument("--seconds", type=float, default=float("inf"), help="stop (with a checkpoint) after this much time")
@@ -201,7 +204,11 @@ def main(argv=None) -> int:
         one_program(configs)
         if args.checkpoint_every < 1:
             raise UsageError(f"--checkpoint-every={args.checkpoint_every} must be >= 1")
+        if args.first_seed < 0:
+            raise UsageError(f"--first-seed={args.first_seed} must be >= 0")
         what = {"overrides": args.overrides, "variants": args.variants, "seeds": args.seeds}
+        if args.first_seed:
+            what["first_seed"] = args.first_seed
         saved = os.path.join(args.out, "experiment.yaml")
         if os.path.exists(saved):
             with open(saved) as f:
@@ -216,7 +223,8 @@ def main(argv=None) -> int:
     with open(saved, "w") as f:
         yaml.safe_dump(what, f, sort_keys=False)
     every = None if args.no_checkpoints else args.checkpoint_every
-    return Experiment(args.out, configs, args.seeds, args.seconds, every, args.quiet).run()
+    seeds = range(args.first_seed, args.first_seed + args.seeds)
+    return Experiment(args.out, configs, seeds, args.seconds, every, args.quiet).run()
 
 
 if __name__ == "__main__":

@@ -3,10 +3,12 @@
     python experiments/paper_unpack.py /work/.device/.../paper_hopper.tar.xz ... [--into experiments/results/paper]
 
 Each archive holds (part of) one task's directory: its runs (config.yaml, metrics.csv), figures,
-summary, card.txt, commit.txt, command.txt, log.txt. The first archive of a task replaces
-<into>/<task>/, later ones of the same task (a task packed in two) add to it. Every run's
+summary, card.txt, commit.txt, command.txt, log.txt. It is merged into <into>/<task>/ (a task packed
+in two, or whose seeds ran in two calls, `paper.py --first-seed`, comes together; a run that came
+before is replaced by the new one; --replace starts the task's directory anew). Every run's
 metrics.jsonl, left out of the archive to keep it small, is rebuilt from its metrics.csv, which
-holds the same columns. Then it lists what each task holds.
+holds the same columns; the figures and summary.md are drawn again from all the task's runs; then it
+lists what each task holds.
 """
 from __future__ import annotations
 
@@ -19,12 +21,13 @@ import sys
 import tarfile
 import tempfile
 
+from pddpg_jax import plot
 from pddpg_jax.metrics_log import COLUMNS
 
 
-def unpack(archive: str, into: str, seen: set) -> str:
-    """Extracts `archive` (one top-level task directory) into `into`, replacing the task's directory
-    unless an earlier archive of this call (in `seen`) brought it; returns the task's path."""
+def unpack(archive: str, into: str, seen: set, replace: bool = False) -> str:
+    """Extracts `archive` (one top-level task directory) into `into`, merging (or with `replace`,
+    replacing the task's directory unless an earlier archive of this call, in `seen`, brought it)."""
     with tarfile.open(archive) as tar, tempfile.TemporaryDirectory(dir=into) as tmp:
         tops = {m.name.lstrip("./").split("/")[0] for m in tar.getmembers() if m.name.strip("./")}
         if len(tops) != 1:
@@ -32,9 +35,9 @@ def unpack(archive: str, into: str, seen: set) -> str:
         tar.extractall(tmp, filter="data")
         (task,) = tops
         target = os.path.join(into, task)
-        if target not in seen:
+        if replace and target not in seen:
             shutil.rmtree(target, ignore_errors=True)
-            seen.add(target)
+        seen.add(target)
         shutil.copytree(os.path.join(tmp, task), target, dirs_exist_ok=True)
     return target
 
@@ -61,20 +64,22 @@ def describe(task_dir: str) -> str:
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("archives", nargs="+")
+    p.add_argument("--replace", action="store_true", help="drop what a task's directory held before")
     p.add_argument("--into", default=os.path.join(os.path.dirname(os.path.abspath(__file__)), "results", "paper"))
     args = p.parse_args(argv)
     os.makedirs(args.into, exist_ok=True)
     tasks: set = set()
     try:
         for archive in args.archives:
-            unpack(archive, args.into, tasks)
+            unpack(archive, args.into, tasks, args.replace)
     except (OSError, ValueError, tarfile.TarError) as e:
         print(f"error: {e}", file=sys.stderr)
         return 1
     for target in sorted(tasks):
         for here, _, files in os.walk(target):
-            if "metrics.csv" in files and "metrics.jsonl" not in files:
+            if "metrics.csv" in files:  # the CSV is the row set that came last: the JSONL follows it
                 jsonl_from_csv(here)
+        plot.main([target])
         print(describe(target))
     return 0
 

@@ -69,6 +69,7 @@ def test_plot_reads_any_set_of_runs(experiment, tmp_path):
     (["--variants", "pddpg:loud"], "--variants 'pddpg:loud' is not a variant; valid: ddpg:none,"),
     (["algo=ddpg"], "algo=ddpg: the experiment sets algo, noise and seed itself"),
     (["--seeds", "0"], "--seeds=0 must be >= 1"),
+    (["--first-seed", "-1"], "--first-seed=-1 must be >= 0"),
     (["train.num_envs=0"], "train.num_envs=0 must be > 0"),
 ])
 def test_bad_arguments_are_one_line_and_exit_2(tmp_path, args, message):
