@@ -10,7 +10,8 @@
 #   random_std is the spread over episodes, so the mean's standard error is random_std / sqrt(20),
 #   at most 1.7% of a task's span: reacher; 0.8% swimmer, below 0.2% elsewhere).
 # reference: a fixed return that sets the task's scale: TD3's best-policy return on the Gym v2
-#   version of the task (10 seeds, mean), from the README of tesslerc/TD3-JAX. It is a scale, not a
+#   version of the task (10 seeds, mean), from the README of tesslerc/TD3-JAX (commit 076cc58, its table
+#   "Best policy per run"). It is a scale, not a
 #   ceiling: MJX's tasks are Brax's ports, whose rewards and dynamics are close to Gym's but not the
 #   same, so a normalised score above 1 is possible. humanoidstandup has no TD3-JAX figure: its
 #   reference is a round 100,000, fixed here before any run (replace it only with a cited figure, and
@@ -27,5 +28,5 @@ tasks:
   inverted_pendulum:        {random: 3.7, random_std: 1.62, reference: 1000.0}
   inverted_double_pendulum: {random: 170.24, random_std: 37.32, reference: 9350.6}
   humanoidstandup:          {random: 6029.26, random_std: 28.51, reference: 100000.0}
-  humanoid:                 {random: 149.79, random_std: 36.78, reference: 5194.0}
-  swimmer:                  {random: -0.37, random_std: 11.28, reference: 314.1}
+  humanoid:                 {random: 149.79, random_std: 36.78, reference: 4322.4}
+  swimmer:                  {random: -0.37, random_std: 11.28, reference: 172.2}
