@@ -14,6 +14,7 @@ import jax.numpy as jnp
 import optax
 from flax import struct
 
+from pddpg_jax import fused
 from pddpg_jax.config import MATMUL_PRECISIONS, Config, Hyperparams
 from pddpg_jax.networks import Networks, TwinCritic
 
@@ -85,7 +86,10 @@ def soft_update(target, online, tau):
 
 def update(agent: AgentState, batch: dict, weights, cfg: Config, hp: Hyperparams, nets: Networks):
     """One DDPG step on a batch (obs and next_obs as network inputs); returns the new agent,
-    |TD error| per item (the critics' mean) and scalar metrics. Its matrix products run at cfg.agent.update_precision."""
+    |TD error| per item (the critics' mean) and scalar metrics. Its matrix products run at cfg.agent.update_precision.
+    agent.update_impl=fused runs the same step in Pallas kernels (pddpg_jax.fused); auto is xla for now."""
+    if cfg.agent.update_impl == "fused":
+        return fused.update(agent, batch, weights, cfg, hp, nets)
     precision = MATMUL_PRECISIONS[cfg.agent.update_precision]
     if precision is None:
         return _update(agent, batch, weights, cfg, hp, nets)

@@ -33,6 +33,7 @@ ACTIVATIONS = ("relu", "tanh", "elu", "gelu", "swish")
 MATMUL_PRECISIONS = {"default": None, "float32": "float32", "tensorfloat32": "tensorfloat32",
                      "bfloat16": "BF16_BF16_F32"}
 REPLAY_METHODS = ("tree", "cumsum")
+UPDATE_IMPLS = ("auto", "xla", "fused")
 INT32_MAX = 2**31 - 1  # counters (env steps, updates) are int32 on the device
 
 
@@ -117,6 +118,9 @@ class AgentConfig:
                                             "float32 accumulation)")
     flat_optimizer: bool = knob(False, "Adam over each network's parameters as one vector (optax.flatten): "
                                        "fewer, larger kernels, the same arithmetic")
+    # auto: xla everywhere for now; it is to take fused on a GPU once a GPU run has shown the two equal.
+    update_impl: str = knob("auto", "xla (XLA's kernels, the reference) | fused (pddpg_jax.fused: Pallas kernels, "
+                                    "interpreted off the GPU) | auto (xla until fused is proven on a GPU)")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -359,6 +363,15 @@ def validate(cfg: Config) -> None:
     _check(1 <= a.n_step <= 1000, f"agent.n_step={a.n_step} must be in [1, 1000]")
     _one_of("agent.update_precision", a.update_precision, MATMUL_PRECISIONS)
     _check(a.max_grad_norm >= 0, f"agent.max_grad_norm={a.max_grad_norm} must be >= 0")
+    _one_of("agent.update_impl", a.update_impl, UPDATE_IMPLS)
+    if a.update_impl == "fused":
+        unsupported = {"agent.clipped_double_q": a.clipped_double_q, "agent.n_step": a.n_step != 1,
+                       "agent.max_grad_norm": a.max_grad_norm > 0, "agent.flat_optimizer": a.flat_optimizer,
+                       "agent.update_precision": a.update_precision not in ("default", "float32"),
+                       "agent.activation": a.activation != "relu"}
+        for path, used in unsupported.items():
+            value = getattr(a, path.split(".")[1])
+            _check(not used, f"agent.update_impl=fused does not support {path}={value!r} (use agent.update_impl=xla)")
     _check(t.total_steps > 0, f"train.total_steps={t.total_steps} must be > 0")
     _check(t.num_envs > 0, f"train.num_envs={t.num_envs} must be > 0")
     _check(t.updates_per_iteration >= 0, f"train.updates_per_iteration={t.updates_per_iteration} must be >= 0")

@@ -1,0 +1,463 @@
+"""The fused DDPG update: `agent.update`'s step in four Pallas kernels (issue 23).
+
+An XLA update at the project's shapes is ~140 tiny kernels run back to back; its arithmetic is
+microseconds. Here one step is:
+
+  critic_grads   TD target (target actor and target critic forward), the critic's forward and
+                 backward on the IS-weighted TD loss: partial gradients per batch tile, TD errors
+  adam (critic)  Adam (optax.adam, bias correction included), the L2 term and the soft target
+                 update, elementwise over the critic's parameters as one flat vector
+  actor_grads    mu(s), Q(s, mu(s)) and the backward pass through the critic into the actor
+  adam (actor)   the same for the actor
+
+plus XLA's glue: padding the inputs, and flattening the parameter trees to vectors and back (a few
+concatenate and slice fusions). The networks are `networks.Actor` and `networks.Critic`: Dense ->
+LayerNorm (optional) -> ReLU hidden layers, the actor's tanh output, the critic's Dense(1), the
+action joining the critic at hidden layer `critic_action_layer`. Backward passes are written out
+by hand (Pallas has no autodiff inside a kernel); tests/test_fused.py holds them to jax.grad.
+
+Triton (the GPU lowering) wants every array a power of two and matrix products >= 16 on each side,
+so the wrapper zero-pads features (obs 17 -> 32, actions 6 -> 16, hidden sizes) and the batch.
+Zero padding is exact: padded weights are 0, so padded features are 0 and get zero gradients;
+LayerNorm counts only the real features; padded rows carry zero loss weight. Under `jax.vmap` (runs
+of a grid) Pallas adds the run axis to each kernel's grid, so vmapped runs stay four kernels.
+On anything but a GPU the same kernels run in Pallas' interpreter (tests, CI).
+"""
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import jax
+import jax.numpy as jnp
+from jax import lax
+from jax.experimental import pallas as pl
+from jax.flatten_util import ravel_pytree
+
+ADAM_B1, ADAM_B2, ADAM_EPS = 0.9, 0.999, 1e-8  # optax.adam's defaults
+LAYER_NORM_EPS = 1e-6                           # flax.linen.LayerNorm's default
+MIN_DIM = 16                                    # Triton's smallest matrix-product side
+ROWS_PER_PROGRAM = 64                           # batch rows per program of a gradient kernel
+ADAM_BLOCK = 1024                               # parameters per program of an Adam kernel
+INT32_MAX = 2**31 - 1
+
+
+def padded(n: int) -> int:
+    """What Triton can hold: a power of two, at least MIN_DIM."""
+    return max(MIN_DIM, pl.next_power_of_2(n))
+
+
+class Shapes(NamedTuple):
+    """The static shapes of both networks (their real sizes; `padded` gives the kernels')."""
+    obs: int
+    action: int
+    actor_hidden: tuple[int, ...]
+    critic_hidden: tuple[int, ...]
+    action_layer: int
+    layer_norm: bool
+
+
+def shapes_of(cfg, obs_size: int, action_size: int) -> Shapes:
+    a = cfg.agent
+    return Shapes(obs_size, action_size, tuple(a.actor_hidden), tuple(a.critic_hidden), a.critic_action_layer,
+                  a.layer_norm)
+
+
+# ----------------------------------------------------------------------------------------------
+# The networks' math on loaded (padded) blocks: what runs inside the kernels. `p` maps a packed
+# parameter's name (see pack_actor / pack_critic) to its value.
+
+def _dot(a, b, precision):        # a @ b
+    return lax.dot_general(a, b, (((1,), (0,)), ((), ())), precision=precision, preferred_element_type=jnp.float32)
+
+
+def _dot_tn(a, b, precision):     # a.T @ b: a weight's gradient
+    return lax.dot_general(a, b, (((0,), (0,)), ((), ())), precision=precision, preferred_element_type=jnp.float32)
+
+
+def _dot_nt(a, b, precision):     # a @ b.T: the gradient flowing back through a weight
+    return lax.dot_general(a, b, (((1,), (1,)), ((), ())), precision=precision, preferred_element_type=jnp.float32)
+
+
+def _row_sum(x):
+    return jnp.sum(x, axis=1, keepdims=True)
+
+
+def _column_sum(x):
+    return jnp.sum(x, axis=0, keepdims=True)
+
+
+def _feature_mask(width: int, size: int):
+    """1 on the real features of a padded hidden layer, 0 on the padding (None: nothing padded)."""
+    if width == size:
+        return None
+    return (lax.broadcasted_iota(jnp.int32, (1, width), 1) < size).astype(jnp.float32)
+
+
+class Cache(NamedTuple):
+    """What a hidden layer's backward pass needs from its forward pass."""
+    inputs: tuple           # ((x, weight name), ...): the layer is sum_j x_j @ W_j + b
+    y: jax.Array            # before the ReLU
+    normalized: jax.Array | None   # LayerNorm's (z - mean) / std
+    rstd: jax.Array | None         # 1 / std, per row
+
+
+def hidden_forward(inputs, p, i: int, size: int, layer_norm: bool, precision):
+    """relu(LayerNorm(sum_j x_j @ W_j + b)) of hidden layer i, whose real width is `size`."""
+    z = None
+    for x, w in inputs:
+        z = _dot(x, p[w], precision) if z is None else z + _dot(x, p[w], precision)
+    z = z + p[f"b{i}"]
+    if not layer_norm:
+        return jnp.maximum(z, 0.0), Cache(tuple(inputs), z, None, None)
+    mask = _feature_mask(z.shape[1], size)
+    centred = z - _row_sum(z) / size  # padded features of z are 0: the sum is the real features'
+    if mask is not None:
+        centred = centred * mask
+    rstd = lax.rsqrt(_row_sum(centred * centred) / size + LAYER_NORM_EPS)
+    normalized = centred * rstd
+    y = normalized * p[f"g{i}"] + p[f"s{i}"]
+    return jnp.maximum(y, 0.0), Cache(tuple(inputs), y, normalized, rstd)
+
+
+def hidden_backward(dh, cache: Cache, p, i: int, size: int, layer_norm: bool, precision,
+                    param_grads: bool, input_grads: tuple[str, ...]):
+    """({parameter name: gradient} if param_grads, {weight name: gradient of its input x}) of
+    hidden layer i, given the gradient `dh` of its output."""
+    dy = jnp.where(cache.y > 0, dh, 0.0)  # jax.nn.relu's derivative: 0 at 0
+    grads = {}
+    if layer_norm:
+        if param_grads:
+            grads[f"g{i}"] = _column_sum(dy * cache.normalized)
+            grads[f"s{i}"] = _column_sum(dy)
+        dn = dy * p[f"g{i}"]
+        n = cache.normalized
+        dz = cache.rstd * (dn - _row_sum(dn) / size - n * (_row_sum(dn * n) / size))
+        mask = _feature_mask(dz.shape[1], size)
+        if mask is not None:
+            dz = dz * mask
+    else:
+        dz = dy
+    if param_grads:
+        grads[f"b{i}"] = _column_sum(dz)
+        for x, w in cache.inputs:
+            grads[w] = _dot_tn(x, dz, precision)
+    return grads, {w: _dot_nt(dz, p[w], precision) for w in input_grads}
+
+
+def actor_forward(p, obs, s: Shapes, precision):
+    """mu(s), shape (rows, padded action), and the backward pass's cache."""
+    x, caches = obs, []
+    for i, size in enumerate(s.actor_hidden):
+        x, cache = hidden_forward([(x, f"w{i}")], p, i, size, s.layer_norm, precision)
+        caches.append(cache)
+    action = jnp.tanh(_dot(x, p["w_out"], precision) + p["b_out"])  # padded actions: tanh(0) = 0
+    return action, (x, caches, action)
+
+
+def actor_backward(d_action, cache, p, s: Shapes, precision):
+    """{packed name: gradient} of the actor's parameters, given d loss / d mu(s)."""
+    h, caches, action = cache
+    d_pre = d_action * (1.0 - action * action)
+    grads = {"w_out": _dot_tn(h, d_pre, precision), "b_out": _column_sum(d_pre)}
+    dh = _dot_nt(d_pre, p["w_out"], precision)
+    for i in reversed(range(len(s.actor_hidden))):
+        w = f"w{i}"
+        layer_grads, dx = hidden_backward(dh, caches[i], p, i, s.actor_hidden[i], s.layer_norm, precision,
+                                          param_grads=True, input_grads=(w,) if i else ())
+        grads.update(layer_grads)
+        dh = dx.get(w)
+    return grads
+
+
+def critic_forward(p, obs, action, s: Shapes, precision):
+    """Q(s, a), shape (rows, 1), and the backward pass's cache. The critic's Dense(1) is a row
+    (1, hidden) and a row sum: a matrix product one wide is below what Triton multiplies."""
+    x, caches = obs, []
+    for i, size in enumerate(s.critic_hidden):
+        inputs = [(x, f"w{i}")] + ([(action, f"wa{i}")] if i == s.action_layer else [])
+        x, cache = hidden_forward(inputs, p, i, size, s.layer_norm, precision)
+        caches.append(cache)
+    q = _row_sum(x * p["w_out"]) + p["b_out"]
+    return q, (x, caches)
+
+
+def critic_backward(dq, cache, p, s: Shapes, precision, param_grads: bool):
+    """Given d loss / dQ (rows, 1): ({packed name: gradient} of the critic's parameters if
+    param_grads, d loss / d action (rows, padded action))."""
+    h, caches = cache
+    grads = {"w_out": _column_sum(dq * h), "b_out": _column_sum(dq)} if param_grads else {}
+    dh = dq * p["w_out"]
+    k = s.action_layer
+    for i in reversed(range(len(s.critic_hidden))):
+        wanted = (f"w{i}",) if i > 0 and (param_grads or i > k) else ()
+        wanted += (f"wa{i}",) if i == k else ()
+        layer_grads, dx = hidden_backward(dh, caches[i], p, i, s.critic_hidden[i], s.layer_norm, precision,
+                                          param_grads, wanted)
+        grads.update(layer_grads)
+        if i == k:
+            d_action = dx[f"wa{i}"]
+            if not param_grads:  # the layers below the action's do not depend on it
+                return grads, d_action
+        dh = dx.get(f"w{i}")
+    return grads, d_action
+
+
+# ----------------------------------------------------------------------------------------------
+# Flax parameter trees <-> the kernels' packed, padded 2-D arrays.
+
+def _pad2(x, rows: int, cols: int):
+    """x as a 2-D array (a vector as one row) zero-padded to (rows, cols)."""
+    x = x.reshape(1, -1) if x.ndim == 1 else x
+    if x.shape == (rows, cols):
+        return x
+    return jnp.pad(x, ((0, rows - x.shape[0]), (0, cols - x.shape[1])))
+
+
+def _layer_params(tree, i: int, s: Shapes, critic: bool):
+    """(Dense, LayerNorm or None) parameters of hidden layer i in a flax tree: the critic keeps
+    the layers before the action's in MLP_0 and the rest in MLP_1."""
+    k = s.action_layer if critic else 0
+    mlp, j = ("MLP_1", i - k) if k and i >= k else ("MLP_0", i)
+    return tree[mlp][f"Dense_{j}"], tree[mlp].get(f"LayerNorm_{j}")
+
+
+def _hidden_inputs(s: Shapes, critic: bool):
+    hidden = s.critic_hidden if critic else s.actor_hidden
+    return hidden, (s.obs,) + hidden[:-1]
+
+
+def pack(params, s: Shapes, critic: bool) -> dict:
+    """{name: padded 2-D array}: w{i}, b{i} (and g{i}, s{i}: LayerNorm's scale and bias) per hidden
+    layer, wa{k}: the rows of the critic's layer k that the action multiplies, w_out, b_out."""
+    tree = params["params"]
+    hidden, fan_in = _hidden_inputs(s, critic)
+    out = {}
+    for i, (size, inp) in enumerate(zip(hidden, fan_in)):
+        dense, norm = _layer_params(tree, i, s, critic)
+        kernel, width = dense["kernel"], padded(size)
+        out[f"w{i}"] = _pad2(kernel[:inp], padded(inp), width)
+        if critic and i == s.action_layer:
+            out[f"wa{i}"] = _pad2(kernel[inp:], padded(s.action), width)
+        out[f"b{i}"] = _pad2(dense["bias"], 1, width)
+        if s.layer_norm:
+            out[f"g{i}"] = _pad2(norm["scale"], 1, width)
+            out[f"s{i}"] = _pad2(norm["bias"], 1, width)
+    last = tree["Dense_0"]
+    if critic:
+        out["w_out"] = _pad2(last["kernel"][:, 0], 1, padded(hidden[-1]))
+        out["b_out"] = last["bias"].reshape(1, 1)
+    else:
+        out["w_out"] = _pad2(last["kernel"], padded(hidden[-1]), padded(s.action))
+        out["b_out"] = _pad2(last["bias"], 1, padded(s.action))
+    return out
+
+
+def unpack(packed: dict, s: Shapes, critic: bool):
+    """The flax tree of packed arrays with a leading axis (the batch tiles' partial gradients)."""
+    hidden, fan_in = _hidden_inputs(s, critic)
+    tree: dict = {}
+    k = s.action_layer if critic else 0
+    for i, (size, inp) in enumerate(zip(hidden, fan_in)):
+        kernel = packed[f"w{i}"][:, :inp, :size]
+        if critic and i == s.action_layer:
+            kernel = jnp.concatenate([kernel, packed[f"wa{i}"][:, :s.action, :size]], axis=1)
+        mlp, j = ("MLP_1", i - k) if k and i >= k else ("MLP_0", i)
+        layers = tree.setdefault(mlp, {})
+        layers[f"Dense_{j}"] = {"kernel": kernel, "bias": packed[f"b{i}"][:, 0, :size]}
+        if s.layer_norm:
+            layers[f"LayerNorm_{j}"] = {"scale": packed[f"g{i}"][:, 0, :size], "bias": packed[f"s{i}"][:, 0, :size]}
+    if critic:
+        tree["Dense_0"] = {"kernel": packed["w_out"][:, 0, :hidden[-1], None], "bias": packed["b_out"][:, 0, :1]}
+    else:
+        tree["Dense_0"] = {"kernel": packed["w_out"][:, :hidden[-1], :s.action],
+                           "bias": packed["b_out"][:, 0, :s.action]}
+    return {"params": tree}
+
+
+# ----------------------------------------------------------------------------------------------
+# The kernels.
+
+def _interpret() -> bool:
+    return jax.default_backend() != "gpu"
+
+
+def _gradient_call(body, rows: dict, params: dict, grad_shapes: dict, row_outputs: tuple[str, ...], tile: int):
+    """pallas_call of body(inputs, outputs) (dicts of refs) over batch tiles of `tile` rows: rows are
+    cut into tiles, every tile sees all of params, and each tile writes its own partial gradients
+    (summed by the Adam kernel: programs run in parallel, none may add into another's output).
+    Returns ({name: (tiles, *shape) gradient}, {name: (batch,) row output})."""
+    batch = next(iter(rows.values())).shape[0]
+    tiles = batch // tile
+    names_in = list(rows) + list(params)
+    arrays = [rows[n] for n in rows] + [params[n] for n in params]
+    in_specs = ([pl.BlockSpec((tile, rows[n].shape[1]), lambda t: (t, 0)) for n in rows]
+                + [pl.BlockSpec(params[n].shape, lambda t: (0, 0)) for n in params])
+    names_out = list(grad_shapes) + list(row_outputs)
+    out_shape = ([jax.ShapeDtypeStruct((tiles * grad_shapes[n][0], grad_shapes[n][1]), jnp.float32)
+                  for n in grad_shapes] + [jax.ShapeDtypeStruct((batch, 1), jnp.float32) for _ in row_outputs])
+    out_specs = ([pl.BlockSpec(grad_shapes[n], lambda t: (t, 0)) for n in grad_shapes]
+                 + [pl.BlockSpec((tile, 1), lambda t: (t, 0)) for _ in row_outputs])
+
+    def kernel(*refs):
+        body(dict(zip(names_in, refs[:len(names_in)])), dict(zip(names_out, refs[len(names_in):])))
+
+    outs = pl.pallas_call(kernel, out_shape=out_shape, grid=(tiles,), in_specs=in_specs, out_specs=out_specs,
+                          interpret=_interpret())(*arrays)
+    grads = {n: o.reshape(tiles, *grad_shapes[n]) for n, o in zip(grad_shapes, outs)}
+    return grads, {n: o[:, 0] for n, o in zip(row_outputs, outs[len(grad_shapes):])}
+
+
+def critic_grads(critic, target_actor, target_critic, rows: dict, s: Shapes, precision, tile: int):
+    """Partial gradients of mean(w (y - Q)^2) per tile (without the L2 term: the Adam kernel adds
+    it), the TD errors y - Q and the targets y, for packed parameters and padded rows."""
+    def body(inp, out):
+        load = lambda prefix: {n[len(prefix):]: r[...] for n, r in inp.items() if n.startswith(prefix)}  # noqa: E731
+        c, ta, tc = load("critic."), load("target_actor."), load("target_critic.")
+        next_obs = inp["next_obs"][...]
+        next_action, _ = actor_forward(ta, next_obs, s, precision)
+        next_q, _ = critic_forward(tc, next_obs, next_action, s, precision)
+        target = inp["reward"][...] + inp["bootstrap"][...] * next_q
+        q, cache = critic_forward(c, inp["obs"][...], inp["action"][...], s, precision)
+        td = target - q
+        grads, _ = critic_backward(-2.0 * inp["loss_weight"][...] * td, cache, c, s, precision, param_grads=True)
+        for n, g in grads.items():
+            out[n][...] = g
+        out["td"][...] = td
+        out["target"][...] = target
+
+    params = ({f"critic.{n}": x for n, x in critic.items()} | {f"target_actor.{n}": x for n, x in target_actor.items()}
+              | {f"target_critic.{n}": x for n, x in target_critic.items()})
+    return _gradient_call(body, rows, params, {n: x.shape for n, x in critic.items()}, ("td", "target"), tile)
+
+
+def actor_grads(actor, critic, rows: dict, s: Shapes, precision, tile: int):
+    """Partial gradients of -mean Q(s, mu(s)) per tile and Q(s, mu(s)) per row."""
+    def body(inp, out):
+        a = {n[len("actor."):]: r[...] for n, r in inp.items() if n.startswith("actor.")}
+        c = {n[len("critic."):]: r[...] for n, r in inp.items() if n.startswith("critic.")}
+        obs = inp["obs"][...]
+        action, actor_cache = actor_forward(a, obs, s, precision)
+        q, critic_cache = critic_forward(c, obs, action, s, precision)
+        _, d_action = critic_backward(-inp["row_weight"][...], critic_cache, c, s, precision, param_grads=False)
+        for n, g in actor_backward(d_action, actor_cache, a, s, precision).items():
+            out[n][...] = g
+        out["q"][...] = q
+
+    params = {f"actor.{n}": x for n, x in actor.items()} | {f"critic.{n}": x for n, x in critic.items()}
+    return _gradient_call(body, rows, params, {n: x.shape for n, x in actor.items()}, ("q",), tile)
+
+
+def adam_and_soft_update(params, tile_grads, adam_state, target, lr, tau, l2=None):
+    """One optax.adam(lr) step (with bias correction) on grads summed over their leading tile axis,
+    plus l2 * W on every Dense kernel when l2 is given, then target + tau (new params - target):
+    one elementwise kernel over each tree flattened to a vector. Returns (params, adam state, target)."""
+    flat, unravel = ravel_pytree(params)
+    size = flat.shape[0]
+    block = min(ADAM_BLOCK, pl.next_power_of_2(size))
+    total = -(-size // block) * block
+
+    def vector(tree):
+        v = ravel_pytree(tree)[0]
+        return jnp.pad(v, (0, total - size))
+
+    grads = jax.vmap(lambda g: ravel_pytree(g)[0])(tile_grads)
+    grads = jnp.pad(grads, ((0, 0), (0, total - size)))
+    count = adam_state.count
+    count_inc = jnp.where(count < INT32_MAX, count + 1, INT32_MAX).astype(count.dtype)  # optax's safe increment
+    # Bias corrections as optax computes them: 1 - b^t with t the step's count, counted from 1.
+    scalars = jnp.stack([lr, 1 - ADAM_B1 ** count_inc, 1 - ADAM_B2 ** count_inc, tau,
+                         0.0 if l2 is None else l2, 0.0, 0.0, 0.0]).astype(jnp.float32)
+    inputs = [scalars, vector(params), grads, vector(adam_state.mu), vector(adam_state.nu), vector(target)]
+    if l2 is not None:
+        is_kernel = jax.tree_util.tree_map_with_path(
+            lambda path, x: jnp.full(x.shape, "kernel" in jax.tree_util.keystr(path), jnp.float32), params)
+        inputs.append(vector(is_kernel))
+
+    def kernel(scalars_ref, p_ref, g_ref, mu_ref, nu_ref, target_ref, *rest):
+        *mask_ref, p_out, mu_out, nu_out, target_out = rest
+        lr, bias_correction_1, bias_correction_2, tau, l2 = (scalars_ref[j] for j in range(5))
+        p = p_ref[...]
+        g = jnp.sum(g_ref[...], axis=0)
+        if mask_ref:
+            g = g + l2 * mask_ref[0][...] * p
+        mu = (1 - ADAM_B1) * g + ADAM_B1 * mu_ref[...]
+        nu = (1 - ADAM_B2) * (g * g) + ADAM_B2 * nu_ref[...]
+        step = (mu / bias_correction_1) / (jnp.sqrt(nu / bias_correction_2) + ADAM_EPS)
+        new_p = p + (-lr) * step
+        p_out[...] = new_p
+        mu_out[...] = mu
+        nu_out[...] = nu
+        target_out[...] = target_ref[...] + tau * (new_p - target_ref[...])
+
+    vec = pl.BlockSpec((block,), lambda b: (b,))
+    in_specs = [pl.BlockSpec((8,), lambda b: (0,)), vec, pl.BlockSpec((grads.shape[0], block), lambda b: (0, b)),
+                vec, vec, vec] + ([vec] if l2 is not None else [])
+    outs = pl.pallas_call(kernel, out_shape=[jax.ShapeDtypeStruct((total,), jnp.float32)] * 4,
+                          grid=(total // block,), in_specs=in_specs, out_specs=[vec] * 4,
+                          interpret=_interpret())(*inputs)
+    new_params, mu, nu, new_target = (unravel(o[:size]) for o in outs)
+    return new_params, adam_state._replace(count=count_inc, mu=mu, nu=nu), new_target
+
+
+# ----------------------------------------------------------------------------------------------
+# The update.
+
+def _kernel_l2(params):
+    """sum(W^2) / 2 over the Dense kernels (agent.kernel_l2)."""
+    leaves = jax.tree_util.tree_leaves_with_path(params)
+    return sum(jnp.sum(jnp.square(x)) for path, x in leaves if "kernel" in jax.tree_util.keystr(path)) / 2
+
+
+def _adam_state(opt_state):
+    """optax.adam's state is (ScaleByAdamState, EmptyState): the moments live in the first."""
+    return opt_state[0]
+
+
+def update(agent, batch: dict, weights, cfg, hp, nets=None, rows_per_program: int = ROWS_PER_PROGRAM):
+    """agent.update's step (see there) with the kernels above; the same inputs and outputs.
+    Configs it cannot run are refused by config.validate (agent.update_impl=fused)."""
+    del nets  # the shapes come from the config and the batch
+    obs, action = batch["obs"], batch["action"]
+    s = shapes_of(cfg, obs.shape[-1], action.shape[-1])
+    precision = lax.Precision.HIGHEST if cfg.agent.update_precision == "float32" else None
+    size = obs.shape[0]
+    tile = min(rows_per_program, padded(size))
+    rows_padded = tile * pl.next_power_of_2(-(-size // tile))  # a power-of-two count of tiles
+
+    def rows_of(x, width=1):
+        x = x.reshape(size, -1)
+        return jnp.pad(x, ((0, rows_padded - size), (0, width - x.shape[1])))
+
+    o_pad, a_pad = padded(s.obs), padded(s.action)
+    discount = jnp.broadcast_to(batch.get("discount", hp.gamma), (size,))
+    critic_rows = {
+        "obs": rows_of(obs, o_pad), "action": rows_of(action, a_pad), "next_obs": rows_of(batch["next_obs"], o_pad),
+        "reward": rows_of(hp.reward_scale * batch["reward"]),
+        "bootstrap": rows_of(discount * (1.0 - batch["terminated"])),  # through truncation, not termination
+        "loss_weight": rows_of(weights / size)}                         # padded rows weigh 0
+    actor_rows = {"obs": critic_rows["obs"], "row_weight": rows_of(jnp.full((size,), 1.0 / size))}
+
+    with jax.named_scope("critic_step"):  # the scopes label the kernels in a profile, as agent.update's
+        critic_packed = pack(agent.critic, s, critic=True)
+        grads, outs = critic_grads(critic_packed, pack(agent.target_actor, s, critic=False),
+                                   pack(agent.target_critic, s, critic=True), critic_rows, s, precision, tile)
+        td, target = outs["td"][:size], outs["target"][:size]
+        critic, critic_adam, target_critic = adam_and_soft_update(
+            agent.critic, unpack(grads, s, critic=True), _adam_state(agent.critic_opt), agent.target_critic,
+            hp.critic_lr, hp.tau, l2=hp.critic_l2)
+
+    with jax.named_scope("actor_step"):
+        climbed = pack(critic, s, critic=True) if cfg.agent.actor_after_critic else critic_packed
+        grads, outs = actor_grads(pack(agent.actor, s, critic=False), climbed, actor_rows, s, precision, tile)
+        actor, actor_adam, target_actor = adam_and_soft_update(
+            agent.actor, unpack(grads, s, critic=False), _adam_state(agent.actor_opt), agent.target_actor,
+            hp.actor_lr, hp.tau)
+
+    new_agent = agent.replace(
+        actor=actor, critic=critic, target_actor=target_actor, target_critic=target_critic,
+        actor_opt=(actor_adam, *agent.actor_opt[1:]), critic_opt=(critic_adam, *agent.critic_opt[1:]))
+    td_abs = jnp.abs(td)
+    critic_loss = jnp.sum(weights / size * jnp.square(td)) + hp.critic_l2 * _kernel_l2(agent.critic)
+    metrics = {"critic_loss": critic_loss, "actor_loss": -jnp.mean(outs["q"][:size]),
+               "td_abs": jnp.mean(td_abs), "q": jnp.mean(target)}
+    return new_agent, td_abs, metrics
