@@ -1,0 +1,153 @@
+"""The fused (Pallas) update against the XLA update: equal to float tolerance, in interpret mode on the CPU.
+
+Each comparison makes two updates in a row (Adam's second step reads the moments the first stored)
+from parameters moved away from their init, so that every LayerNorm and bias term matters, and
+compares everything the update returns: the four networks, both Adam states, |TD| and the metrics.
+"""
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+import pddpg_jax as pj
+from pddpg_jax import agent, fused, noise
+from pddpg_jax.config import ConfigError
+from pddpg_jax.networks import make_networks
+
+OBS, ACT = 17, 6  # halfcheetah's: both padded inside the fused update (to 32 and 16)
+
+# name: (AgentConfig fields, batch size, PER weights or unit weights)
+CASES = {
+    # The paper grid's learner (baselines' DDPG): 64-64 LayerNorm, the action after the first layer,
+    # both gradients from the batch's starting critic, critic L2.
+    "paper": (dict(actor_hidden=(64, 64), critic_hidden=(64, 64), critic_action_layer=1, actor_after_critic=False,
+                   critic_l2=0.01), 64, True),
+    # The MJX default's shapes: batch 4,096 (64 tiles of 64 rows), 256-256 LayerNorm.
+    "mjx_default": (dict(actor_hidden=(256, 256), critic_hidden=(256, 256)), 4096, True),
+    # No LayerNorm, unit weights (uniform replay), sizes that pad: hidden 24 and 40, 100 rows.
+    "no_layer_norm": (dict(actor_hidden=(24, 40), critic_hidden=(40, 24), critic_action_layer=1, layer_norm=False),
+                      100, False),
+    # LayerNorm over padded hidden features (only the real ones count), float32 matrix products.
+    "padded_layer_norm": (dict(actor_hidden=(24, 40), critic_hidden=(40, 24), critic_l2=0.1,
+                               update_precision="float32"), 100, True),
+}
+
+
+def make(agent_fields: dict, batch_size: int, per_weights: bool, noise_kind: str = "adaptive", seed: int = 0):
+    cfg = pj.Config(env="fast", noise=noise_kind, agent=pj.AgentConfig(update_impl="xla", **agent_fields))
+    hp = pj.hyperparams(cfg)
+    nets = make_networks(cfg, ACT)
+    state = agent.init(jax.random.PRNGKey(seed), cfg, hp, nets, OBS, ACT)
+    rng = np.random.default_rng(seed)
+    # Every parameter away from its init (LayerNorm's 1 and 0, the near-zero last layers).
+    bump = lambda p: jax.tree.map(lambda x: x + jnp.asarray(rng.normal(size=x.shape) * 0.3, jnp.float32), p)  # noqa: E731
+    state = state.replace(actor=bump(state.actor), critic=bump(state.critic),
+                          target_actor=bump(state.actor), target_critic=bump(state.critic))
+    batch = {"obs": rng.normal(size=(batch_size, OBS)).astype(np.float32),
+             "action": rng.uniform(-1, 1, size=(batch_size, ACT)).astype(np.float32),
+             "reward": rng.normal(size=batch_size).astype(np.float32),
+             "next_obs": rng.normal(size=(batch_size, OBS)).astype(np.float32),
+             "terminated": (rng.uniform(size=batch_size) < 0.2).astype(np.float32)}
+    weights = (rng.uniform(0.1, 1.0, size=batch_size) if per_weights else np.ones(batch_size)).astype(np.float32)
+    return cfg, hp, nets, state, batch, weights
+
+
+def fused_config(cfg):
+    return cfg.replace(agent={"update_impl": "fused"})
+
+
+def two_updates(state, batch, weights, cfg, hp, nets):
+    update = jax.jit(agent.update, static_argnums=(3, 5))
+    state, _, _ = update(state, batch, weights, cfg, hp, nets)
+    return update(state, batch, weights, cfg, hp, nets)
+
+
+def assert_trees_close(got, want, rtol=1e-4):
+    """Every leaf within rtol of the XLA one, relative to that leaf's largest magnitude (TD errors
+    near 0 carry the rounding of the larger Q values they are differences of)."""
+    got_leaves = jax.tree_util.tree_leaves_with_path(got)
+    want_leaves = jax.tree.leaves(want)
+    assert len(got_leaves) == len(want_leaves)
+    assert jax.tree.structure(got) == jax.tree.structure(want)
+    for (path, g), w in zip(got_leaves, want_leaves):
+        g, w = np.asarray(g), np.asarray(w)
+        assert g.shape == w.shape and g.dtype == w.dtype, jax.tree_util.keystr(path)
+        scale = max(float(np.max(np.abs(w))), 1e-3) if w.size else 1.0
+        np.testing.assert_allclose(g, w, rtol=rtol, atol=rtol * scale, err_msg=jax.tree_util.keystr(path))
+
+
+@pytest.mark.parametrize("case", list(CASES))
+def test_fused_update_equals_the_xla_update(case):
+    cfg, hp, nets, state, batch, weights = make(*CASES[case])
+    want = two_updates(state, batch, weights, cfg, hp, nets)
+    got = two_updates(state, batch, weights, fused_config(cfg), hp, nets)
+    assert_trees_close(got, want)
+    assert int(got[0].critic_opt[0].count) == 2
+
+
+@pytest.mark.parametrize("kind", list(noise.KINDS))
+def test_every_noise_kinds_actor_acts_the_same_after_a_fused_update(kind):
+    """The update does not read the noise kind; each kind's actor, and what its exploration does with
+    it (parameter noise: perturbed actors and the adaptation's distance), comes out the same."""
+    # The paper case's shapes: the same programs, compiled once for all kinds (the compilation cache).
+    cfg, hp, nets, state, batch, weights = make(*CASES["paper"], noise_kind=kind)
+    want, _, _ = two_updates(state, batch, weights, cfg, hp, nets)
+    got, _, _ = two_updates(state, batch, weights, fused_config(cfg), hp, nets)
+    assert_trees_close(got, want)
+
+    exploration = noise.make(kind, nets.actor.apply, num_envs=4, action_size=ACT, adapt_every=1)
+    obs, key = jnp.asarray(batch["obs"][:4]), jax.random.PRNGKey(1)
+
+    def explore(actor):
+        noise_state = exploration.init(key, actor, hp)
+        actions, noise_state = exploration.act(noise_state, key, actor, obs, hp)
+        return actions, exploration.adapt(noise_state, key, actor, jnp.asarray(batch["obs"]), hp, 0)
+    assert_trees_close(jax.jit(explore)(got.actor), jax.jit(explore)(want.actor))
+
+
+def test_fused_update_vmapped_over_runs_equals_the_xla_update():
+    """Runs of one program (the paper grid's shape: batch 64, 64-64 LayerNorm), each with its own
+    parameters, batch, weights and hyperparameters."""
+    runs = 3
+    made = [make(CASES["paper"][0], 64, True, seed=seed) for seed in range(runs)]
+    cfg, _, nets = made[0][:3]
+    stack = lambda trees: jax.tree.map(lambda *x: jnp.stack(x), *trees)  # noqa: E731
+    states, batches, weights = (stack([m[i] for m in made]) for i in (3, 4, 5))
+    hps = stack([pj.hyperparams(cfg.replace(agent={"critic_lr": 1e-3 * (r + 1), "actor_lr": 1e-4 * (r + 1),
+                                                   "tau": 0.01 * (r + 1), "gamma": 0.9 + 0.02 * r}))
+                 for r in range(runs)])
+
+    def run(c):
+        return jax.jit(jax.vmap(lambda s, b, w, h: two_updates(s, b, w, c, h, nets)))(states, batches, weights, hps)
+    assert_trees_close(run(fused_config(cfg)), run(cfg))
+
+
+def test_auto_takes_the_xla_update_until_fused_is_proven_on_a_gpu(monkeypatch):
+    cfg, hp, nets, state, batch, weights = make(dict(actor_hidden=(16,), critic_hidden=(16,)), 8, True)
+    assert pj.AgentConfig().update_impl == "auto"
+
+    def refuse(*args, **kwargs):
+        raise AssertionError("the fused update ran")
+    monkeypatch.setattr(fused, "update", refuse)
+    trace = lambda c: jax.eval_shape(lambda s: agent.update(s, batch, weights, c, hp, nets), state)  # noqa: E731
+    trace(cfg.replace(agent={"update_impl": "auto"}))
+    with pytest.raises(AssertionError, match="fused update ran"):
+        trace(fused_config(cfg))
+
+
+@pytest.mark.parametrize("field, value", [("clipped_double_q", True), ("n_step", 3), ("max_grad_norm", 1.0),
+                                          ("flat_optimizer", True), ("update_precision", "bfloat16"),
+                                          ("activation", "tanh")])
+def test_the_fused_update_refuses_what_it_does_not_implement(field, value):
+    with pytest.raises(ConfigError, match=f"update_impl=fused does not support agent.{field}"):
+        pj.Config(agent=pj.AgentConfig(update_impl="fused", **{field: value}))
+    pj.Config(agent=pj.AgentConfig(update_impl="xla", **{field: value}))
+
+
+def test_update_impl_is_validated():
+    with pytest.raises(ConfigError, match="agent.update_impl='pallas' is not valid"):
+        pj.Config(agent=pj.AgentConfig(update_impl="pallas"))
+
+
+def test_feature_sizes_pad_to_what_triton_multiplies():
+    assert [fused.padded(n) for n in (1, 6, 16, 17, 64, 100, 256)] == [16, 16, 16, 32, 64, 128, 256]
