@@ -66,14 +66,25 @@ def assert_trees_close(got, want, rtol=1e-4):
     """Every leaf within rtol of the XLA one, relative to that leaf's largest magnitude (TD errors
     near 0 carry the rounding of the larger Q values they are differences of)."""
     got_leaves = jax.tree_util.tree_leaves_with_path(got)
-    want_leaves = jax.tree.leaves(want)
-    assert len(got_leaves) == len(want_leaves)
     assert jax.tree.structure(got) == jax.tree.structure(want)
-    for (path, g), w in zip(got_leaves, want_leaves):
+    for (path, g), w in zip(got_leaves, jax.tree.leaves(want)):
         g, w = np.asarray(g), np.asarray(w)
         assert g.shape == w.shape and g.dtype == w.dtype, jax.tree_util.keystr(path)
-        scale = max(float(np.max(np.abs(w))), 1e-3) if w.size else 1.0
+        scale = max(float(np.max(np.abs(w))), 1e-30) if w.size else 1.0
         np.testing.assert_allclose(g, w, rtol=rtol, atol=rtol * scale, err_msg=jax.tree_util.keystr(path))
+
+
+def assert_updates_close(got, want, start):
+    """The update's outputs: the networks by how far they moved from `start` (an Adam step is about
+    lr whatever the gradient, so the parameters themselves would hide a wrong step size: within 1%
+    of each leaf's largest move, float32 rounding of the parameters being ~1e-3 of it), the rest
+    (Adam's moments, which are the gradients' averages, |TD| and the metrics) within 1e-4."""
+    nets = ("actor", "critic", "target_actor", "target_critic")
+    moved = lambda agent_state: {n: jax.tree.map(jnp.subtract, getattr(agent_state, n), getattr(start, n))  # noqa: E731
+                                 for n in nets}
+    assert_trees_close(moved(got[0]), moved(want[0]), rtol=1e-2)
+    rest = lambda result: (result[0].actor_opt, result[0].critic_opt, *result[1:])  # noqa: E731
+    assert_trees_close(rest(got), rest(want))
 
 
 @pytest.mark.parametrize("case", list(CASES))
@@ -81,7 +92,7 @@ def test_fused_update_equals_the_xla_update(case):
     cfg, hp, nets, state, batch, weights = make(*CASES[case])
     want = two_updates(state, batch, weights, cfg, hp, nets)
     got = two_updates(state, batch, weights, fused_config(cfg), hp, nets)
-    assert_trees_close(got, want)
+    assert_updates_close(got, want, state)
     assert int(got[0].critic_opt[0].count) == 2
 
 
@@ -91,9 +102,10 @@ def test_every_noise_kinds_actor_acts_the_same_after_a_fused_update(kind):
     it (parameter noise: perturbed actors and the adaptation's distance), comes out the same."""
     # The paper case's shapes: the same programs, compiled once for all kinds (the compilation cache).
     cfg, hp, nets, state, batch, weights = make(*CASES["paper"], noise_kind=kind)
-    want, _, _ = two_updates(state, batch, weights, cfg, hp, nets)
-    got, _, _ = two_updates(state, batch, weights, fused_config(cfg), hp, nets)
-    assert_trees_close(got, want)
+    want = two_updates(state, batch, weights, cfg, hp, nets)
+    got = two_updates(state, batch, weights, fused_config(cfg), hp, nets)
+    assert_updates_close(got, want, state)
+    got, want = got[0], want[0]
 
     exploration = noise.make(kind, nets.actor.apply, num_envs=4, action_size=ACT, adapt_every=1)
     obs, key = jnp.asarray(batch["obs"][:4]), jax.random.PRNGKey(1)
@@ -119,7 +131,7 @@ def test_fused_update_vmapped_over_runs_equals_the_xla_update():
 
     def run(c):
         return jax.jit(jax.vmap(lambda s, b, w, h: two_updates(s, b, w, c, h, nets)))(states, batches, weights, hps)
-    assert_trees_close(run(fused_config(cfg)), run(cfg))
+    assert_updates_close(run(fused_config(cfg)), run(cfg), states)
 
 
 def test_auto_takes_the_xla_update_until_fused_is_proven_on_a_gpu(monkeypatch):
