@@ -353,7 +353,9 @@ def adam_and_soft_update(params, tile_grads, adam_state, target, lr, tau, l2=Non
     one elementwise kernel over each tree flattened to a vector. Returns (params, adam state, target)."""
     flat, unravel = ravel_pytree(params)
     size = flat.shape[0]
-    block = min(ADAM_BLOCK, pl.next_power_of_2(size))
+    tiles = jax.tree.leaves(tile_grads)[0].shape[0]
+    # A program holds tiles x block partial gradients: keep that a register file's worth.
+    block = min(ADAM_BLOCK, pl.next_power_of_2(size), max(128, ADAM_BLOCK * 8 // tiles))
     total = -(-size // block) * block
 
     def vector(tree):
