@@ -37,6 +37,7 @@ ADAM_B1, ADAM_B2, ADAM_EPS = 0.9, 0.999, 1e-8  # optax.adam's defaults
 LAYER_NORM_EPS = 1e-6                           # flax.linen.LayerNorm's default
 MIN_DIM = 16                                    # Triton's smallest matrix-product side
 ROWS_PER_PROGRAM = 64                           # batch rows per program of a gradient kernel
+MATMUL_CHUNK = 64                               # weight rows (or columns) per matrix product
 ADAM_BLOCK = 1024                               # parameters per program of an Adam kernel
 INT32_MAX = 2**31 - 1
 
@@ -63,19 +64,55 @@ def shapes_of(cfg, obs_size: int, action_size: int) -> Shapes:
 
 
 # ----------------------------------------------------------------------------------------------
-# The networks' math on loaded (padded) blocks: what runs inside the kernels. `p` maps a packed
-# parameter's name (see pack_actor / pack_critic) to its value.
+# The networks' math inside the kernels. `p` maps a packed parameter's name (see `pack`) to its ref
+# and `grads` (where given) a parameter's name to the ref its gradient is written to. Weights are
+# read MATMUL_CHUNK rows or columns at a time: Triton stages a product's right operand in shared
+# memory, and a whole 256x256 float32 weight (256 KiB) is more than a Hopper SM has (228 KiB).
 
 def _dot(a, b, precision):        # a @ b
     return lax.dot_general(a, b, (((1,), (0,)), ((), ())), precision=precision, preferred_element_type=jnp.float32)
 
 
-def _dot_tn(a, b, precision):     # a.T @ b: a weight's gradient
+def _dot_tn(a, b, precision):     # a.T @ b
     return lax.dot_general(a, b, (((0,), (0,)), ((), ())), precision=precision, preferred_element_type=jnp.float32)
 
 
-def _dot_nt(a, b, precision):     # a @ b.T: the gradient flowing back through a weight
+def _dot_nt(a, b, precision):     # a @ b.T
     return lax.dot_general(a, b, (((1,), (1,)), ((), ())), precision=precision, preferred_element_type=jnp.float32)
+
+
+def _column_chunks(x):
+    """x's columns in chunks of MATMUL_CHUNK (equal power-of-two parts: what Triton can split)."""
+    size = min(MATMUL_CHUNK, x.shape[1])
+    parts = x.shape[1] // size
+    return [(0, x)] if parts == 1 else list(enumerate(lax.split(x, [size] * parts, axis=1)))
+
+
+def _matmul(x, w_ref, precision):
+    """x @ W: the sum over chunks j of x[:, j] @ W[j, :]."""
+    out = None
+    for j, part in _column_chunks(x):
+        size = part.shape[1]
+        y = _dot(part, w_ref[pl.ds(j * size, size), :], precision)
+        out = y if out is None else out + y
+    return out
+
+
+def _matmul_transposed(dz, w_ref, precision):
+    """dz @ W.T, the gradient flowing back through W: the sum over chunks j of dz[:, j] @ W[:, j].T."""
+    out = None
+    for j, part in _column_chunks(dz):
+        size = part.shape[1]
+        y = _dot_nt(part, w_ref[:, pl.ds(j * size, size)], precision)
+        out = y if out is None else out + y
+    return out
+
+
+def _store_weight_grad(grad_ref, x, dz, precision):
+    """x.T @ dz, W's gradient, written a chunk of rows at a time."""
+    for j, part in _column_chunks(x):
+        size = part.shape[1]
+        grad_ref[pl.ds(j * size, size), :] = _dot_tn(part, dz, precision)
 
 
 def _row_sum(x):
@@ -105,8 +142,8 @@ def hidden_forward(inputs, p, i: int, size: int, layer_norm: bool, precision):
     """relu(LayerNorm(sum_j x_j @ W_j + b)) of hidden layer i, whose real width is `size`."""
     z = None
     for x, w in inputs:
-        z = _dot(x, p[w], precision) if z is None else z + _dot(x, p[w], precision)
-    z = z + p[f"b{i}"]
+        z = _matmul(x, p[w], precision) if z is None else z + _matmul(x, p[w], precision)
+    z = z + p[f"b{i}"][...]
     if not layer_norm:
         return jnp.maximum(z, 0.0), Cache(tuple(inputs), z, None, None)
     mask = _feature_mask(z.shape[1], size)
@@ -115,21 +152,20 @@ def hidden_forward(inputs, p, i: int, size: int, layer_norm: bool, precision):
         centred = centred * mask
     rstd = lax.rsqrt(_row_sum(centred * centred) / size + LAYER_NORM_EPS)
     normalized = centred * rstd
-    y = normalized * p[f"g{i}"] + p[f"s{i}"]
+    y = normalized * p[f"g{i}"][...] + p[f"s{i}"][...]
     return jnp.maximum(y, 0.0), Cache(tuple(inputs), y, normalized, rstd)
 
 
-def hidden_backward(dh, cache: Cache, p, i: int, size: int, layer_norm: bool, precision,
-                    param_grads: bool, input_grads: tuple[str, ...]):
-    """({parameter name: gradient} if param_grads, {weight name: gradient of its input x}) of
-    hidden layer i, given the gradient `dh` of its output."""
+def hidden_backward(dh, cache: Cache, p, i: int, size: int, layer_norm: bool, precision, grads,
+                    input_grads: tuple[str, ...]):
+    """Writes hidden layer i's parameter gradients into `grads` (unless None), given the gradient `dh`
+    of its output; returns {weight name: gradient of that weight's input x} for `input_grads`."""
     dy = jnp.where(cache.y > 0, dh, 0.0)  # jax.nn.relu's derivative: 0 at 0
-    grads = {}
     if layer_norm:
-        if param_grads:
-            grads[f"g{i}"] = _column_sum(dy * cache.normalized)
-            grads[f"s{i}"] = _column_sum(dy)
-        dn = dy * p[f"g{i}"]
+        if grads is not None:
+            grads[f"g{i}"][...] = _column_sum(dy * cache.normalized)
+            grads[f"s{i}"][...] = _column_sum(dy)
+        dn = dy * p[f"g{i}"][...]
         n = cache.normalized
         dz = cache.rstd * (dn - _row_sum(dn) / size - n * (_row_sum(dn * n) / size))
         mask = _feature_mask(dz.shape[1], size)
@@ -137,11 +173,11 @@ def hidden_backward(dh, cache: Cache, p, i: int, size: int, layer_norm: bool, pr
             dz = dz * mask
     else:
         dz = dy
-    if param_grads:
-        grads[f"b{i}"] = _column_sum(dz)
+    if grads is not None:
+        grads[f"b{i}"][...] = _column_sum(dz)
         for x, w in cache.inputs:
-            grads[w] = _dot_tn(x, dz, precision)
-    return grads, {w: _dot_nt(dz, p[w], precision) for w in input_grads}
+            _store_weight_grad(grads[w], x, dz, precision)
+    return {w: _matmul_transposed(dz, p[w], precision) for w in input_grads}
 
 
 def actor_forward(p, obs, s: Shapes, precision):
@@ -150,23 +186,22 @@ def actor_forward(p, obs, s: Shapes, precision):
     for i, size in enumerate(s.actor_hidden):
         x, cache = hidden_forward([(x, f"w{i}")], p, i, size, s.layer_norm, precision)
         caches.append(cache)
-    action = jnp.tanh(_dot(x, p["w_out"], precision) + p["b_out"])  # padded actions: tanh(0) = 0
+    action = jnp.tanh(_matmul(x, p["w_out"], precision) + p["b_out"][...])  # padded actions: tanh(0) = 0
     return action, (x, caches, action)
 
 
-def actor_backward(d_action, cache, p, s: Shapes, precision):
-    """{packed name: gradient} of the actor's parameters, given d loss / d mu(s)."""
+def actor_backward(d_action, cache, p, s: Shapes, precision, grads):
+    """Writes the actor's parameter gradients into `grads`, given d loss / d mu(s)."""
     h, caches, action = cache
     d_pre = d_action * (1.0 - action * action)
-    grads = {"w_out": _dot_tn(h, d_pre, precision), "b_out": _column_sum(d_pre)}
-    dh = _dot_nt(d_pre, p["w_out"], precision)
+    _store_weight_grad(grads["w_out"], h, d_pre, precision)
+    grads["b_out"][...] = _column_sum(d_pre)
+    dh = _matmul_transposed(d_pre, p["w_out"], precision)
     for i in reversed(range(len(s.actor_hidden))):
         w = f"w{i}"
-        layer_grads, dx = hidden_backward(dh, caches[i], p, i, s.actor_hidden[i], s.layer_norm, precision,
-                                          param_grads=True, input_grads=(w,) if i else ())
-        grads.update(layer_grads)
+        dx = hidden_backward(dh, caches[i], p, i, s.actor_hidden[i], s.layer_norm, precision, grads,
+                             input_grads=(w,) if i else ())
         dh = dx.get(w)
-    return grads
 
 
 def critic_forward(p, obs, action, s: Shapes, precision):
@@ -177,29 +212,29 @@ def critic_forward(p, obs, action, s: Shapes, precision):
         inputs = [(x, f"w{i}")] + ([(action, f"wa{i}")] if i == s.action_layer else [])
         x, cache = hidden_forward(inputs, p, i, size, s.layer_norm, precision)
         caches.append(cache)
-    q = _row_sum(x * p["w_out"]) + p["b_out"]
+    q = _row_sum(x * p["w_out"][...]) + p["b_out"][...]
     return q, (x, caches)
 
 
-def critic_backward(dq, cache, p, s: Shapes, precision, param_grads: bool):
-    """Given d loss / dQ (rows, 1): ({packed name: gradient} of the critic's parameters if
-    param_grads, d loss / d action (rows, padded action))."""
+def critic_backward(dq, cache, p, s: Shapes, precision, grads=None):
+    """Given d loss / dQ (rows, 1): writes the critic's parameter gradients into `grads` (unless
+    None) and returns d loss / d action (rows, padded action)."""
     h, caches = cache
-    grads = {"w_out": _column_sum(dq * h), "b_out": _column_sum(dq)} if param_grads else {}
-    dh = dq * p["w_out"]
+    if grads is not None:
+        grads["w_out"][...] = _column_sum(dq * h)
+        grads["b_out"][...] = _column_sum(dq)
+    dh = dq * p["w_out"][...]
     k = s.action_layer
     for i in reversed(range(len(s.critic_hidden))):
-        wanted = (f"w{i}",) if i > 0 and (param_grads or i > k) else ()
+        wanted = (f"w{i}",) if i > 0 and (grads is not None or i > k) else ()
         wanted += (f"wa{i}",) if i == k else ()
-        layer_grads, dx = hidden_backward(dh, caches[i], p, i, s.critic_hidden[i], s.layer_norm, precision,
-                                          param_grads, wanted)
-        grads.update(layer_grads)
+        dx = hidden_backward(dh, caches[i], p, i, s.critic_hidden[i], s.layer_norm, precision, grads, wanted)
         if i == k:
             d_action = dx[f"wa{i}"]
-            if not param_grads:  # the layers below the action's do not depend on it
-                return grads, d_action
+            if grads is None:  # the layers below the action's do not depend on it
+                return d_action
         dh = dx.get(f"w{i}")
-    return grads, d_action
+    return d_action
 
 
 # ----------------------------------------------------------------------------------------------
@@ -307,21 +342,23 @@ def _gradient_call(body, rows: dict, params: dict, grad_shapes: dict, row_output
     return grads, {n: o[:, 0] for n, o in zip(row_outputs, outs[len(grad_shapes):])}
 
 
+def _refs(refs: dict, prefix: str) -> dict:
+    """The refs whose names start with prefix, by the rest of their names."""
+    return {n[len(prefix):]: r for n, r in refs.items() if n.startswith(prefix)}
+
+
 def critic_grads(critic, target_actor, target_critic, rows: dict, s: Shapes, precision, tile: int):
     """Partial gradients of mean(w (y - Q)^2) per tile (without the L2 term: the Adam kernel adds
     it), the TD errors y - Q and the targets y, for packed parameters and padded rows."""
     def body(inp, out):
-        load = lambda prefix: {n[len(prefix):]: r[...] for n, r in inp.items() if n.startswith(prefix)}  # noqa: E731
-        c, ta, tc = load("critic."), load("target_actor."), load("target_critic.")
+        c, ta, tc = _refs(inp, "critic."), _refs(inp, "target_actor."), _refs(inp, "target_critic.")
         next_obs = inp["next_obs"][...]
         next_action, _ = actor_forward(ta, next_obs, s, precision)
         next_q, _ = critic_forward(tc, next_obs, next_action, s, precision)
         target = inp["reward"][...] + inp["bootstrap"][...] * next_q
         q, cache = critic_forward(c, inp["obs"][...], inp["action"][...], s, precision)
         td = target - q
-        grads, _ = critic_backward(-2.0 * inp["loss_weight"][...] * td, cache, c, s, precision, param_grads=True)
-        for n, g in grads.items():
-            out[n][...] = g
+        critic_backward(-2.0 * inp["loss_weight"][...] * td, cache, c, s, precision, grads=out)
         out["td"][...] = td
         out["target"][...] = target
 
@@ -333,14 +370,12 @@ def critic_grads(critic, target_actor, target_critic, rows: dict, s: Shapes, pre
 def actor_grads(actor, critic, rows: dict, s: Shapes, precision, tile: int):
     """Partial gradients of -mean Q(s, mu(s)) per tile and Q(s, mu(s)) per row."""
     def body(inp, out):
-        a = {n[len("actor."):]: r[...] for n, r in inp.items() if n.startswith("actor.")}
-        c = {n[len("critic."):]: r[...] for n, r in inp.items() if n.startswith("critic.")}
+        a, c = _refs(inp, "actor."), _refs(inp, "critic.")
         obs = inp["obs"][...]
         action, actor_cache = actor_forward(a, obs, s, precision)
         q, critic_cache = critic_forward(c, obs, action, s, precision)
-        _, d_action = critic_backward(-inp["row_weight"][...], critic_cache, c, s, precision, param_grads=False)
-        for n, g in actor_backward(d_action, actor_cache, a, s, precision).items():
-            out[n][...] = g
+        d_action = critic_backward(-inp["row_weight"][...], critic_cache, c, s, precision)
+        actor_backward(d_action, actor_cache, a, s, precision, grads=out)
         out["q"][...] = q
 
     params = {f"actor.{n}": x for n, x in actor.items()} | {f"critic.{n}": x for n, x in critic.items()}
@@ -419,6 +454,8 @@ def update(agent, batch: dict, weights, cfg, hp, nets=None, rows_per_program: in
     """agent.update's step (see there) with the kernels above; the same inputs and outputs.
     Configs it cannot run are refused by config.validate (agent.update_impl=fused)."""
     del nets  # the shapes come from the config and the batch
+    if rows_per_program < MIN_DIM or rows_per_program != pl.next_power_of_2(rows_per_program):
+        raise ValueError(f"rows_per_program={rows_per_program} must be a power of two >= {MIN_DIM}")
     obs, action = batch["obs"], batch["action"]
     s = shapes_of(cfg, obs.shape[-1], action.shape[-1])
     precision = lax.Precision.HIGHEST if cfg.agent.update_precision == "float32" else None
