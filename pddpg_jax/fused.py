@@ -31,6 +31,7 @@ import jax
 import jax.numpy as jnp
 from jax import lax
 from jax.experimental import pallas as pl
+from jax.experimental.pallas import triton as pl_triton
 from jax.flatten_util import ravel_pytree
 
 ADAM_B1, ADAM_B2, ADAM_EPS = 0.9, 0.999, 1e-8  # optax.adam's defaults
@@ -38,6 +39,7 @@ LAYER_NORM_EPS = 1e-6                           # flax.linen.LayerNorm's default
 MIN_DIM = 16                                    # Triton's smallest matrix-product side
 ROWS_PER_PROGRAM = 64                           # batch rows per program of a gradient kernel
 MATMUL_CHUNK = 64                               # weight rows (or columns) per matrix product
+NUM_WARPS = 4                                   # Triton's default
 ADAM_BLOCK = 1024                               # parameters per program of an Adam kernel
 INT32_MAX = 2**31 - 1
 
@@ -316,6 +318,14 @@ def _interpret() -> bool:
     return jax.default_backend() != "gpu"
 
 
+def _pallas_call(kernel, **kwargs):
+    """pl.pallas_call in the interpreter off the GPU; on it, Triton's lowering, named (JAX's
+    default GPU lowering is Mosaic GPU, which these kernels are not written for)."""
+    if _interpret():
+        return pl.pallas_call(kernel, interpret=True, **kwargs)
+    return pl.pallas_call(kernel, compiler_params=pl_triton.CompilerParams(num_warps=NUM_WARPS), **kwargs)
+
+
 def _gradient_call(body, rows: dict, params: dict, grad_shapes: dict, row_outputs: tuple[str, ...], tile: int):
     """pallas_call of body(inputs, outputs) (dicts of refs) over batch tiles of `tile` rows: rows are
     cut into tiles, every tile sees all of params, and each tile writes its own partial gradients
@@ -336,8 +346,7 @@ def _gradient_call(body, rows: dict, params: dict, grad_shapes: dict, row_output
     def kernel(*refs):
         body(dict(zip(names_in, refs[:len(names_in)])), dict(zip(names_out, refs[len(names_in):])))
 
-    outs = pl.pallas_call(kernel, out_shape=out_shape, grid=(tiles,), in_specs=in_specs, out_specs=out_specs,
-                          interpret=_interpret())(*arrays)
+    outs = _pallas_call(kernel, out_shape=out_shape, grid=(tiles,), in_specs=in_specs, out_specs=out_specs)(*arrays)
     grads = {n: o.reshape(tiles, *grad_shapes[n]) for n, o in zip(grad_shapes, outs)}
     return grads, {n: o[:, 0] for n, o in zip(row_outputs, outs[len(grad_shapes):])}
 
@@ -429,9 +438,8 @@ def adam_and_soft_update(params, tile_grads, adam_state, target, lr, tau, l2=Non
     vec = pl.BlockSpec((block,), lambda b: (b,))
     in_specs = [pl.BlockSpec((8,), lambda b: (0,)), vec, pl.BlockSpec((grads.shape[0], block), lambda b: (0, b)),
                 vec, vec, vec] + ([vec] if l2 is not None else [])
-    outs = pl.pallas_call(kernel, out_shape=[jax.ShapeDtypeStruct((total,), jnp.float32)] * 4,
-                          grid=(total // block,), in_specs=in_specs, out_specs=[vec] * 4,
-                          interpret=_interpret())(*inputs)
+    outs = _pallas_call(kernel, out_shape=[jax.ShapeDtypeStruct((total,), jnp.float32)] * 4,
+                        grid=(total // block,), in_specs=in_specs, out_specs=[vec] * 4)(*inputs)
     new_params, mu, nu, new_target = (unravel(o[:size]) for o in outs)
     return new_params, adam_state._replace(count=count_inc, mu=mu, nu=nu), new_target
 

@@ -163,3 +163,19 @@ def test_update_impl_is_validated():
 
 def test_feature_sizes_pad_to_what_triton_multiplies():
     assert [fused.padded(n) for n in (1, 6, 16, 17, 64, 100, 256)] == [16, 16, 16, 32, 64, 128, 256]
+
+
+# The paper grid's program vmaps 80 runs; the MJX default is one run.
+@pytest.mark.parametrize("case, runs", [("paper", 80), ("mjx_default", None), ("padded_layer_norm", 3)])
+def test_the_kernels_lower_to_triton_for_a_gpu(monkeypatch, case, runs):
+    """What a CPU can check of the GPU path: Pallas' Triton lowering accepts every kernel (each
+    operation has a Triton rule, every array is a power of two), alone and vmapped over runs; the
+    four kernels are the update's only Triton calls. Triton's own compilation needs the GPU."""
+    monkeypatch.setattr(fused, "_interpret", lambda: False)
+    cfg, hp, nets, state, batch, weights = make(*CASES[case])
+    step = lambda s, b, w, h: agent.update(s, b, w, fused_config(cfg), h, nets)  # noqa: E731
+    args = (state, batch, weights, hp)
+    if runs:
+        step, args = jax.vmap(step), jax.tree.map(lambda x: jnp.stack([x] * runs), args)
+    text = jax.jit(step).trace(*args).lower(lowering_platforms=("cuda",)).as_text()
+    assert text.count("@__gpu$xla.gpu.triton") == 4
