@@ -22,6 +22,8 @@ and ablations, which change the algorithm or its shapes, to see where an update'
   no_layernorm  agent.layer_norm=false
   nets_64       64x64 actor and critic: what is left when the matrix work nearly goes
   batch_1024, batch_256   smaller batches: time that does not shrink with the batch is per-kernel overhead
+and, only when named (--variants pddpg fused): fused, agent.update_impl=fused, the Pallas update
+(experiments/bench_fused.py times it alone, at the paper grid's shapes too)
 The stages section times parts of the default update alone, U x --repeats times in one jitted loop:
   networks      agent.update (TD target, critic and actor steps, soft targets) on one fixed batch
   replay        the sampler with IS weights and the priority update, without the networks
@@ -59,7 +61,9 @@ VARIANTS = {
     "nets_64": {"agent.actor_hidden": (64, 64), "agent.critic_hidden": (64, 64)},
     "batch_1024": {"train.batch_size": 1024},
     "batch_256": {"train.batch_size": 256},
+    "fused": {"agent.update_impl": "fused"},
 }
+OPT_IN = ("fused",)  # not in the default run: a Triton program that fails to compile would stop it
 STAGES = ("networks", "replay")
 # What a GPU program launches: one kernel per fusion, library call (cuBLAS) or unfused heavy op.
 KERNEL_OPS = ("fusion", "custom-call", "copy", "sort", "scatter", "gather", "reduce", "dot", "convolution",
@@ -167,7 +171,7 @@ def add_shape_arguments(p: argparse.ArgumentParser):
 def main():
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     add_shape_arguments(p)
-    p.add_argument("--variants", nargs="+", default=list(VARIANTS), choices=list(VARIANTS))
+    p.add_argument("--variants", nargs="+", default=[v for v in VARIANTS if v not in OPT_IN], choices=list(VARIANTS))
     p.add_argument("--section", nargs="+", default=["update", "stages", "iteration"],
                    choices=["update", "stages", "iteration"])
     p.add_argument("--iteration-variants", nargs="+", default=["pddpg", "ddpg", "flat_unroll", "flat_unroll_bf16"],
