@@ -14,14 +14,17 @@ plus XLA's glue: padding the inputs, and flattening the parameter trees to vecto
 concatenate and slice fusions). The networks are `networks.Actor` and `networks.Critic`: Dense ->
 LayerNorm (optional) -> ReLU hidden layers, the actor's tanh output, the critic's Dense(1), the
 action joining the critic at hidden layer `critic_action_layer`. Backward passes are written out
-by hand (Pallas has no autodiff inside a kernel); tests/test_fused.py holds them to jax.grad.
+by hand (Pallas has no autodiff inside a kernel); tests/test_fused.py holds the whole step to the
+XLA update's (jax.grad and optax).
 
-Triton (the GPU lowering) wants every array a power of two and matrix products >= 16 on each side,
-so the wrapper zero-pads features (obs 17 -> 32, actions 6 -> 16, hidden sizes) and the batch.
+On a GPU the kernels go through Pallas' Triton lowering (named: JAX's default is Mosaic GPU).
+Triton wants every array a power of two and matrix products >= 16 on each side, so the wrapper
+zero-pads features (obs 17 -> 32, actions 6 -> 16, hidden sizes) and the batch.
 Zero padding is exact: padded weights are 0, so padded features are 0 and get zero gradients;
 LayerNorm counts only the real features; padded rows carry zero loss weight. Under `jax.vmap` (runs
 of a grid) Pallas adds the run axis to each kernel's grid, so vmapped runs stay four kernels.
-On anything but a GPU the same kernels run in Pallas' interpreter (tests, CI).
+On anything but a GPU the same kernels run in Pallas' interpreter (tests, CI). Configs the kernels
+do not implement (clipped double Q, n-step, gradient clipping, ...) are refused by config.validate.
 """
 from __future__ import annotations
 
@@ -420,12 +423,12 @@ def adam_and_soft_update(params, tile_grads, adam_state, target, lr, tau, l2=Non
         inputs.append(vector(is_kernel))
 
     def kernel(scalars_ref, p_ref, g_ref, mu_ref, nu_ref, target_ref, *rest):
-        *mask_ref, p_out, mu_out, nu_out, target_out = rest
+        *is_kernel_ref, p_out, mu_out, nu_out, target_out = rest  # is_kernel_ref: [ref] with l2, else []
         lr, bias_correction_1, bias_correction_2, tau, l2 = (scalars_ref[j] for j in range(5))
         p = p_ref[...]
         g = jnp.sum(g_ref[...], axis=0)
-        if mask_ref:
-            g = g + l2 * mask_ref[0][...] * p
+        if is_kernel_ref:
+            g = g + l2 * is_kernel_ref[0][...] * p
         mu = (1 - ADAM_B1) * g + ADAM_B1 * mu_ref[...]
         nu = (1 - ADAM_B2) * (g * g) + ADAM_B2 * nu_ref[...]
         step = (mu / bias_correction_1) / (jnp.sqrt(nu / bias_correction_2) + ADAM_EPS)
