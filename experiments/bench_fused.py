@@ -9,13 +9,14 @@ Shape sets (--shapes):
 
 For each set it times agent.update alone on a fixed batch, --repeats updates in one jitted loop (the
 median of --timings calls): the XLA reference, and the fused update at each --rows (batch rows per
-program of the gradient kernels); it counts the kernels one update compiles to (bench_update's
+program of the gradient kernels) and --num-warps (Triton warps per program); it counts the kernels one update compiles to (bench_update's
 count; a Pallas kernel is one custom-call), and checks that both give the same update from the same
 state: at float32 matrix products to the tests' tolerances (tests/test_fused.py), and, for the
 record, the largest deviations at the default precision (TF32 on an H100, in cuBLAS and in Triton).
 A program that fails to compile (a Triton limit) is reported, not fatal.
 
     python experiments/bench_fused.py --out experiments/results/fused.md
+    python experiments/bench_fused.py --rows 16 32 64 128 --num-warps 4 8 --out experiments/results/fused.md
     python experiments/bench_fused.py --quick           # tiny CPU smoke run (interpret mode)
 """
 from __future__ import annotations
@@ -154,6 +155,8 @@ def main():
     p.add_argument("--shapes", nargs="+", default=list(SHAPES), choices=list(SHAPES))
     p.add_argument("--rows", nargs="+", type=int, default=[fused.ROWS_PER_PROGRAM],
                    help="batch rows per program of the fused gradient kernels (powers of two >= 16)")
+    p.add_argument("--num-warps", nargs="+", type=int, default=[fused.NUM_WARPS],
+                   help="Triton warps per program of every fused kernel")
     p.add_argument("--repeats", type=int, default=200, help="updates per timed call")
     p.add_argument("--timings", type=int, default=5, help="timed calls per program (the median is reported)")
     p.add_argument("--no-check", action="store_true", help="skip the agreement check")
@@ -165,7 +168,7 @@ def main():
         args.repeats, args.timings = 2, 1
 
     lines = report.header("bench_fused", f"{args.repeats} updates per timed call, median of {args.timings}; "
-                          f"fused rows per program: {args.rows}; interpret mode: {fused._interpret()}")
+                          f"fused rows per program: {args.rows}, warps: {args.num_warps}; interpret mode: {fused._interpret()}")
     print("\n".join(lines), flush=True)
     table = ["| shapes | update | ms per update | vs xla | kernels per update (approx.) | compile s |",
              "|---|---|---|---|---|---|"]
@@ -174,10 +177,11 @@ def main():
     for name, shape in shapes.items():
         cfg = make_config(shape)
         inputs, nets = make_inputs(shape, cfg, key)
-        impls = [("xla", None)] + [(f"fused rows={r}", r) for r in args.rows]
+        impls = [("xla", None, None)] + [(f"fused rows={r} warps={w}", r, w) for r in args.rows for w in args.num_warps]
         xla_ms = None
-        for label, rows in impls:
+        for label, rows, warps in impls:
             impl = "xla" if rows is None else "fused"
+            fused.NUM_WARPS = warps or fused.NUM_WARPS  # read when the kernels are traced
             try:
                 step = update_fn(impl, cfg, nets, shape["runs"], rows)
                 t0 = time.perf_counter()
@@ -195,8 +199,9 @@ def main():
             print(table[-1], flush=True)
         if not args.no_check:
             try:
+                fused.NUM_WARPS = args.num_warps[0]
                 checks += [f"{name} (runs {shape['runs']}, batch {shape['batch']}, {shape['hidden']}), "
-                           f"rows={args.rows[0]}:"] + agreement(shape, args.rows[0], key)
+                           f"rows={args.rows[0]}, warps={args.num_warps[0]}:"] + agreement(shape, args.rows[0], key)
             except Exception as e:  # noqa: BLE001
                 traceback.print_exc()
                 checks.append(f"{name}: the check failed: {type(e).__name__}: {str(e).splitlines()[0][:150]}")
