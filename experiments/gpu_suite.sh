@@ -20,6 +20,8 @@
 #                   halfcheetah and humanoid (PAPER_SPEED_ENVS) at S = 5, 10, 20 (humanoid: 2, 5), ms per epoch and the
 #                   projected task, all compiled at once; then hopper at S = 10 with replay.method=cumsum (the preset: blocks)
 #   paper           PAPER_TASKS' grids under preset=paper (PAPER_SEEDS, default 10), each packed as $OUT/paper_<task>.tar.xz
+#   fused  ~6 min   bench_fused: the Pallas update beside XLA's at the MJX default and paper-grid shapes; then the
+#                   paper grid's program (hopper, 10 seeds) with agent.update_impl=fused
 #   peers           bench_peers: Brax PPO/SAC beside PDDPG, eval return vs wall-clock (PEERS_ARGS,
 #                   default --envs ant --scale 0.2: a fifth of Brax's published budget), PEERS_SECONDS (540)
 #   update  ~6 min  bench_update: one update and one training iteration (ant, 1024 envs, U=8, batch 4096) by
@@ -112,6 +114,10 @@ part() {
                tar cJf "$OUT/paper_${task}_ddpg.tar.xz" -C /tmp/paper --exclude=metrics.jsonl "$task"/ddpg-*
                tar cJf "$OUT/paper_$task.tar.xz" -C /tmp/paper --exclude=checkpoints --exclude=metrics.jsonl \
                  --exclude="$task/ddpg-*" "$task"; fi; done ;;
+    fused) # the fused update beside XLA's (issue 23): MJX default and paper-grid shapes, then the grid program with it
+           run_part fused 240 python3 experiments/bench_fused.py --rows 32 64 --num-warps 4 8 --out "$OUT/fused.md"
+           run_part paper_speed_fused 150 python3 experiments/bench_paper.py --envs hopper --seeds 10 --repeats 3 \
+             --set agent.update_impl=fused --out "$OUT/paper_speed_fused.md" ;;
     peers) run_part peers "${PEERS_SECONDS:-540}" python3 experiments/bench_peers.py ${PEERS_ARGS:---envs ant --scale 0.2} --out "$OUT/peers" ;;
     update) run_part update 420 python3 experiments/bench_update.py --out "$OUT/update.md" ;;
     profile) # twice: the real wall-clock and kernels by name (command buffers on), then kernels by scope (off)
@@ -141,7 +147,7 @@ part() {
     sweep) local seconds=${SWEEP_SECONDS:-420}
            run_part sweep $((seconds + 90)) python3 experiments/sweep.py env=ant noise=adaptive \
              ${SWEEP_GRID:---grid agent.critic_l2=0,1e-2 agent.critic_lr=1e-3,3e-4} --seconds "$seconds" --out "$OUT/sweep" ;;
-    *) echo "unknown part $1 (replay bench envs goals flags solver reset same paper_speed paper peers update profile acting noise noise_seeds learn defaults sweep)"; exit 2 ;;
+    *) echo "unknown part $1 (replay bench envs goals flags solver reset same paper_speed paper fused peers update profile acting noise noise_seeds learn defaults sweep)"; exit 2 ;;
   esac
 }
 parts=("$@"); ((${#parts[@]})) || parts=(replay bench)
