@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # The GPU benchmarks, each under its own time limit, reports and logs in $OUT (default ./gpu_out).
 # On the GPU machine:  PDDPG_COMMIT=<hash> [PACK=$OUT/results.tgz OUT=/tmp/out] bash experiments/gpu_suite.sh [PART ...]
+# (PACK before OUT: bash assigns left to right, and PACK must name the device's own $OUT)
 # (default: replay bench)
 # (the hash from `git rev-parse --short HEAD` here: the device's git metadata can be stale)
 # Parts (an H100 or H200, compiles included; bench_train compiles up to 16 programs at a time, concurrently):
@@ -94,7 +95,7 @@ part() {
              > "$OUT/same.log" 2>&1 ;;
     paper_speed) run_part paper_speed 330 python3 experiments/bench_paper.py --envs ${PAPER_SPEED_ENVS:-hopper halfcheetah humanoid:2,5} \
                --seeds 5 10 20 --repeats 3 --out "$OUT/paper_speed.md"
-             run_part paper_speed_cumsum 120 python3 experiments/bench_paper.py --envs hopper --seeds 10 --repeats 3 \
+             [[ ${PAPER_SPEED_CUMSUM:-1} == 1 ]] && run_part paper_speed_cumsum 120 python3 experiments/bench_paper.py --envs hopper --seeds 10 --repeats 3 \
                --set replay.method=cumsum --out "$OUT/paper_speed_cumsum.md" ;;
     paper) # PAPER_TASKS="hopper ...": each task's whole grid (experiments/paper.py, 8 variants x PAPER_SEEDS seeds in one
            # program, preset=paper) for at most PAPER_SECONDS, then one archive per task, $OUT/paper_<task>.tar.xz: the
@@ -115,7 +116,8 @@ part() {
                tar cJf "$OUT/paper_$task.tar.xz" -C /tmp/paper --exclude=checkpoints --exclude=metrics.jsonl \
                  --exclude="$task/ddpg-*" "$task"; fi; done ;;
     fused) # the fused update beside XLA's (issue 23): MJX default and paper-grid shapes, then the grid program with it
-           run_part fused 240 python3 experiments/bench_fused.py --rows 32 64 --num-warps 4 8 --out "$OUT/fused.md"
+           run_part fused 180 python3 experiments/bench_fused.py --rows ${FUSED_ROWS:-64} --num-warps ${FUSED_WARPS:-4} \
+             --out "$OUT/fused.md"
            run_part paper_speed_fused 150 python3 experiments/bench_paper.py --envs hopper --seeds 10 --repeats 3 \
              --set agent.update_impl=fused --out "$OUT/paper_speed_fused.md" ;;
     peers) run_part peers "${PEERS_SECONDS:-540}" python3 experiments/bench_peers.py ${PEERS_ARGS:---envs ant --scale 0.2} --out "$OUT/peers" ;;
