@@ -77,6 +77,23 @@ def seconds_per_chunk(init, run_chunk, keys, hp, repeats: int) -> float:
     return statistics.median(times)
 
 
+def memory_table(args, cards: list[float]) -> None:
+    """Per env: the grid's training state per run (replay buffers, networks, env states...) and how
+    many seeds of each of the 8 variants fit 90% of each card (nothing is compiled or run)."""
+    lines = [*report.header("bench_paper --memory", "preset=paper; the training state of one run of the grid program "
+                            "(eval_shape: nothing allocated)"),
+             "| env | state per run, GB | " + " | ".join(f"seeds per variant in {c:.0f} GB" for c in cards) + " |",
+             "|---|---|" + "---|" * len(cards)]
+    for item in args.envs:
+        env = item.partition(":")[0]
+        trainer, keys, hp = program(paper_config(env, args.set), args.variants, 1, args.single)
+        per_run = state_bytes(trainer, keys, hp) / len(keys)
+        fits = [int(0.9 * c * 1e9 // (per_run * len(args.variants))) for c in cards]
+        lines.append(f"| {env} | {per_run / 1e9:.2f} | " + " | ".join(map(str, fits)) + " |")
+        print(lines[-1], flush=True)
+    report.write(args.out, lines)
+
+
 def main(argv=None):
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--envs", nargs="+", default=["hopper"], help="env or env:S,S (its own seeds per variant)")
@@ -86,8 +103,13 @@ def main(argv=None):
     p.add_argument("--repeats", type=int, default=3)
     p.add_argument("--workers", type=int, default=8, help="programs compiled at once (XLA compiles without the GIL)")
     p.add_argument("--set", nargs="*", default=[], help="more key=value overrides (e.g. replay.method=cumsum)")
+    p.add_argument("--memory", nargs="*", type=float, metavar="GB",
+                   help="no timing: each env's training state per run, and the seeds per variant that fit cards of "
+                        "these sizes (default 78 and 139 GB: an H100, an H200)")
     p.add_argument("--out", default=None)
     args = p.parse_args(argv)
+    if args.memory is not None:
+        return memory_table(args, args.memory or [78.0, 139.0])
     lines = [*report.header("bench_paper", "preset=paper; one chunk = one epoch (2,000 env steps of every run); "
                             "a task = 1,000 epochs", f"overrides: {' '.join(args.set) or 'none'}"),
              "| env | program | runs vmapped | state GB | compile s | ms per epoch | updates/s per run | "
