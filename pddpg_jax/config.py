@@ -366,6 +366,9 @@ def validate(cfg: Config) -> None:
     _check(t.batch_size <= r.capacity, f"train.batch_size={t.batch_size} must be <= replay.capacity={r.capacity}")
     _check(t.num_envs <= r.capacity, f"train.num_envs={t.num_envs} must be <= replay.capacity={r.capacity}")
     _check(t.learning_starts >= 0, f"train.learning_starts={t.learning_starts} must be >= 0")
+    _check(t.learning_starts < t.total_steps,  # else the whole run is random actions and makes no update
+           f"train.learning_starts={t.learning_starts} must be < train.total_steps={t.total_steps} "
+           "(the warm-up of random actions would last the whole run)")
     _check(t.iterations_per_chunk > 0, f"train.iterations_per_chunk={t.iterations_per_chunk} must be > 0")
     _check(t.num_eval_envs > 0, f"train.num_eval_envs={t.num_eval_envs} must be > 0")
     _check(t.eval_every_chunks > 0, f"train.eval_every_chunks={t.eval_every_chunks} must be > 0")

@@ -53,6 +53,12 @@ def main(argv: list[str] | None = None, trainer_hook=None) -> int:
     if print_only:
         print(yaml.safe_dump(resolved, sort_keys=False), end="")
         return 0
+    session = Session(cfg, run_opts, resolved, resume, trainer_hook)
+    try:
+        rundir.check_usable(session.dir, new=not resume)  # before the seconds of building below
+    except rundir.RunDirError as e:
+        print(f"error: {e}", file=sys.stderr)
+        return e.code
     try:
         import pddpg_jax.train  # noqa: F401  Brax imports MuJoCo, which refuses a MUJOCO_GL it does not know
     except RuntimeError as e:
@@ -60,11 +66,25 @@ def main(argv: list[str] | None = None, trainer_hook=None) -> int:
             raise
         print(f"error: {e} (unset it, or set egl, osmesa or glfw)", file=sys.stderr)
         return EXIT_USAGE
+    note = rounding_note(cfg)
+    if note:
+        print(note, flush=True)
     try:
-        return Session(cfg, run_opts, resolved, resume, trainer_hook).run()
+        return session.run()
     except (RunError, rundir.RunDirError) as e:
         print(f"error: {e}", file=sys.stderr)
         return e.code
+
+
+def rounding_note(cfg: Config) -> str | None:
+    """The line saying how train.total_steps was rounded up to whole chunks (None if it was not)."""
+    t = cfg.train
+    run_steps = cfg.num_iterations * t.num_envs
+    if run_steps == t.total_steps:
+        return None
+    chunks = f"{cfg.num_chunks:,} chunk{'s' if cfg.num_chunks > 1 else ''}"
+    return (f"train.total_steps={t.total_steps:,} is rounded up to {run_steps:,} env steps = {chunks} of "
+            f"{t.num_envs * t.iterations_per_chunk:,} (train.num_envs x train.iterations_per_chunk)")
 
 
 class Session:

@@ -15,6 +15,7 @@ from __future__ import annotations
 import fcntl
 import os
 import sys
+import tempfile
 
 import yaml
 
@@ -41,19 +42,48 @@ def default_path(cfg: Config, now: str) -> str:
     return os.path.join("runs", f"{cfg.env.name}-{algo}-{cfg.noise.kind}-{now}")
 
 
+def refuse_if_used(path: str) -> None:
+    """A new run must not write into someone's directory: a non-empty one is refused (exit 2)."""
+    if os.path.isdir(path) and set(os.listdir(path)) - {LOCK}:
+        raise RunDirError(f"run directory {path!r} exists and is not empty; "
+                          f"resume it with resume={path} or choose run.dir=...", 2)
+
+
+def why_unwritable(path: str) -> str | None:
+    """Why a run directory could not be made or written at `path` (one line), or None. Tries for real
+    (a temporary directory made and removed in the nearest existing parent): permissions alone say
+    nothing to root, or on a read-only or virtual filesystem."""
+    parent = os.path.abspath(path)
+    while not os.path.exists(parent):
+        parent = os.path.dirname(parent)
+    if not os.path.isdir(parent):
+        return f"{parent} is not a directory"
+    try:
+        os.rmdir(tempfile.mkdtemp(dir=parent, prefix=".pddpg-write-check-"))
+    except OSError as e:
+        return e.strerror or str(e)
+    return None
+
+
+def check_usable(path: str, new: bool) -> None:
+    """Before anything is built (seconds to minutes): a new run's directory must be unused, and every
+    run's directory writable; else one RunDirError line, exit 2."""
+    if new:
+        refuse_if_used(path)
+    problem = why_unwritable(path)
+    if problem:
+        raise RunDirError(f"cannot write run directory {path!r}: {problem}; choose run.dir=...", 2)
+
+
 def create(path: str, resolved: dict):
     """Makes a new run directory holding the resolved config and returns its lock (see `lock`);
-    refuses a non-empty one (exit 2) and says so in one line if it cannot be written (exit 1)."""
-    def refuse_if_used():
-        if os.path.isdir(path) and set(os.listdir(path)) - {LOCK}:
-            raise RunDirError(f"run directory {path!r} exists and is not empty; "
-                              f"resume it with resume={path} or choose run.dir=...", 2)
-    refuse_if_used()  # before anything is written into someone's directory
+    refuses a non-empty one and says so in one line if it cannot be written (exit 2)."""
+    refuse_if_used(path)  # before anything is written into someone's directory
     try:
         os.makedirs(path, exist_ok=True)
         held = lock(path)
         try:
-            refuse_if_used()  # again under the lock: another run may have started here meanwhile
+            refuse_if_used(path)  # again under the lock: another run may have started here meanwhile
             with open(os.path.join(path, CONFIG), "w") as f:
                 yaml.safe_dump({**resolved, "resume": None, "run": {**resolved.get("run", {}), "dir": path}},
                                f, sort_keys=False)
@@ -62,7 +92,7 @@ def create(path: str, resolved: dict):
             raise
         return held
     except OSError as e:
-        raise RunDirError(f"cannot write run directory {path!r}: {e.strerror or e}", 1) from None
+        raise RunDirError(f"cannot write run directory {path!r}: {e.strerror or e}; choose run.dir=...", 2) from None
 
 
 def lock(path: str):

@@ -52,8 +52,8 @@ def plant(bug: str):
             return new.replace(critic=agent.critic, critic_opt=agent.critic_opt,
                                target_critic=agent.target_critic), td, metrics
         agent_lib.update = frozen
-    elif bug == "random_forever":   # warm-up longer than the run: random actions, no update
-        return {"train": {"learning_starts": 10**9}}
+    elif bug == "random_forever":   # the longest warm-up a config allows: random actions, updates only at the end
+        return {"train": {"learning_starts": learning_config().train.total_steps - 1}}
     elif bug:
         raise SystemExit(f"unknown bug {bug!r}")
     return {}

@@ -106,6 +106,8 @@ def test_evaluate_a_saved_run(full_run):
     (["agent.gamma=1"], "agent.gamma=1.0 must be in [0, 1)"),
     (["train.batch_size=4096", "replay.capacity=1000"], "train.batch_size=4096 must be <= replay.capacity=1000"),
     (["train.num_envs=0"], "train.num_envs=0 must be > 0"),
+    (["train.total_steps=1e5", "train.learning_starts=1e5"],
+     "train.learning_starts=100000 must be < train.total_steps=100000 (the warm-up of random actions would last"),
     (["train.total_steps"], "argument 'train.total_steps' is not key=value"),
     (["train.total_steps=1e30"], "train.total_steps=1e+30 is too large (at most 2,147,483,647)"),
     (["train.total_steps=1e30", "--print-config"], "train.total_steps=1e+30 is too large"),
@@ -196,9 +198,44 @@ def test_a_second_run_or_resume_of_a_directory_in_use_is_refused(tmp_path):
     assert proc.returncode == 130  # the first run went on and stopped with its checkpoint
 
 
-def test_unwritable_run_dir_is_a_clear_error():
-    proc = cli(*TINY, "run.dir=/proc/pddpg_cannot_write_here")
-    assert proc.returncode == 1 and proc.stderr.startswith("error: cannot write run directory") and "Traceback" not in proc.stderr
+class Built(Exception):
+    """Raised by a trainer hook: the run got as far as building its trainer."""
+
+
+def stop_when_built(trainer):
+    raise Built
+
+
+@pytest.mark.parametrize("where, why", [("/proc/pddpg_cannot_write_here", "No such file or directory"),
+                                        ("{file}/run", "is not a directory")])
+def test_an_unwritable_run_dir_is_refused_before_anything_is_built(tmp_path, capsys, where, why):
+    (tmp_path / "file").write_text("")
+    d = where.format(file=tmp_path / "file")
+    assert run.main([*TINY, f"run.dir={d}"], trainer_hook=stop_when_built) == 2  # no Built: refused before
+    err = capsys.readouterr().err.strip()
+    assert err.startswith(f"error: cannot write run directory {d!r}: ") and why in err and len(err.splitlines()) == 1
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["file"]
+
+
+def test_an_unwritable_run_dir_is_one_line_and_exit_2_from_the_command_line():
+    proc = cli(*TINY, "run.dir=/proc/pddpg_cannot_write_here", timeout=120)
+    assert proc.returncode == 2 and proc.stderr.startswith("error: cannot write run directory") and "Traceback" not in proc.stderr
+
+
+def test_a_run_of_less_than_one_chunk_says_at_start_how_it_is_rounded(tmp_path, capsys):
+    tiny = [a for a in TINY if not a.startswith("train.total_steps")] + ["train.total_steps=150"]
+    with pytest.raises(Built):
+        run.main([*tiny, f"run.dir={tmp_path / 'run'}"], trainer_hook=stop_when_built)
+    assert ("train.total_steps=150 is rounded up to 400 env steps = 1 chunk of 400 (train.num_envs x "
+            "train.iterations_per_chunk)") in capsys.readouterr().out
+
+
+def test_whole_chunks_are_not_rounded_and_more_chunks_are_said_as_such():
+    import pddpg_jax as pj
+    cfg = pj.Config(env="fast", train=dict(total_steps=1000, num_envs=10, iterations_per_chunk=10, learning_starts=0))
+    assert run.rounding_note(cfg) is None
+    assert run.rounding_note(cfg.replace(train={"total_steps": 1001})).startswith(
+        "train.total_steps=1,001 is rounded up to 1,100 env steps = 11 chunks of 100")
 
 
 def test_resume_with_a_conflicting_config_is_refused(full_run):

@@ -44,6 +44,7 @@ def test_every_noise_kind_gets_the_same_networks():
     (dict(env={"name": "ant", "ls_iterations": -1}), r"env.ls_iterations=-1 must be >= 0"),
     (dict(env={"reset": "last"}), "env.reset='last' is not valid; valid: fresh, first"),
     (dict(agent={"critic_action_layer": 2}), r"agent.critic_action_layer=2 must be in \[0, 1\]"),
+    (dict(train={"total_steps": 5000}), "train.learning_starts=100000 must be < train.total_steps=5000"),
 ])
 def test_validation_messages(kwargs, message):
     with pytest.raises(pj.ConfigError, match=message):
