@@ -14,6 +14,8 @@ The two parameter-noise forms must give the same actions (to float32 rounding), 
 """
 from __future__ import annotations
 
+import pddpg_jax.commands.guard  # noqa: F401  first: a bad environment (MUJOCO_GL) is one line, not a traceback
+
 import argparse
 import time
 

@@ -9,6 +9,8 @@ Each variant runs in its own subprocess (XLA reads XLA_FLAGS once, at start-up).
 """
 from __future__ import annotations
 
+import pddpg_jax.commands.guard  # noqa: F401  first: a bad environment (MUJOCO_GL) is one line, not a traceback
+
 import argparse
 import json
 import os

@@ -14,6 +14,8 @@ runs under vmap (as experiments/sweep.py and vmapped seeds run it):
 """
 from __future__ import annotations
 
+import pddpg_jax.commands.guard  # noqa: F401  first: a bad environment (MUJOCO_GL) is one line, not a traceback
+
 import argparse
 import functools
 import time

@@ -11,6 +11,8 @@ are compiled concurrently first (XLA compiles without the GIL). "8 programs" pro
 """
 from __future__ import annotations
 
+import pddpg_jax.commands.guard  # noqa: F401  first: a bad environment (MUJOCO_GL) is one line, not a traceback
+
 import argparse
 import concurrent.futures
 import statistics

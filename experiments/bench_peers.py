@@ -25,6 +25,8 @@ Writes <out>/curves.jsonl (one row per evaluation), <out>/<env>.png and <out>/pe
 """
 from __future__ import annotations
 
+import pddpg_jax.commands.guard  # noqa: F401  first: a bad environment (MUJOCO_GL) is one line, not a traceback
+
 import argparse
 import json
 import os

@@ -19,6 +19,8 @@ median of --repeats calls of one compiled program after a warm-up call.
 """
 from __future__ import annotations
 
+import pddpg_jax.commands.guard  # noqa: F401  first: a bad environment (MUJOCO_GL) is one line, not a traceback
+
 import argparse
 import concurrent.futures
 import dataclasses

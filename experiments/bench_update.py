@@ -31,6 +31,8 @@ The stages section times parts of the default update alone, U x --repeats times 
 """
 from __future__ import annotations
 
+import pddpg_jax.commands.guard  # noqa: F401  first: a bad environment (MUJOCO_GL) is one line, not a traceback
+
 import argparse
 import concurrent.futures
 import re

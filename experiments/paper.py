@@ -18,6 +18,8 @@ skipped and a started one resumes from its last checkpoint. Bad arguments: one l
 """
 from __future__ import annotations
 
+import pddpg_jax.commands.guard  # noqa: F401  first: a bad environment (MUJOCO_GL) is one line, not a traceback
+
 import argparse
 import os
 import shutil

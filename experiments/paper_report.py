@@ -12,6 +12,9 @@ above 0.5, fails when it lies below 0.5, and is unclear otherwise; a task with n
 """
 from __future__ import annotations
 
+import pddpg_jax.commands.guard  # noqa: F401  first: a bad environment (MUJOCO_GL) is one line, not a traceback
+
+import os
 import sys
 
 import numpy as np
@@ -118,8 +121,11 @@ def aggregate(by_group) -> list[str]:
 
 def main(argv=None) -> int:
     argv = sys.argv[1:] if argv is None else argv
-    if len(argv) != 1:
-        print("usage: python experiments/paper_report.py RESULTS_DIR", file=sys.stderr)
+    if argv in (["-h"], ["--help"]):
+        print(f"usage: python experiments/paper_report.py RESULTS_DIR\n\n{__doc__}")
+        return 0
+    if len(argv) != 1 or not os.path.isdir(argv[0]):
+        print("error: usage: python experiments/paper_report.py RESULTS_DIR (an existing directory)", file=sys.stderr)
         return 2
     by_group = groups(find_runs(argv))
     done = sorted({task for task, _, _ in by_group})

@@ -17,6 +17,8 @@ name, `--command-buffers off` their scopes.
 """
 from __future__ import annotations
 
+import pddpg_jax.commands.guard  # noqa: F401  first: a bad environment (MUJOCO_GL) is one line, not a traceback
+
 import argparse
 import collections
 import glob

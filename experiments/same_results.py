@@ -11,6 +11,8 @@ The program is `make_train(cfg)(PRNGKey(seed))` for a small ant run (adaptive no
 """
 from __future__ import annotations
 
+import pddpg_jax.commands.guard  # noqa: F401  first: a bad environment (MUJOCO_GL) is one line, not a traceback
+
 import argparse
 import json
 import sys

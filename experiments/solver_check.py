@@ -19,6 +19,8 @@ the own-solver env's initial states:
 """
 from __future__ import annotations
 
+import pddpg_jax.commands.guard  # noqa: F401  first: a bad environment (MUJOCO_GL) is one line, not a traceback
+
 import argparse
 import time
 

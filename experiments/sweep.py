@@ -19,6 +19,8 @@ Wall-clock counts from before the trainer is built, so it includes every compila
 """
 from __future__ import annotations
 
+import pddpg_jax.commands.guard  # noqa: F401  first: a bad environment (MUJOCO_GL) is one line, not a traceback
+
 import argparse
 import csv
 import itertools

@@ -6,6 +6,9 @@ latest (or chosen) checkpoint.
 """
 from __future__ import annotations
 
+if __name__ == "__main__":  # the command: its guard before this module's imports load MuJoCo
+    import pddpg_jax.commands.guard  # noqa: F401
+
 import argparse
 
 import jax

@@ -207,4 +207,5 @@ def main(argv=None) -> int:
 
 
 if __name__ == "__main__":
+    import pddpg_jax.commands.guard  # noqa: F401  a bad environment (MUJOCO_GL) is one line, as for every command
     raise SystemExit(main())

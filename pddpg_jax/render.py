@@ -12,6 +12,8 @@ which failed and why, and exits 1 without writing anything.
 """
 from __future__ import annotations
 
+import pddpg_jax.commands.guard  # noqa: F401  first: a bad environment (MUJOCO_GL) is one line, not a traceback
+
 import argparse
 import contextlib
 import ctypes

@@ -10,6 +10,8 @@ parameter stops the run keeping the last good checkpoint (exit 3).
 """
 from __future__ import annotations
 
+import pddpg_jax.commands.guard  # noqa: F401  first: a bad environment (MUJOCO_GL) is one line, not a traceback
+
 import contextlib
 import datetime
 import math
@@ -59,13 +61,6 @@ def main(argv: list[str] | None = None, trainer_hook=None) -> int:
     except rundir.RunDirError as e:
         print(f"error: {e}", file=sys.stderr)
         return e.code
-    try:
-        import pddpg_jax.train  # noqa: F401  Brax imports MuJoCo, which refuses a MUJOCO_GL it does not know
-    except RuntimeError as e:
-        if "MUJOCO_GL" not in str(e):
-            raise
-        print(f"error: {e} (unset it, or set egl, osmesa or glfw)", file=sys.stderr)
-        return EXIT_USAGE
     note = rounding_note(cfg)
     if note:
         print(note, flush=True)
