@@ -5,11 +5,24 @@ killed mid-save leaves the previous checkpoints intact; unfinished directories a
 Which checkpoints keep the buffer (BUFFER_MODES): all, only the newest ("last": resume is still
 exact, since it starts from the newest, whose buffer is dropped from the older ones only after the
 newest is complete), or none (resume then refills the buffer and is no longer exact).
+
+Each checkpoint also holds its "format": FORMAT_VERSION and the layout of the training state it
+holds (`layout`: its fields, shapes and dtypes), so that one written by another version of the code
+is named as such instead of failing somewhere inside orbax. A checkpoint that cannot be read
+(damaged files, another layout) raises `Unreadable`, one line; `restore_newest_intact` falls back
+to older checkpoints.
 """
 from __future__ import annotations
 
+import contextlib
+import gc
+import hashlib
+import io
+import logging
 import os
+import re
 import shutil
+import time
 
 import jax
 import jax.numpy as jnp
@@ -40,12 +53,30 @@ def _from_arrays(abstract, arrays: dict):
 BUFFER_MODES = ("all", "last", "none")
 
 
+# The files of a checkpoint: items "state", "replay" (optional) and "format", arrays by leaf position.
+# Checkpoints without a "format" item are version 0 (written before versions were stored).
+FORMAT_VERSION = 1
+
+
+class Unreadable(Exception):
+    """A checkpoint that cannot be restored; str() says why in one line."""
+
+
+def layout(state) -> str:
+    """A short name for the structure of a training state (its fields, shapes and dtypes): a checkpoint
+    restores only into a state of its own layout."""
+    leaves = jax.tree_util.tree_flatten_with_path(state)[0]
+    text = ";".join(f"{jax.tree_util.keystr(path)}:{x.dtype}{list(x.shape)}" for path, x in leaves)
+    return hashlib.sha256(text.encode()).hexdigest()[:8]
+
+
 def save(mgr: ocp.CheckpointManager, step: int, state, buffer: str = "all") -> None:
     """Saves `state` as checkpoint `step`, with the replay buffer per `buffer` (BUFFER_MODES)."""
     if buffer not in BUFFER_MODES:
         raise ValueError(f"buffer={buffer!r} is not valid; valid: {', '.join(BUFFER_MODES)}")
-    items = {k: _to_arrays(v) for k, v in _split(state, buffer != "none").items()}
-    mgr.save(step, args=ocp.args.Composite(**{k: ocp.args.StandardSave(v) for k, v in items.items()}))
+    items = {k: ocp.args.StandardSave(_to_arrays(v)) for k, v in _split(state, buffer != "none").items()}
+    items["format"] = ocp.args.JsonSave({"version": FORMAT_VERSION, "layout": layout(state)})
+    mgr.save(step, args=ocp.args.Composite(**items))
     mgr.wait_until_finished()
     if buffer == "last":
         for older in mgr.all_steps():
@@ -57,13 +88,86 @@ def buffer_bytes(state) -> int:
     return sum(x.nbytes for x in jax.tree.leaves(state.replay))
 
 
+def _why(error: BaseException, directory: str) -> str:
+    """One line from what orbax or TensorStore raised: the innermost cause, its file named relative to
+    the checkpoint, without TensorStore's specs and source locations."""
+    while error.__cause__ is not None:
+        error = error.__cause__
+    text = " ".join((str(error).strip().splitlines() or [""])[0].split())
+    text = re.split(r" \[(?:source locations|tensorstore_spec)| See full TensorStore", text)[0]
+    files = re.findall(r'local file "([^"]+)"', text)
+    if files:  # 'OUT_OF_RANGE: Error reading ... local file "/.../state/d/ab12": Requested byte range ...'
+        code = text.split(":", 1)[0]
+        text = f"{code}: {os.path.relpath(files[-1], directory)}: {text.rsplit(': ', 1)[-1]}"
+    else:
+        text = f"{type(error).__name__}: {text}"
+    return text if len(text) <= 200 else text[:197] + "..."
+
+
+def _check_format(mgr: ocp.CheckpointManager, step: int, abstract_state) -> int:
+    """The checkpoint's format version (0: none stored); Unreadable if it holds another format or layout."""
+    if not os.path.isdir(os.path.join(str(mgr.directory), str(step), "format")):
+        return 0
+    stored = mgr.restore(step, args=ocp.args.Composite(format=ocp.args.JsonRestore()))["format"]
+    version, stored_layout = stored.get("version"), stored.get("layout")
+    if version != FORMAT_VERSION or stored_layout != layout(abstract_state):
+        raise Unreadable(f"it was written as checkpoint format {version}, training-state layout {stored_layout}; "
+                         f"this pddpg_jax reads format {FORMAT_VERSION}, layout {layout(abstract_state)}: "
+                         "read it with the version of pddpg_jax that wrote it")
+    return version
+
+
 def restore(mgr: ocp.CheckpointManager, abstract_state, step: int | None = None):
     """Restores into the structure of `abstract_state` (jax.eval_shape of trainer.init). If the
     checkpoint holds no buffer, the returned state keeps abstract_state.replay (to be filled by
-    the caller with a fresh buffer) and `has_buffer` is False."""
+    the caller with a fresh buffer) and `has_buffer` is False. A checkpoint that cannot be read
+    (damaged, or of another format or layout) raises Unreadable."""
     step = mgr.latest_step() if step is None else step
     if step is None:
         raise FileNotFoundError(f"no checkpoint in {mgr.directory}")
+    directory = os.path.join(str(mgr.directory), str(step))
+    # When one read of a damaged checkpoint fails, orbax closes its event loop while the other reads
+    # still run, and each of those prints "Event loop is closed" with a traceback: held back here.
+    version = None
+    with contextlib.redirect_stderr(io.StringIO()):
+        try:
+            version = _check_format(mgr, step, abstract_state)
+            return _restore(mgr, abstract_state, step)
+        except Unreadable:
+            raise
+        except Exception as e:
+            time.sleep(0.2)  # for the reads still running to end while their complaints are held back;
+            # their futures are reported ("Future exception was never retrieved") whenever collected, up to
+            # the exit: the reason is in the one line Unreadable gives.
+            logging.getLogger("asyncio").setLevel(logging.CRITICAL)
+            gc.collect()
+            why = _why(e, directory)
+            if version == 0:
+                why += f"; format version 0: written before checkpoints stored their format (now {FORMAT_VERSION})"
+            raise Unreadable(why) from None
+
+
+def restore_newest_intact(mgr: ocp.CheckpointManager, abstract_state):
+    """(state, step, has_buffer, unreadable) of the newest checkpoint that can be read; `unreadable`
+    lists the newer ones that cannot, as (step, why). NoIntactCheckpoint if none can be read (or none exists)."""
+    unreadable = []
+    for step in sorted(mgr.all_steps(), reverse=True):
+        try:
+            return (*restore(mgr, abstract_state, step), unreadable)
+        except Unreadable as e:
+            unreadable.append((step, str(e)))
+    raise NoIntactCheckpoint(unreadable)
+
+
+class NoIntactCheckpoint(Exception):
+    """No checkpoint can be read; .unreadable lists each as (step, why), newest first."""
+
+    def __init__(self, unreadable: list[tuple[int, str]]):
+        super().__init__(f"{len(unreadable)} checkpoints, none readable")
+        self.unreadable = unreadable
+
+
+def _restore(mgr: ocp.CheckpointManager, abstract_state, step: int):
     has_buffer = os.path.isdir(os.path.join(str(mgr.directory), str(step), "replay"))
     wanted = _split(abstract_state, has_buffer)
     # Restore onto this process's first device, whatever the saving run's topology was (a run

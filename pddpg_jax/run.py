@@ -147,7 +147,6 @@ class Session:
 
     def start_or_resume(self):
         """(state, first chunk to run): a fresh state, or the latest checkpoint's; opens the logs."""
-        from pddpg_jax import checkpoint
         from pddpg_jax.metrics_log import MetricsLog
 
         cfg, opts = self.cfg, self.opts
@@ -161,7 +160,9 @@ class Session:
             state = self.init(key)
         elif self.resume:
             abstract = jax.eval_shape(self.trainer.init, key)
-            state, step, has_buffer = checkpoint.restore(self.mgr, abstract)
+            state, step, has_buffer, unreadable = rundir.newest_intact(self.dir, self.mgr, abstract, move_aside=True)
+            if unreadable:  # renamed: a manager that lists the checkpoints again
+                self.mgr = rundir.checkpoints(self.dir, opts.keep_checkpoints)
             state = self.place(state)
             if not has_buffer:  # saved without buffer: refill from scratch (the run is no longer exact)
                 state = state.replace(replay=self.init(key).replay)

@@ -169,8 +169,38 @@ def _flat(d: dict, prefix: str = "") -> dict:
     return out
 
 
+def unreadable_line(step: int, why: str) -> str:
+    return f"checkpoint {step:,} cannot be read ({why})"
+
+
+def no_intact_message(path: str, unreadable: list[tuple[int, str]]) -> str:
+    """The one line for a run none of whose checkpoints can be read, saying how to start over."""
+    if not unreadable:
+        return f"{path!r} has no checkpoint yet"
+    step, why = unreadable[0]
+    older = len(unreadable) - 1
+    nor = f", nor can the {older} older one{'s' if older > 1 else ''}" if older else ""
+    return (f"no checkpoint of {path!r} can be read: {unreadable_line(step, why)}{nor}; to start the run over, "
+            f"move {os.path.join(path, CHECKPOINTS)} aside and run: python -m pddpg_jax.run resume={path}")
+
+
+def newest_intact(path: str, mgr, abstract_state, move_aside: bool = False):
+    """checkpoint.restore_newest_intact for a run directory: one line (stderr) per newer checkpoint that
+    cannot be read (with move_aside, which resume uses, that one is renamed: see set_aside), and a
+    RunDirError (exit 2) saying how to start over if none can be read."""
+    try:
+        state, step, has_buffer, unreadable = checkpoint.restore_newest_intact(mgr, abstract_state)
+    except checkpoint.NoIntactCheckpoint as e:
+        raise RunDirError(no_intact_message(path, e.unreadable), 2) from None
+    for bad, why in unreadable:
+        kept = f"; kept as {set_aside(path, bad)}" if move_aside else ""
+        print(f"{unreadable_line(bad, why)}; using checkpoint {step:,}, the newest intact one{kept}",
+              file=sys.stderr, flush=True)
+    return state, step, has_buffer, unreadable
+
+
 def restore(path: str, step: int | None = None):
-    """(config, trainer, state, step) of a run directory's latest (or given) checkpoint."""
+    """(config, trainer, state, step) of a run directory's newest intact (or the given) checkpoint."""
     import jax
     from pddpg_jax.train import make_trainer
 
@@ -180,14 +210,32 @@ def restore(path: str, step: int | None = None):
     if step is not None and step not in mgr.all_steps():
         raise FileNotFoundError(f"no checkpoint at step {step} in {path!r}; available: {sorted(mgr.all_steps())}")
     abstract = jax.eval_shape(trainer.init, jax.random.PRNGKey(cfg.seed))
-    state, step, _ = checkpoint.restore(mgr, abstract, step)
+    if step is None:
+        state, step, _, _ = newest_intact(path, mgr, abstract)
+        return cfg, trainer, state, step
+    try:
+        state, step, _ = checkpoint.restore(mgr, abstract, step)
+    except checkpoint.Unreadable as e:
+        raise RunDirError(f"{unreadable_line(step, str(e))}; available: {sorted(mgr.all_steps())}", 2) from None
     return cfg, trainer, state, step
 
 
 def restore_or_exit(path: str, step: int | None = None):
-    """restore() for the command-line tools: a missing run or step is one line and exit 2."""
+    """restore() for the command-line tools: a missing run or step, or no checkpoint that can be read,
+    is one line and exit 2."""
     try:
         return restore(path, step)
-    except FileNotFoundError as e:
+    except (FileNotFoundError, RunDirError) as e:
         print(f"error: {e}", file=sys.stderr)
         raise SystemExit(2) from None
+
+
+def set_aside(path: str, step: int) -> str:
+    """Renames a checkpoint that cannot be read to checkpoints/<step>.damaged (kept for a look; orbax
+    ignores it), so that the resumed run can save that step again; returns the new name."""
+    source = os.path.join(path, CHECKPOINTS, str(step))
+    target, n = f"{source}.damaged", 1
+    while os.path.exists(target):
+        target, n = f"{source}.damaged{n}", n + 1
+    os.rename(source, target)
+    return os.path.relpath(target, path)

@@ -360,3 +360,92 @@ def test_a_full_disk_is_one_clear_error(tmp_path, capsys, monkeypatch):
     code = run.main([*TINY, f"run.dir={tmp_path / 'run'}"])
     err = capsys.readouterr().err
     assert code == 1 and err.strip() == f"error: writing to {str(tmp_path / 'run')!r} failed: No space left on device"
+
+
+# Damaged checkpoints: each damage a user met, planted in a copy of the tiny run's newest checkpoint
+# (full_run keeps 10,000 and 12,000; only 12,000 holds the replay buffer).
+def write_garbage(path):
+    path.write_bytes(b"\xff\xfe garbage \x00\x9c")
+
+
+def empty_all(files):
+    for f in files:
+        f.write_bytes(b"")
+
+
+DAMAGE = {  # how, and what the one line says about it
+    "state/_METADATA garbage": (lambda c: write_garbage(c / "state" / "_METADATA"), "UnicodeDecodeError: 'utf-8'"),
+    "replay/ocdbt files emptied": (lambda c: empty_all((c / "replay").glob("ocdbt.process_0/d/*")),
+                                   "OUT_OF_RANGE: replay"),
+    "state/d files emptied": (lambda c: empty_all((c / "state" / "d").iterdir()), "OUT_OF_RANGE: state/d/"),
+}
+
+
+def damaged_copy(full_run, tmp_path, damage, steps=(12000,)):
+    import shutil
+    d = tmp_path / "run"
+    shutil.copytree(full_run[0], d)
+    for step in steps:
+        DAMAGE[damage][0](d / "checkpoints" / str(step))
+    return d
+
+
+@pytest.mark.parametrize("damage", DAMAGE)
+def test_a_damaged_newest_checkpoint_is_named_in_one_line_and_the_newest_intact_one_is_used(full_run, tmp_path,
+                                                                                           capsys, damage):
+    d = damaged_copy(full_run, tmp_path, damage)
+    _, step = final_state(d)
+    err = capsys.readouterr().err
+    assert step == 10000 and len(err.splitlines()) == 1, err
+    assert err.startswith(f"checkpoint 12,000 cannot be read ({DAMAGE[damage][1]}") and "Traceback" not in err
+    assert err.endswith("); using checkpoint 10,000, the newest intact one\n"), err
+
+
+def test_resume_after_a_damaged_checkpoint_continues_from_the_newest_intact_one(full_run, tmp_path, capsys):
+    d = damaged_copy(full_run, tmp_path, "state/d files emptied")
+    assert run.main([f"resume={d}", "run.quiet=true"]) == 0
+    out, err = capsys.readouterr()
+    assert err.startswith("checkpoint 12,000 cannot be read (OUT_OF_RANGE: state/d/") and len(err.splitlines()) == 1
+    assert err.endswith("using checkpoint 10,000, the newest intact one; kept as checkpoints/12000.damaged\n"), err
+    assert f"resuming {d} from env step 10,000 (checkpoint without replay buffer: refilling it)" in out
+    assert (d / "checkpoints" / "12000.damaged").is_dir() and final_state(d)[1] == 12000
+    assert [r["env_steps"] for r in read_jsonl(str(d / "metrics.jsonl"))] == list(range(400, 12001, 400))
+
+
+def test_when_no_checkpoint_can_be_read_every_command_says_how_to_start_over(full_run, tmp_path, capsys):
+    from pddpg_jax import render
+    d = damaged_copy(full_run, tmp_path, "state/d files emptied", steps=(10000, 12000))
+    before = sorted(p.name for p in (d / "checkpoints").iterdir())
+    line = (f"error: no checkpoint of {str(d)!r} can be read: checkpoint 12,000 cannot be read (OUT_OF_RANGE: "
+            f"state/d/")
+    advice = (f"nor can the 1 older one; to start the run over, move {d / 'checkpoints'} aside and run: "
+              f"python -m pddpg_jax.run resume={d}\n")
+    proc = cli(str(d), module="pddpg_jax.evaluate")  # a process of its own: orbax's threads print at its end too
+    assert proc.returncode == 2 and proc.stderr.startswith(line) and proc.stderr.endswith(advice), proc.stderr
+    assert len(proc.stderr.splitlines()) == 1, proc.stderr
+    with pytest.raises(SystemExit) as stop:
+        render.main([str(d)])
+    err = capsys.readouterr().err
+    assert stop.value.code == 2 and err.startswith(line) and err.endswith(advice) and len(err.splitlines()) == 1
+    assert run.main([f"resume={d}", "run.quiet=true"]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith(line) and err.endswith(advice) and len(err.splitlines()) == 1, err
+    assert sorted(p.name for p in (d / "checkpoints").iterdir()) == before  # nothing moved or lost
+
+
+def test_a_checkpoint_of_another_training_state_layout_is_named_by_its_version(full_run, tmp_path, capsys):
+    import json
+    import shutil
+    d = tmp_path / "run"
+    shutil.copytree(full_run[0], d)
+    for fmt in (d / "checkpoints").glob("*/format/*"):
+        if fmt.is_file() and fmt.read_text().startswith("{"):
+            fmt.write_text(json.dumps({"version": 1, "layout": "0123abcd"}))
+    with pytest.raises(rundir.RunDirError, match=r"checkpoint 12,000 cannot be read \(it was written as checkpoint "
+                       r"format 1, training-state layout 0123abcd; this pddpg_jax reads format 1, layout [0-9a-f]{8}: "
+                       r"read it with the version of pddpg_jax that wrote it\), nor can the 1 older one"):
+        final_state(d)
+    # A checkpoint from before formats were stored (version 0) is still read when it fits.
+    for fmt in (d / "checkpoints").glob("*/format"):
+        shutil.rmtree(fmt)
+    assert final_state(d)[1] == 12000
