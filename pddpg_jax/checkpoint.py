@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import contextlib
 import gc
+import glob
 import hashlib
 import io
 import logging
@@ -62,6 +63,37 @@ class Unreadable(Exception):
     """A checkpoint that cannot be restored; str() says why in one line."""
 
 
+class WriteFailed(OSError):
+    """A checkpoint could not be written (a full disk, a failed write); str() says which and why in one
+    line. Nothing of it is left, so the previous checkpoints stay the newest."""
+
+
+@contextlib.contextmanager
+def _orbax_quiet():
+    """Holds back what orbax's worker threads print when one of their reads or writes fails: the same
+    failure many times over (absl errors with tracebacks, asyncio's "Event loop is closed", "Future
+    exception was never retrieved"). The caller says it once, in one line."""
+    absl = logging.getLogger("absl")
+    level = absl.level
+    absl.setLevel(logging.CRITICAL)
+    try:
+        with contextlib.redirect_stderr(io.StringIO()):
+            yield
+    finally:
+        absl.setLevel(level)
+
+
+def _settle(mgr) -> None:
+    """After a failure: lets orbax's threads still at work end while _orbax_quiet holds back their complaints."""
+    with contextlib.suppress(Exception):
+        mgr.wait_until_finished()
+    time.sleep(0.2)
+    gc.collect()
+    # The abandoned futures complain ("Future exception was never retrieved") whenever they are
+    # collected, up to the exit: the caller's one line has said it already.
+    logging.getLogger("asyncio").setLevel(logging.CRITICAL)
+
+
 def layout(state) -> str:
     """A short name for the structure of a training state (its fields, shapes and dtypes): a checkpoint
     restores only into a state of its own layout."""
@@ -76,8 +108,19 @@ def save(mgr: ocp.CheckpointManager, step: int, state, buffer: str = "all") -> N
         raise ValueError(f"buffer={buffer!r} is not valid; valid: {', '.join(BUFFER_MODES)}")
     items = {k: ocp.args.StandardSave(_to_arrays(v)) for k, v in _split(state, buffer != "none").items()}
     items["format"] = ocp.args.JsonSave({"version": FORMAT_VERSION, "layout": layout(state)})
-    mgr.save(step, args=ocp.args.Composite(**items))
-    mgr.wait_until_finished()
+    try:
+        with _orbax_quiet():
+            try:
+                mgr.save(step, args=ocp.args.Composite(**items))
+                mgr.wait_until_finished()
+            except Exception:
+                _settle(mgr)
+                raise
+    except Exception as e:
+        # Orbax renames a checkpoint into place only when complete: what is left is its temporary directory.
+        for unfinished in glob.glob(os.path.join(str(mgr.directory), f"{step}.orbax-checkpoint-tmp*")):
+            shutil.rmtree(unfinished, ignore_errors=True)
+        raise WriteFailed(f"checkpoint {step:,} could not be written ({_why(e, str(mgr.directory))})") from None
     if buffer == "last":
         for older in mgr.all_steps():
             if older != step:
@@ -94,7 +137,7 @@ def _why(error: BaseException, directory: str) -> str:
     while error.__cause__ is not None:
         error = error.__cause__
     text = " ".join((str(error).strip().splitlines() or [""])[0].split())
-    text = re.split(r" \[(?:source locations|tensorstore_spec)| See full TensorStore", text)[0]
+    text = re.split(r" \[(?:source locations|tensorstore_spec|os_error_code)| See full TensorStore", text)[0]
     files = re.findall(r'local file "([^"]+)"', text)
     if files:  # 'OUT_OF_RANGE: Error reading ... local file "/.../state/d/ab12": Requested byte range ...'
         code = text.split(":", 1)[0]
@@ -129,18 +172,14 @@ def restore(mgr: ocp.CheckpointManager, abstract_state, step: int | None = None)
     # When one read of a damaged checkpoint fails, orbax closes its event loop while the other reads
     # still run, and each of those prints "Event loop is closed" with a traceback: held back here.
     version = None
-    with contextlib.redirect_stderr(io.StringIO()):
+    with _orbax_quiet():
         try:
             version = _check_format(mgr, step, abstract_state)
             return _restore(mgr, abstract_state, step)
         except Unreadable:
             raise
         except Exception as e:
-            time.sleep(0.2)  # for the reads still running to end while their complaints are held back;
-            # their futures are reported ("Future exception was never retrieved") whenever collected, up to
-            # the exit: the reason is in the one line Unreadable gives.
-            logging.getLogger("asyncio").setLevel(logging.CRITICAL)
-            gc.collect()
+            _settle(mgr)
             why = _why(e, directory)
             if version == 0:
                 why += f"; format version 0: written before checkpoints stored their format (now {FORMAT_VERSION})"

@@ -232,7 +232,11 @@ class Session:
                 progress.update(steps, self.log.write(metrics), trained=bool(metrics["trained"]))
                 last_chunk = chunk == cfg.num_chunks - 1
                 if last_chunk or self.stop_signal or (opts.checkpoint_every and steps - last_saved >= opts.checkpoint_every):
-                    checkpoint.save(self.mgr, steps, state, opts.save_buffer)
+                    try:
+                        checkpoint.save(self.mgr, steps, state, opts.save_buffer)
+                    except checkpoint.WriteFailed as e:  # a full disk: nothing of it is left
+                        progress.stop()
+                        raise RunError(f"{e}; {self.intact(last_good)}") from None
                     last_saved = last_good = steps
                 if self.stop_signal and not last_chunk:
                     progress.stop()
@@ -240,6 +244,12 @@ class Session:
                           f"Continue with: python -m pddpg_jax.run resume={self.dir}")
                     return state, EXIT_INTERRUPTED
         return state, 0
+
+    def intact(self, last_good: int | None) -> str:
+        """What a failed write leaves to continue from."""
+        if last_good is None:
+            return f"no checkpoint was saved before; the logs are intact and resume={self.dir} starts the run over"
+        return f"checkpoint {last_good:,} and the logs are intact: resume={self.dir} continues from it"
 
     def plot(self):
         """learning_curve.png from the logged rows (a plot must never cost the run)."""

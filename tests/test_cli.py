@@ -449,3 +449,39 @@ def test_a_checkpoint_of_another_training_state_layout_is_named_by_its_version(f
     for fmt in (d / "checkpoints").glob("*/format"):
         shutil.rmtree(fmt)
     assert final_state(d)[1] == 12000
+
+
+def test_a_checkpoint_write_that_fails_stops_in_one_line_and_resume_continues_from_the_previous_one(tmp_path, capsys,
+                                                                                                   monkeypatch):
+    import resource
+    from pddpg_jax import checkpoint
+
+    save, saved = checkpoint.save, []
+
+    def second_save_fails(mgr, step, state, buffer="all"):
+        """The second checkpoint's files may hold at most 1,000 bytes: its writes fail for real (EFBIG)."""
+        saved.append(step)
+        if len(saved) != 2:
+            return save(mgr, step, state, buffer)
+        limit = resource.getrlimit(resource.RLIMIT_FSIZE)
+        previous = signal.signal(signal.SIGXFSZ, signal.SIG_IGN)  # a failed write, not a killed process
+        resource.setrlimit(resource.RLIMIT_FSIZE, (1000, limit[1]))
+        try:
+            return save(mgr, step, state, buffer)
+        finally:
+            resource.setrlimit(resource.RLIMIT_FSIZE, limit)
+            signal.signal(signal.SIGXFSZ, previous)
+
+    monkeypatch.setattr(checkpoint, "save", second_save_fails)
+    d = tmp_path / "run"
+    assert run.main([*TINY, f"run.dir={d}"]) == 1
+    err = capsys.readouterr().err
+    assert err.startswith("error: checkpoint 4,000 could not be written (") and "File too large" in err, err
+    assert err.endswith(f"); checkpoint 2,000 and the logs are intact: resume={d} continues from it\n"), err
+    assert len(err.splitlines()) == 1 and sorted(p.name for p in (d / "checkpoints").iterdir()) == ["2000"]
+    assert [r["env_steps"] for r in read_jsonl(str(d / "metrics.jsonl"))] == list(range(400, 4001, 400))
+    monkeypatch.setattr(checkpoint, "save", save)
+    assert run.main([f"resume={d}", "run.quiet=true"]) == 0
+    assert f"resuming {d} from env step 2,000" in capsys.readouterr().out
+    assert [r["env_steps"] for r in read_jsonl(str(d / "metrics.jsonl"))] == list(range(400, 12001, 400))
+    assert final_state(d)[1] == 12000
