@@ -54,7 +54,7 @@ import jax.numpy as jnp
 import report
 import replay_accuracy
 
-from pddpg_jax import replay  # needs only JAX: the package imports Brax with the trainer, lazily
+from pddpg_jax import replay  # needs JAX and Flax only: the package imports Brax with the trainer, lazily
 
 OBS, ACT = 27, 8
 ALPHA, BETA, EPS = 0.6, 0.4, 1e-6

@@ -6,7 +6,7 @@
     state, metrics = jax.jit(train)(jax.random.PRNGKey(0))
 
 The trainer (and with it Brax and MuJoCo) is imported on first use, so `pddpg_jax.replay`,
-`pddpg_jax.noise` and the config need only JAX.
+`pddpg_jax.noise` and the config need only JAX and Flax.
 """
 import importlib
 

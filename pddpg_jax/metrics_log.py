@@ -1,4 +1,8 @@
-"""Metric sinks for a run directory: JSON Lines (the source of truth), CSV and TensorBoard."""
+"""Metric sinks for a run directory: JSON Lines (the source of truth), CSV and TensorBoard.
+
+A value a chunk does not have is null (CSV: empty): no episode has ended yet, no evaluation in this
+chunk. An evaluation whose return is NaN (a policy that diverged) is logged as NaN, Python's JSON
+for it (CSV: nan), so that it is not read as "not evaluated" and plots show it as a gap."""
 from __future__ import annotations
 
 import csv
@@ -11,9 +15,22 @@ COLUMNS = ("env_steps", "epoch", "wall_time", "env_steps_per_s", "train_return",
            "param_noise_sigma", "param_noise_distance", "updates", "episodes")
 
 
+EVALUATION = ("eval_return", "eval_return_std")
+
+
 def _clean(value):
     value = float(value)
     return None if math.isnan(value) else value
+
+
+def row_of(metrics: dict, evaluated: bool = False) -> dict:
+    """The logged row of a chunk's metrics; `evaluated`: the chunk's eval_return comes from an evaluation
+    (a NaN there is kept, not taken for "not evaluated")."""
+    row = {k: _clean(metrics[k]) if k in metrics else None for k in COLUMNS}
+    if evaluated:
+        row.update({k: float(metrics[k]) for k in EVALUATION if k in metrics})
+    row["env_steps"] = int(metrics["env_steps"])
+    return row
 
 
 class MetricsLog:
@@ -41,16 +58,16 @@ class MetricsLog:
             w.writeheader()
             w.writerows(rows)
 
-    def write(self, metrics: dict) -> dict:
-        row = {k: _clean(metrics[k]) if k in metrics else None for k in COLUMNS}
-        row["env_steps"] = int(metrics["env_steps"])
+    def write(self, metrics: dict, evaluated: bool = False) -> dict:
+        """Appends the row of a chunk's metrics (see row_of) and returns it."""
+        row = row_of(metrics, evaluated)
         with open(self.jsonl, "a") as f:
             f.write(json.dumps(row) + "\n")
         with open(self.csv, "a", newline="") as f:
             csv.DictWriter(f, COLUMNS, extrasaction="ignore").writerow(row)
         if self.writer is not None:
             for k, v in row.items():
-                if v is not None and k != "env_steps":
+                if v is not None and k != "env_steps" and math.isfinite(v):
                     self.writer.add_scalar(k, v, row["env_steps"])
             self.writer.flush()
         return row

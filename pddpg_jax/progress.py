@@ -68,7 +68,13 @@ class Progress:
 
 
 def _hms(seconds: float) -> str:
+    """A duration as "19h57m", "4m05s" or "9s" (a clock time like 19:56:53 reads as a time of day)."""
     if seconds != seconds:
         return "?"
-    seconds = int(seconds)
-    return f"{seconds // 3600}:{seconds % 3600 // 60:02d}:{seconds % 60:02d}"
+    seconds = round(seconds)
+    if seconds >= 3600:
+        minutes = round(seconds / 60)
+        return f"{minutes // 60}h{minutes % 60:02d}m"
+    if seconds >= 60:
+        return f"{seconds // 60}m{seconds % 60:02d}s"
+    return f"{seconds}s"

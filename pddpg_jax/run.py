@@ -69,6 +69,9 @@ def main(argv: list[str] | None = None, trainer_hook=None) -> int:
     except (RunError, rundir.RunDirError) as e:
         print(f"error: {e}", file=sys.stderr)
         return e.code
+    except KeyboardInterrupt:  # before the run's own handler is in place: while building or compiling
+        print("interrupted while starting, before the first chunk", file=sys.stderr)
+        return EXIT_INTERRUPTED
 
 
 def rounding_note(cfg: Config) -> str | None:
@@ -92,27 +95,32 @@ class Session:
         self.dir = resume or opts.dir or rundir.default_path(cfg, now)
         self.steps_per_chunk = cfg.train.num_envs * cfg.train.iterations_per_chunk
         self.stop_signal = None
+        self.chunks_done = False  # then a stop signal stops at once: the last checkpoint is saved
 
     def run(self) -> int:
         self.build()
         # Only now: bad input above must leave nothing behind.
-        lock = rundir.lock(self.dir) if self.resume else rundir.create(self.dir, self.resolved)
-        with lock:  # no other run may write this directory until this one ends
+        self.lock = rundir.lock(self.dir) if self.resume else rundir.create(self.dir, self.resolved)
+        with self.lock:  # no other run may write this directory until this one ends (.lock removed at the end)
             state, start_chunk = self.start_or_resume()
+            # Until the very end: a Ctrl-C during the plot or the summary is acted on too.
             previous = {sig: signal.signal(sig, self.on_signal) for sig in (signal.SIGINT, signal.SIGTERM)}
             try:
-                state, code = self.loop(state, start_chunk)
-            except OSError as e:
-                raise RunError(f"writing to {self.dir!r} failed: {e.strerror or e}") from None
+                try:
+                    state, code = self.loop(state, start_chunk)
+                except OSError as e:
+                    raise RunError(f"writing to {self.dir!r} failed: {e.strerror or e}") from None
+                finally:
+                    self.log.close()
+                self.chunks_done = True
+                if code in (0, EXIT_INTERRUPTED):
+                    self.plot()
+                if code == 0:
+                    self.finish(state)
+                return code
             finally:
                 for sig, handler in previous.items():
                     signal.signal(sig, handler)
-                self.log.close()
-            if code in (0, EXIT_INTERRUPTED):
-                self.plot()
-            if code == 0:
-                self.finish(state)
-            return code
 
     def build(self):
         """The trainer and its jitted programs (sharded over the devices if there are several)."""
@@ -184,7 +192,7 @@ class Session:
 
     def on_signal(self, signum, frame):
         name = signal.Signals(signum).name
-        if self.stop_signal is None:
+        if self.stop_signal is None and not self.chunks_done:
             self.stop_signal = name
             print(f"{name}: stopping after this chunk, with a checkpoint (again: stop at once, without one)",
                   flush=True)
@@ -196,7 +204,10 @@ class Session:
         last = self.mgr.latest_step()
         where = (f"resume={self.dir} continues from env step {last:,}" if last is not None
                  else f"no checkpoint yet: resume={self.dir} starts the run over")
-        print(f"{name} again: stopped at once, without a checkpoint; {where}", file=sys.stderr, flush=True)
+        what = f"{name} again: stopped at once, without a checkpoint" if self.stop_signal else f"{name}: stopped at once"
+        # sys.__stderr__: a checkpoint being written holds sys.stderr back (checkpoint._orbax_quiet).
+        print(f"{what}; {where}", file=sys.__stderr__, flush=True)
+        self.lock.release()
         os._exit(EXIT_INTERRUPTED)
 
     def loop(self, state, start_chunk: int):
@@ -226,10 +237,11 @@ class Session:
                 # Training throughput of this chunk alone: evaluation and checkpoints are not in it
                 # (the wall time and the ETA include them).
                 metrics["env_steps_per_s"] = self.steps_per_chunk / (time.perf_counter() - tc)
-                if cfg.evaluation_due(chunk):
+                evaluated = bool(cfg.evaluation_due(chunk))
+                if evaluated:
                     metrics.update(jax.device_get(self.evaluate(state, jax.random.fold_in(self.eval_key, chunk))))
                 metrics["wall_time"] = time.perf_counter() - t0
-                progress.update(steps, self.log.write(metrics), trained=bool(metrics["trained"]))
+                progress.update(steps, self.log.write(metrics, evaluated), trained=bool(metrics["trained"]))
                 last_chunk = chunk == cfg.num_chunks - 1
                 if last_chunk or self.stop_signal or (opts.checkpoint_every and steps - last_saved >= opts.checkpoint_every):
                     try:

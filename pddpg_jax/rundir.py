@@ -12,6 +12,7 @@ Only `run.*` options (how to run, not what) may change when a run is resumed.
 """
 from __future__ import annotations
 
+import contextlib
 import fcntl
 import os
 import sys
@@ -88,30 +89,63 @@ def create(path: str, resolved: dict):
                 yaml.safe_dump({**resolved, "resume": None, "run": {**resolved.get("run", {}), "dir": path}},
                                f, sort_keys=False)
         except BaseException:
-            held.close()
+            held.release()
             raise
         return held
     except OSError as e:
         raise RunDirError(f"cannot write run directory {path!r}: {e.strerror or e}; choose run.dir=...", 2) from None
 
 
-def lock(path: str):
-    """Takes the run directory's lock for as long as the returned file stays open (closing it, or the
-    process ending, releases it), so that two runs never write one directory; refuses (exit 2) while
-    another process holds it."""
-    f = open(os.path.join(path, LOCK), "a+")
-    try:
-        fcntl.flock(f, fcntl.LOCK_EX | fcntl.LOCK_NB)
-    except BlockingIOError:
-        f.seek(0)
-        holder = f.read().strip() or "?"
-        f.close()
-        raise RunDirError(f"run directory {path!r} is in use by another run (pid {holder}); "
-                          "wait for it to end, or choose run.dir=...", 2) from None
+class Lock:
+    """A run directory's .lock, held (flock) by the run using the directory, with its pid. release()
+    removes the file: a .lock that stays behind is stale (its process was killed with kill -9 or
+    lost power) and harmless, since the lock died with its process and the next run takes it."""
+
+    def __init__(self, path: str, file):
+        self.path, self.file = path, file
+
+    def release(self) -> None:
+        if self.file.closed:
+            return
+        with contextlib.suppress(OSError):
+            os.unlink(self.path)  # before the unlock: no other run can take this file's lock meanwhile
+        self.file.close()
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.release()
+
+
+def lock(path: str) -> Lock:
+    """Takes the run directory's lock until release() (or the process ends), so that two runs never
+    write one directory; refuses (exit 2) while another process holds it."""
+    file = os.path.join(path, LOCK)
+    while True:
+        f = open(file, "a+")
+        try:
+            fcntl.flock(f, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            f.seek(0)
+            holder = f.read().strip() or "?"
+            f.close()
+            raise RunDirError(f"run directory {path!r} is in use by another run (pid {holder}); "
+                              "wait for it to end, or choose run.dir=...", 2) from None
+        if _same_file(f, file):
+            break
+        f.close()  # its holder removed that .lock just before letting go: take the new one
     f.truncate(0)
     f.write(f"{os.getpid()}\n")
     f.flush()
-    return f
+    return Lock(file, f)
+
+
+def _same_file(f, path: str) -> bool:
+    try:
+        return os.stat(path).st_ino == os.fstat(f.fileno()).st_ino
+    except FileNotFoundError:
+        return False
 
 
 def saved_config(path: str) -> dict:

@@ -69,6 +69,7 @@ def test_end_to_end_writes_config_metrics_checkpoints_tensorboard_and_plot(full_
     # run.save_buffer=last (the default): only the newest checkpoint holds the replay buffer.
     assert [(d / "checkpoints" / str(s) / "replay").is_dir() for s in steps] == [False, True]
     assert (d / "metrics.csv").read_text().count("\n") == 31
+    assert not (d / ".lock").exists()
 
 
 def test_a_seed_gives_the_same_run_from_the_cli_and_from_make_train(full_run):
@@ -179,8 +180,10 @@ def test_a_run_directory_is_locked_while_a_run_uses_it(tmp_path):
     held = rundir.lock(str(tmp_path))
     with pytest.raises(rundir.RunDirError, match=rf"is in use by another run \(pid {os.getpid()}\)"):
         rundir.lock(str(tmp_path))
-    held.close()
-    rundir.lock(str(tmp_path)).close()  # released: free again
+    held.release()
+    assert not (tmp_path / ".lock").exists()  # released: gone, and free again
+    (tmp_path / ".lock").write_text("12345\n")  # stale: left by a process killed with kill -9
+    rundir.lock(str(tmp_path)).release()
 
 
 def test_a_second_run_or_resume_of_a_directory_in_use_is_refused(tmp_path):
@@ -322,6 +325,25 @@ def test_a_second_ctrl_c_stops_at_once_and_resume_continues_from_the_last_checkp
     assert [r["env_steps"] for r in read_jsonl(str(d / "metrics.jsonl"))] == [12000, 24000, 36000]
 
 
+def test_in_a_small_run_a_second_ctrl_c_soon_after_the_first_stops_at_once_and_removes_the_lock(tmp_path):
+    """Chunks of a fraction of a second: the second Ctrl-C lands after the chunk, its checkpoint saved,
+    while the run writes its plot; it stops at once there too."""
+    d = tmp_path / "run"
+    out = tmp_path / "stdout.txt"
+    with open(out, "w") as f:
+        proc = start(*TINY, f"run.dir={d}", stdout=f)
+        wait_for(lambda: len(read_jsonl(str(d / "metrics.jsonl"))) >= 2)
+        proc.send_signal(signal.SIGINT)
+        wait_for(lambda: "checkpoint saved" in out.read_text(), timeout=60)
+        time.sleep(0.3)  # into the plot (a second or more: matplotlib)
+        proc.send_signal(signal.SIGINT)
+        proc.wait(timeout=60)
+    err = proc.stderr.read()
+    assert proc.returncode == 130 and "Traceback" not in err and "KeyboardInterrupt" not in err, err
+    assert err.startswith("SIGINT again: stopped at once, without a checkpoint; resume=") and len(err.splitlines()) == 1
+    assert not (d / ".lock").exists()
+
+
 def test_resume_of_a_run_without_a_checkpoint_says_so_and_starts_over_without_duplicate_rows(tmp_path):
     d = tmp_path / "run"
     _, code, _, err = ctrl_c_twice(d, "run.checkpoint_every=0")
@@ -354,7 +376,7 @@ def test_non_finite_loss_stops_and_keeps_the_last_good_checkpoint(tmp_path, caps
 def test_a_full_disk_is_one_clear_error(tmp_path, capsys, monkeypatch):
     from pddpg_jax import metrics_log
 
-    def no_space(self, metrics):
+    def no_space(self, metrics, evaluated=False):
         raise OSError(28, "No space left on device")
     monkeypatch.setattr(metrics_log.MetricsLog, "write", no_space)
     code = run.main([*TINY, f"run.dir={tmp_path / 'run'}"])

@@ -18,7 +18,13 @@ def test_eta_uses_the_average_rate_after_the_first_chunk(monkeypatch, capsys):
     # (an evaluation or a checkpoint took the rest of the time).
     assert p.remaining_seconds(200, chunk_rate=1000.0) == pytest.approx(80.0)
     p.update(300, {"env_steps_per_s": 1000.0, "eval_return": 5.0})
-    assert "ETA 0:01:45" in capsys.readouterr().out  # 200 steps in 30 s: 700 left take 105 s
+    assert "ETA 1m45s" in capsys.readouterr().out  # 200 steps in 30 s: 700 left take 105 s
+
+
+@pytest.mark.parametrize("seconds, eta", [(19 * 3600 + 56 * 60 + 53, "19h57m"), (3599.6, "1h00m"), (245, "4m05s"),
+                                          (9.4, "9s"), (float("nan"), "?")])
+def test_the_eta_reads_as_a_duration(seconds, eta):
+    assert progress._hms(seconds) == eta
 
 
 def test_off_a_terminal_every_chunk_is_one_plain_line(capsys):

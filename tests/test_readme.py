@@ -45,3 +45,18 @@ def test_ci_runs_the_readmes_install_and_test_command():
     setup = re.search(r"# 2\. install and run the test suite.*?\n(python3 -m venv [^\n]*)\n", README.read_text(), re.S)
     ci = (README.parent / ".ci" / "run").read_text()
     assert setup and setup.group(1).replace("pip install -e", "pip install -q -e") in ci.splitlines()
+
+
+def test_the_tours_small_config_is_valid_and_small():
+    line = next(l for l in python_blocks()[0].splitlines() if l.startswith("# cfg = pj.Config("))
+    cfg = eval(line[len("# cfg = "):], {"pj": pddpg_jax})
+    assert cfg.num_chunks * cfg.train.num_envs * cfg.train.iterations_per_chunk <= 20_000
+
+
+def test_importing_the_replay_buffers_needs_jax_and_flax_only():
+    import subprocess
+    import sys
+    code = "import sys, pddpg_jax.replay; print(sorted(m for m in ('brax', 'mujoco', 'flax') if m in sys.modules))"
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120,
+                          cwd=README.parent)
+    assert proc.stdout.strip() == "['flax']", proc.stderr
