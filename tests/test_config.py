@@ -26,10 +26,18 @@ def test_shorthands_and_replace():
     assert cfg.replace(env={"reset": "first"}).env.reset == "first"
 
 
-def test_every_noise_kind_gets_the_same_networks():
-    from pddpg_jax.networks import make_networks
-    nets = {kind: make_networks(pj.Config(noise=kind), action_size=3) for kind in ("none", "gaussian", "ou", "adaptive")}
+def test_every_noise_kind_trains_the_same_networks():
+    """The networks a trainer really builds and initialises, not a rebuild of them here."""
+    import jax
+    from helpers import small_config
+    kinds = ("none", "gaussian", "ou", "adaptive")
+    trainers = {kind: pj.make_trainer(small_config(kind)) for kind in kinds}
+    nets = {kind: trainers[kind].networks for kind in kinds}
     assert len(set(nets.values())) == 1 and nets["none"].actor.layer_norm and nets["none"].critic.layer_norm
+    agents = {kind: jax.eval_shape(trainers[kind].init, jax.random.PRNGKey(0)).agent for kind in kinds}
+    for part in ("actor", "critic", "target_actor", "target_critic"):
+        shapes = {kind: jax.tree.map(lambda x: (x.shape, x.dtype), getattr(agents[kind], part)) for kind in kinds}
+        assert all(shapes[kind] == shapes["none"] for kind in kinds), part
 
 
 @pytest.mark.parametrize("kwargs, message", [

@@ -131,14 +131,60 @@ def test_beta_anneals_from_beta0_at_the_first_update_to_exactly_1_at_the_last():
     np.testing.assert_allclose(np.diff(betas), (1 - cfg.replay.beta0) / 12, rtol=1e-5)
 
 
-def test_every_random_stream_of_a_run_is_its_own():
-    from pddpg_jax.train import run_keys
-    k_init, k_eval = run_keys(jax.random.PRNGKey(3))
-    # init's four keys (agent, training envs, noise, loop), the evaluation root and its first chunks' keys
-    streams = [*jax.random.split(k_init, 4), k_eval, *(jax.random.fold_in(k_eval, i) for i in range(4))]
-    data = {tuple(np.asarray(jax.random.key_data(k) if jnp.issubdtype(k.dtype, jax.dtypes.prng_key) else k).ravel())
-            for k in streams}
-    assert len(data) == len(streams)
+def recorded_keys(monkeypatch, cfg, chunks=1):
+    """{stream: [key data, ...]} of the keys that a run's parts really receive, recorded as the compiled
+    run executes: the agent's init, the training and evaluation envs' resets, every function of the
+    exploration and the replay buffer's sampling."""
+    from brax.envs.base import Wrapper
+    from pddpg_jax import agent, envs, noise, replay
+
+    seen = {}
+
+    def record(stream, key):
+        data = jax.random.key_data(key) if jnp.issubdtype(key.dtype, jax.dtypes.prng_key) else key
+        jax.debug.callback(lambda k: seen.setdefault(stream, []).extend(map(tuple, np.asarray(k).reshape(-1, 2))),
+                           data)
+
+    def spy(stream, fn, key_at):
+        def wrapped(*args):
+            record(stream, args[key_at])
+            return fn(*args)
+        return wrapped
+
+    class RecordedResets(Wrapper):
+        def reset(self, rng):
+            record("env reset", rng)
+            return self.env.reset(rng)
+
+    vectorize, make, prioritized = envs.vectorize, noise.make, replay.prioritized
+    monkeypatch.setattr(agent, "init", spy("agent init", agent.init, 0))
+    monkeypatch.setattr(envs, "vectorize", lambda *a, **kw: RecordedResets(vectorize(*a, **kw)))
+    monkeypatch.setattr(noise, "make", lambda *a, **kw: (lambda e: e._replace(
+        init=spy("noise init", e.init, 0), act=spy("noise act", e.act, 1),
+        on_episode_end=spy("noise on_episode_end", e.on_episode_end, 1), adapt=spy("noise adapt", e.adapt, 1)))(
+        make(*a, **kw)))
+    monkeypatch.setattr(replay, "prioritized", lambda *a, **kw: (lambda b: b._replace(
+        sample=spy("replay sample", b.sample, 1)))(prioritized(*a, **kw)))
+    trainer = pj.make_trainer(cfg)
+    state = jax.jit(trainer.init)(jax.random.PRNGKey(3))
+    run_chunk, evaluate = jax.jit(trainer.run_chunk), jax.jit(trainer.evaluate)
+    for chunk in range(chunks):
+        state, _ = run_chunk(state)
+        evaluate(state, jax.random.fold_in(jax.random.PRNGKey(4), chunk))
+    jax.effects_barrier()
+    return seen
+
+
+def test_every_random_stream_of_a_run_is_its_own(monkeypatch):
+    """No two parts of a run (and no two steps of one part) ever receive the same key."""
+    cfg = small_config("adaptive", total_steps=160, iterations_per_chunk=10, learning_starts=16)
+    seen = recorded_keys(monkeypatch, cfg, chunks=2)
+    streams = ("agent init", "env reset", "noise init", "noise act", "noise on_episode_end", "noise adapt",
+               "replay sample")
+    assert set(seen) == set(streams), sorted(seen)
+    everything = [k for stream in streams for k in seen[stream]]
+    repeated = {k: [s for s in streams if k in seen[s]] for k in everything if everything.count(k) > 1}
+    assert not repeated, repeated
 
 
 def test_evaluation_ignores_what_an_env_reports_after_its_episode_ended():
