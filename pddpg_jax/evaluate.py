@@ -1,15 +1,11 @@
-"""Deterministic-policy evaluation on separate envs: one full episode per env, no exploration.
-
-As a library: `make_evaluate(env, policy, ...)`. As a command:
-`python -m pddpg_jax.evaluate RUN_DIR [--step N] [--seed S]` prints the eval return of a run's
-latest (or chosen) checkpoint.
-"""
+"""Deterministic-policy evaluation on separate envs: one full episode per env, no exploration:
+`make_evaluate(env, policy, ...)`. The command `python -m pddpg_jax.evaluate RUN_DIR` lives in
+pddpg_jax/commands/evaluate.py."""
 from __future__ import annotations
 
-if __name__ == "__main__":  # the command: its guard before this module's imports load MuJoCo
-    import pddpg_jax.commands.guard  # noqa: F401
-
-import argparse
+if __name__ == "__main__":  # python -m pddpg_jax.evaluate: the command, before this module's imports load MuJoCo
+    from pddpg_jax.commands.evaluate import main
+    raise SystemExit(main())
 
 import jax
 import jax.numpy as jnp
@@ -35,23 +31,3 @@ def make_evaluate(env, policy: Policy, num_envs: int, episode_length: int, actio
         return {"eval_return": returns.mean(), "eval_return_std": returns.std()}
 
     return evaluate
-
-
-def main(argv=None) -> int:
-    """python -m pddpg_jax.evaluate RUN_DIR [--step N] [--seed S]: eval return of a checkpoint."""
-    from pddpg_jax.rundir import restore_or_exit
-
-    p = argparse.ArgumentParser(prog="python -m pddpg_jax.evaluate", description=main.__doc__)
-    p.add_argument("run_dir")
-    p.add_argument("--step", type=int, default=None, help="checkpoint step (default: latest)")
-    p.add_argument("--seed", type=int, default=0, help="seed of the evaluation episodes")
-    args = p.parse_args(argv)
-    cfg, trainer, state, step = restore_or_exit(args.run_dir, args.step)
-    result = jax.device_get(jax.jit(trainer.evaluate)(state, jax.random.PRNGKey(args.seed)))
-    print(f"{cfg.env.name} checkpoint {step:,}: eval return {float(result['eval_return']):.2f} "
-          f"+- {float(result['eval_return_std']):.2f} over {cfg.train.num_eval_envs} episodes")
-    return 0
-
-
-if __name__ == "__main__":
-    raise SystemExit(main())

@@ -15,9 +15,7 @@ intervals, and per noise the probability that PDDPG improves on DDPG (pddpg_jax.
 """
 from __future__ import annotations
 
-import argparse
 import os
-import sys
 from typing import NamedTuple
 
 import numpy as np
@@ -176,36 +174,6 @@ def summary(by_group: dict) -> list[str]:
     return lines
 
 
-def main(argv=None) -> int:
-    p = argparse.ArgumentParser(prog="python -m pddpg_jax.plot", description=__doc__,
-                                formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("paths", nargs="+", help="run directories, or directories holding them (an experiment)")
-    p.add_argument("--out", default=None, help="where the figures and summary.md go (default: the first path)")
-    args = p.parse_args(argv)
-    missing = [path for path in args.paths if not os.path.isdir(path)]
-    if missing:
-        print(f"error: {missing[0]!r} is not a directory", file=sys.stderr)
-        return 2
-    runs = find_runs(args.paths)
-    if not runs:
-        print(f"error: no run directory (config.yaml and metrics.jsonl) under {', '.join(args.paths)}", file=sys.stderr)
-        return 2
-    out = args.out or args.paths[0]
-    os.makedirs(out, exist_ok=True)
-    try:
-        by_group = groups(runs)
-        written = figures(by_group, out)
-        lines = summary(by_group)
-    except ImportError as e:
-        print(f"error: {e}", file=sys.stderr)
-        return 1
-    with open(os.path.join(out, "summary.md"), "w") as f:
-        f.write("\n".join(lines) + "\n")
-    print("\n".join(lines))
-    print(f"\n{len(runs)} runs in {len(by_group)} groups; wrote {', '.join(written + [os.path.join(out, 'summary.md')])}")
-    return 0
-
-
-if __name__ == "__main__":
-    import pddpg_jax.commands.guard  # noqa: F401  a bad environment (MUJOCO_GL) is one line, as for every command
+if __name__ == "__main__":  # python -m pddpg_jax.plot: the command, pddpg_jax/commands/plot.py
+    from pddpg_jax.commands.plot import main
     raise SystemExit(main())

@@ -9,7 +9,8 @@ import jax
 import numpy as np
 import pytest
 
-from pddpg_jax import rundir, run
+from pddpg_jax import rundir
+from pddpg_jax.commands import run
 from pddpg_jax.metrics_log import read_jsonl
 
 # A run of 30 chunks x 400 env steps on the physics-free `fast` env: seconds on a CPU.
@@ -435,7 +436,7 @@ def test_resume_after_a_damaged_checkpoint_continues_from_the_newest_intact_one(
 
 
 def test_when_no_checkpoint_can_be_read_every_command_says_how_to_start_over(full_run, tmp_path, capsys):
-    from pddpg_jax import render
+    from pddpg_jax.commands import render
     d = damaged_copy(full_run, tmp_path, "state/d files emptied", steps=(10000, 12000))
     before = sorted(p.name for p in (d / "checkpoints").iterdir())
     line = (f"error: no checkpoint of {str(d)!r} can be read: checkpoint 12,000 cannot be read (OUT_OF_RANGE: "

@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 from PIL import Image, ImageSequence
 
-from pddpg_jax import render
+from pddpg_jax.commands import render
 
 TINY_IP = ["env=inverted_pendulum", "noise=none", "train.total_steps=400", "train.num_envs=8",
            "train.iterations_per_chunk=50", "train.learning_starts=100", "train.batch_size=32", "replay.capacity=1024",
@@ -107,8 +107,6 @@ def test_glfw_without_a_display_is_exactly_one_error_line(run_dir):
     pytest.param({"MUJOCO_GL": "egl", "PYOPENGL_PLATFORM": "osmesa"},  # a missing libEGL is named first
                  "Failed to import OpenGL backend" if loadable("libEGL.so.1") else "libEGL.so.1: cannot open shared",
                  id="egl-with-PYOPENGL_PLATFORM=osmesa"),
-    pytest.param({"MUJOCO_GL": "bogus"}, "invalid value for environment variable MUJOCO_GL: bogus",
-                 id="nonsense-value"),
     pytest.param({"MUJOCO_GL": "osmesa"}, "libOSMesa.so.8: cannot open shared object file", id="osmesa-without-lib",
                  marks=pytest.mark.skipif(loadable("libOSMesa.so.8", "libOSMesa.so.6", "libOSMesa.so"),
                                           reason="libOSMesa is installed here")),
@@ -120,6 +118,15 @@ def test_a_backend_that_cannot_start_is_one_line_exit_1_and_writes_nothing(run_d
     assert r.returncode == 1 and len(lines) == 1, r.stderr
     assert lines[0].startswith(f"error: MuJoCo cannot render with MUJOCO_GL={env['MUJOCO_GL']}: {why}"), r.stderr
     assert lines[0].endswith(f"; {TRY}") and r.stdout == ""
+    assert sorted(p.name for p in run_dir.iterdir()) == before
+
+
+def test_a_mujoco_gl_that_mujoco_does_not_know_is_bad_input_one_line_exit_2(run_dir):
+    before = sorted(p.name for p in run_dir.iterdir())
+    r = cli(str(run_dir), *SIZE, env=headless(MUJOCO_GL="bogus"))
+    assert (r.returncode, r.stdout) == (2, "")
+    assert r.stderr == ("error: invalid value for environment variable MUJOCO_GL: bogus (unset it, or set egl, "
+                        "osmesa or glfw)\n")
     assert sorted(p.name for p in run_dir.iterdir()) == before
 
 

@@ -1,0 +1,306 @@
+"""The command line: `python -m pddpg_jax.run env=ant noise=adaptive [key=value ...]`.
+
+Lifecycle: resolve and validate the config (bad input: one line, exit 2, nothing written), build
+the programs and check that the training state fits the device's memory, create the run directory
+(or reopen it with `resume=<run dir>`), then loop `run_chunk` on device and, between chunks, log
+metrics, evaluate, checkpoint and update the progress display. The first SIGINT/SIGTERM says at
+once that the run stops after the current chunk with a checkpoint (exit 130); a second one stops at
+once, without a checkpoint (exit 130; resume continues from the last one). A non-finite loss or
+parameter stops the run keeping the last good checkpoint (exit 3).
+"""
+from __future__ import annotations
+
+import pddpg_jax.commands.guard  # noqa: F401  first: a bad environment (MUJOCO_GL) is one line, not a traceback
+
+import contextlib
+import datetime
+import math
+import os
+import signal
+import sys
+import time
+
+import jax
+import yaml
+
+from pddpg_jax import rundir
+from pddpg_jax.cli_config import RunOptions, UsageError, help_text, parse
+from pddpg_jax.config import Config
+
+EXIT_USAGE, EXIT_NONFINITE, EXIT_INTERRUPTED, EXIT_IO = 2, 3, 130, 1
+
+
+class RunError(Exception):
+    """A failure the user can act on (unwritable directory, full disk): printed as one line."""
+
+    def __init__(self, message: str, code: int = EXIT_IO):
+        super().__init__(message)
+        self.code = code
+
+
+def main(argv: list[str] | None = None, trainer_hook=None) -> int:
+    argv = list(sys.argv[1:] if argv is None else argv)
+    if "--help" in argv or "-h" in argv:
+        print(help_text())
+        return 0
+    print_only = "--print-config" in argv
+    overrides = [a for a in argv if a != "--print-config"]
+    try:
+        cfg, run_opts, resume, resolved = parse(overrides)
+        if resume:
+            cfg, run_opts, resolved = rundir.resume_config(resume, overrides)
+    except UsageError as e:
+        print(f"error: {e}", file=sys.stderr)
+        return EXIT_USAGE
+    if print_only:
+        print(yaml.safe_dump(resolved, sort_keys=False), end="")
+        return 0
+    session = Session(cfg, run_opts, resolved, resume, trainer_hook)
+    try:
+        rundir.check_usable(session.dir, new=not resume)  # before the seconds of building below
+    except rundir.RunDirError as e:
+        print(f"error: {e}", file=sys.stderr)
+        return e.code
+    note = rounding_note(cfg)
+    if note:
+        print(note, flush=True)
+    try:
+        return session.run()
+    except (RunError, rundir.RunDirError) as e:
+        print(f"error: {e}", file=sys.stderr)
+        return e.code
+    except KeyboardInterrupt:  # before the run's own handler is in place: while building or compiling
+        print("interrupted while starting, before the first chunk", file=sys.stderr)
+        return EXIT_INTERRUPTED
+
+
+def rounding_note(cfg: Config) -> str | None:
+    """The line saying how train.total_steps was rounded up to whole chunks (None if it was not)."""
+    t = cfg.train
+    run_steps = cfg.num_iterations * t.num_envs
+    if run_steps == t.total_steps:
+        return None
+    chunks = f"{cfg.num_chunks:,} chunk{'s' if cfg.num_chunks > 1 else ''}"
+    return (f"train.total_steps={t.total_steps:,} is rounded up to {run_steps:,} env steps = {chunks} of "
+            f"{t.num_envs * t.iterations_per_chunk:,} (train.num_envs x train.iterations_per_chunk)")
+
+
+class Session:
+    """One invocation: start or resume a run, loop over its chunks, finish."""
+
+    def __init__(self, cfg: Config, opts: RunOptions, resolved: dict, resume: str | None, trainer_hook=None):
+        self.cfg, self.opts, self.resolved, self.resume = cfg, opts, resolved, resume
+        self.trainer_hook = trainer_hook  # tests wrap the trainer (e.g. to inject a NaN)
+        now = datetime.datetime.now().strftime("%Y%m%d-%H%M%S")
+        self.dir = resume or opts.dir or rundir.default_path(cfg, now)
+        self.steps_per_chunk = cfg.train.num_envs * cfg.train.iterations_per_chunk
+        self.stop_signal = None
+        self.chunks_done = False  # then a stop signal stops at once: the last checkpoint is saved
+
+    def run(self) -> int:
+        self.build()
+        # Only now: bad input above must leave nothing behind.
+        self.lock = rundir.lock(self.dir) if self.resume else rundir.create(self.dir, self.resolved)
+        with self.lock:  # no other run may write this directory until this one ends (.lock removed at the end)
+            state, start_chunk = self.start_or_resume()
+            # Until the very end: a Ctrl-C during the plot or the summary is acted on too.
+            previous = {sig: signal.signal(sig, self.on_signal) for sig in (signal.SIGINT, signal.SIGTERM)}
+            try:
+                try:
+                    state, code = self.loop(state, start_chunk)
+                except OSError as e:
+                    raise RunError(f"writing to {self.dir!r} failed: {e.strerror or e}") from None
+                finally:
+                    self.log.close()
+                self.chunks_done = True
+                if code in (0, EXIT_INTERRUPTED):
+                    self.plot()
+                if code == 0:
+                    self.finish(state)
+                return code
+            finally:
+                for sig, handler in previous.items():
+                    signal.signal(sig, handler)
+
+    def build(self):
+        """The trainer and its jitted programs (sharded over the devices if there are several)."""
+        import pddpg_jax as pj
+
+        trainer = pj.make_trainer(self.cfg)
+        if self.trainer_hook is not None:
+            trainer = self.trainer_hook(trainer)
+        self.trainer = trainer
+        self.run_chunk = jax.jit(trainer.run_chunk, donate_argnums=0)
+        self.init, self.place = jax.jit(trainer.init), lambda state: state
+        num_devices = self.opts.devices or jax.local_device_count()
+        if num_devices > 1:  # one agent, its envs split over the devices
+            from pddpg_jax.sharding import make_mesh, shard_envs
+            try:
+                self.init, self.run_chunk, self.place = shard_envs(trainer, make_mesh(num_devices))
+            except ValueError as e:
+                raise RunError(str(e), EXIT_USAGE) from None
+        self.evaluate = jax.jit(trainer.evaluate)
+        self.state_shape = jax.eval_shape(trainer.init, jax.random.PRNGKey(0))
+        self.check_memory()
+
+    def check_memory(self):
+        """The training state (replay buffer, env states, perturbations...) must fit the device."""
+        need = _nbytes(self.state_shape)
+        free = available_memory(jax.local_devices()[0])
+        if free is not None and need > free:
+            buffer = _nbytes(self.state_shape.replay)
+            raise RunError(f"the training state needs {need / 2**30:,.1f} GiB (replay buffer {buffer / 2**30:,.1f} GiB "
+                           f"for replay.capacity={self.cfg.replay.capacity:,}) but {jax.local_devices()[0].platform} "
+                           f"has {free / 2**30:,.1f} GiB available; lower replay.capacity or train.num_envs", EXIT_USAGE)
+
+    def start_or_resume(self):
+        """(state, first chunk to run): a fresh state, or the latest checkpoint's; opens the logs."""
+        from pddpg_jax.metrics_log import MetricsLog
+
+        cfg, opts = self.cfg, self.opts
+        self.mgr = rundir.checkpoints(self.dir, opts.keep_checkpoints)
+        from pddpg_jax.train import run_keys
+        key, self.eval_key = run_keys(jax.random.PRNGKey(cfg.seed))
+        self.wall_offset, start_chunk = 0.0, 0
+        if self.resume and self.mgr.latest_step() is None:
+            print(f"{self.dir} has no checkpoint yet: starting its run from the beginning", flush=True)
+            self.log = MetricsLog(self.dir, opts.tensorboard, resume_from_step=0)
+            state = self.init(key)
+        elif self.resume:
+            abstract = jax.eval_shape(self.trainer.init, key)
+            state, step, has_buffer, unreadable = rundir.newest_intact(self.dir, self.mgr, abstract, move_aside=True)
+            if unreadable:  # renamed: a manager that lists the checkpoints again
+                self.mgr = rundir.checkpoints(self.dir, opts.keep_checkpoints)
+            state = self.place(state)
+            if not has_buffer:  # saved without buffer: refill from scratch (the run is no longer exact)
+                state = state.replace(replay=self.init(key).replay)
+            start_chunk = step // self.steps_per_chunk
+            last = [r for r in rundir.rows(self.dir) if r["env_steps"] <= step]
+            self.wall_offset = last[-1].get("wall_time", 0.0) if last else 0.0
+            self.log = MetricsLog(self.dir, opts.tensorboard, resume_from_step=step)
+            print(f"resuming {self.dir} from env step {step:,}"
+                  + ("" if has_buffer else " (checkpoint without replay buffer: refilling it)"))
+        else:
+            state = self.init(key)
+            self.log = MetricsLog(self.dir, opts.tensorboard)
+        if not opts.quiet:
+            kept = {"all": "in every checkpoint", "last": "in the newest checkpoint", "none": "not in checkpoints"}
+            print(f"run directory: {self.dir}\nreplay buffer: {_nbytes(self.state_shape.replay) / 2**20:,.1f} MiB "
+                  f"({kept[opts.save_buffer]}); {cfg.num_chunks} chunks of {self.steps_per_chunk:,} env steps "
+                  f"on {jax.devices()[0].platform}", flush=True)
+        return state, start_chunk
+
+    def on_signal(self, signum, frame):
+        name = signal.Signals(signum).name
+        if self.stop_signal is None and not self.chunks_done:
+            self.stop_signal = name
+            print(f"{name}: stopping after this chunk, with a checkpoint (again: stop at once, without one)",
+                  flush=True)
+            return
+        # The second one: now. os._exit also ends the XLA computation in flight, which would
+        # otherwise run to the end of the chunk; every log row is already on disk.
+        if getattr(self, "progress", None) is not None:
+            self.progress.stop()
+        last = self.mgr.latest_step()
+        where = (f"resume={self.dir} continues from env step {last:,}" if last is not None
+                 else f"no checkpoint yet: resume={self.dir} starts the run over")
+        what = f"{name} again: stopped at once, without a checkpoint" if self.stop_signal else f"{name}: stopped at once"
+        # sys.__stderr__: a checkpoint being written holds sys.stderr back (checkpoint._orbax_quiet).
+        print(f"{what}; {where}", file=sys.__stderr__, flush=True)
+        self.lock.release()
+        os._exit(EXIT_INTERRUPTED)
+
+    def loop(self, state, start_chunk: int):
+        """Runs chunks until the end, a stop signal (130) or a non-finite loss (3): (state, code)."""
+        from pddpg_jax import checkpoint
+        from pddpg_jax.progress import Progress
+
+        cfg, opts = self.cfg, self.opts
+        last_saved = start_chunk * self.steps_per_chunk
+        last_good = self.mgr.latest_step()
+        progress = self.progress = Progress(cfg.num_chunks * self.steps_per_chunk, last_saved, quiet=opts.quiet)
+        t0 = time.perf_counter() - self.wall_offset
+        with progress:
+            for chunk in range(start_chunk, cfg.num_chunks):
+                tc = time.perf_counter()
+                state, metrics = self.run_chunk(state)
+                metrics = jax.device_get(wait_for(metrics))
+                steps = int(metrics["env_steps"])
+                if not (bool(metrics["finite"]) and math.isfinite(metrics["critic_loss"])
+                        and math.isfinite(metrics["actor_loss"])):
+                    progress.stop()
+                    where = (f"last good checkpoint: env step {last_good:,}" if last_good is not None
+                             else "no checkpoint was saved yet")
+                    print(f"error: non-finite loss or parameters at env step {steps:,}; stopped ({where})",
+                          file=sys.stderr)
+                    return state, EXIT_NONFINITE
+                # Training throughput of this chunk alone: evaluation and checkpoints are not in it
+                # (the wall time and the ETA include them).
+                metrics["env_steps_per_s"] = self.steps_per_chunk / (time.perf_counter() - tc)
+                evaluated = bool(cfg.evaluation_due(chunk))
+                if evaluated:
+                    metrics.update(jax.device_get(self.evaluate(state, jax.random.fold_in(self.eval_key, chunk))))
+                metrics["wall_time"] = time.perf_counter() - t0
+                progress.update(steps, self.log.write(metrics, evaluated), trained=bool(metrics["trained"]))
+                last_chunk = chunk == cfg.num_chunks - 1
+                if last_chunk or self.stop_signal or (opts.checkpoint_every and steps - last_saved >= opts.checkpoint_every):
+                    try:
+                        checkpoint.save(self.mgr, steps, state, opts.save_buffer)
+                    except checkpoint.WriteFailed as e:  # a full disk: nothing of it is left
+                        progress.stop()
+                        raise RunError(f"{e}; {self.intact(last_good)}") from None
+                    last_saved = last_good = steps
+                if self.stop_signal and not last_chunk:
+                    progress.stop()
+                    print(f"{self.stop_signal}: stopped at env step {steps:,}; checkpoint saved. "
+                          f"Continue with: python -m pddpg_jax.run resume={self.dir}")
+                    return state, EXIT_INTERRUPTED
+        return state, 0
+
+    def intact(self, last_good: int | None) -> str:
+        """What a failed write leaves to continue from."""
+        if last_good is None:
+            return f"no checkpoint was saved before; the logs are intact and resume={self.dir} starts the run over"
+        return f"checkpoint {last_good:,} and the logs are intact: resume={self.dir} continues from it"
+
+    def plot(self):
+        """learning_curve.png from the logged rows (a plot must never cost the run)."""
+        from pddpg_jax import plot
+
+        cfg = self.cfg
+        if self.opts.plot:
+            with contextlib.suppress(Exception):
+                plot.learning_curve(self.dir, f"{cfg.env.name} {'PDDPG' if cfg.replay.prioritized else 'DDPG'} "
+                                              f"noise={cfg.noise.kind}")
+
+    def finish(self, state):
+        final = [r for r in rundir.rows(self.dir) if r.get("eval_return") is not None]
+        summary = f", final eval return {final[-1]['eval_return']:.1f}" if final else ""
+        print(f"done: {int(state.env_steps):,} env steps{summary}; results in {self.dir}")
+
+
+def wait_for(tree, poll: float = 0.05):
+    """`tree` once computed. Waits in short sleeps rather than inside XLA, so that Python runs a
+    signal handler at once (a blocking wait would hold a Ctrl-C until the chunk ends)."""
+    leaves = [x for x in jax.tree.leaves(tree) if hasattr(x, "is_ready")]
+    while not all(x.is_ready() for x in leaves):
+        time.sleep(poll)
+    return tree
+
+
+def _nbytes(tree) -> int:
+    return sum(x.size * x.dtype.itemsize for x in jax.tree.leaves(tree))
+
+
+def available_memory(device) -> int | None:
+    """Bytes a new allocation can take on `device`: an accelerator's free memory, or on a CPU the
+    system's available memory (None where neither is known)."""
+    stats = device.memory_stats() if hasattr(device, "memory_stats") else None
+    if stats and "bytes_limit" in stats:
+        return stats["bytes_limit"] - stats.get("bytes_in_use", 0)
+    try:
+        with open("/proc/meminfo") as f:
+            fields = dict(line.split(":", 1) for line in f)
+        return int(fields["MemAvailable"].split()[0]) * 1024
+    except (OSError, KeyError, ValueError):
+        return None
