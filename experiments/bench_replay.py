@@ -52,6 +52,7 @@ import jax
 import jax.numpy as jnp
 
 import report
+from bench_common import time_steps
 import replay_accuracy
 
 from pddpg_jax import replay  # needs JAX and Flax only: the package imports Brax with the trainer, lazily
@@ -77,29 +78,12 @@ def checksum(tree) -> jax.Array:
     return sum(jnp.sum(x).astype(jnp.float32) for x in jax.tree.leaves(tree))
 
 
-def time_loop(step: Callable, state, inputs, iters: int, reps: int, barrier: bool):
-    """Microseconds per ``step(state, i, inputs) -> (state, scalar)``; returns (us, state)."""
-
-    def loop(state, inputs):
-        def body(i, carry):
-            state, acc = carry
-            if barrier:  # the step leaves the state unchanged: stop XLA hoisting it
-                state = jax.lax.optimization_barrier(state)
-            state, out = step(state, i, inputs)
-            return state, acc + out
-
-        return jax.lax.fori_loop(0, iters, body, (state, jnp.zeros((), jnp.float32)))
-
-    run = jax.jit(loop, donate_argnums=0)
-    state, acc = run(state, inputs)  # compile + warm up
-    jax.block_until_ready(acc)
-    best = float("inf")
-    for _ in range(reps):
-        start = time.perf_counter()
-        state, acc = run(state, inputs)
-        jax.block_until_ready(acc)
-        best = min(best, time.perf_counter() - start)
-    return best / iters * 1e6, state
+def step_inputs(key, batch: int, capacity: int, iters: int, new_items: Callable) -> dict:
+    """What the timed steps read: `batch` new items (new_items(key, count)), and per iteration `batch`
+    slots and |TD| errors; the same for every buffer."""
+    k_idx, k_td, k_add = jax.random.split(jax.random.fold_in(key, batch), 3)
+    return {"new": new_items(k_add, batch), "indices": jax.random.randint(k_idx, (iters, batch), 0, capacity),
+            "td": jax.random.normal(k_td, (iters, batch))}
 
 
 # ----------------------------------------------------------------------------
@@ -119,12 +103,7 @@ def bench_ours(buf: replay.ReplayBuffer, capacity: int, batches, iters: int, rep
     state = filled()
     results = {}
     for batch in batches:
-        k_idx, k_td, k_add = jax.random.split(jax.random.fold_in(key, batch), 3)
-        inputs = {
-            "new": ant_transitions(k_add, batch),
-            "indices": jax.random.randint(k_idx, (iters, batch), 0, capacity),
-            "td": jax.random.normal(k_td, (iters, batch)),
-        }
+        inputs = step_inputs(key, batch, capacity, iters, ant_transitions)
 
         def add(state, i, inp):
             return buf.add(state, inp["new"]), jnp.float32(0)
@@ -140,10 +119,8 @@ def bench_ours(buf: replay.ReplayBuffer, capacity: int, batches, iters: int, rep
             data, idx, w = buf.sample(state, jax.random.fold_in(key, i), batch, BETA)
             return buf.update(state, idx, inp["td"][i]), checksum((data, w))
 
-        row = {}
-        for name, step in zip(OPS, (add, sample, update, sample_update)):
-            row[name], state = time_loop(step, state, inputs, iters, reps, name == "sample")
-        results[batch] = row
+        results[batch], state = time_steps(dict(zip(OPS, (add, sample, update, sample_update))), state, inputs,
+                                           iters, reps)
     return results
 
 
@@ -182,12 +159,7 @@ def bench_flashbax(capacity: int, batches, iters: int, reps: int):
             )
 
         state = filled()
-        k_idx, k_td, k_add = jax.random.split(jax.random.fold_in(key, batch), 3)
-        inputs = {
-            "new": timestep(k_add, batch),
-            "indices": jax.random.randint(k_idx, (iters, batch), 0, capacity),
-            "td": jax.random.normal(k_td, (iters, batch)),
-        }
+        inputs = step_inputs(key, batch, capacity, iters, timestep)
 
         def add(state, i, inp):
             return buf.add(state, inp["new"]), jnp.float32(0)
@@ -206,10 +178,8 @@ def bench_flashbax(capacity: int, batches, iters: int, reps: int):
             state = buf.set_priorities(state, out.indices, priorities)
             return state, checksum((out.experience, out.probabilities))
 
-        row = {}
-        for name, step in zip(OPS, (add, sample, update, sample_update)):
-            row[name], state = time_loop(step, state, inputs, iters, reps, name == "sample")
-        results[batch] = row
+        results[batch], state = time_steps(dict(zip(OPS, (add, sample, update, sample_update))), state, inputs,
+                                           iters, reps)
         del state
     return results
 

@@ -22,35 +22,16 @@ from __future__ import annotations
 import pddpg_jax.commands.guard  # noqa: F401  first: a bad environment (MUJOCO_GL) is one line, not a traceback
 
 import argparse
-import concurrent.futures
-import dataclasses
 import json
 import os
-import statistics
-import time
-from typing import Callable
 
 import jax
 
 import pddpg_jax as pj
 import report
+from bench_common import Job, compile_all, seconds_per_call
 from pddpg_jax import envs
 from pddpg_jax.networks import to_env_action
-
-
-@dataclasses.dataclass
-class Job:
-    """One program to time, fn(state) -> state, and the program that makes its first state,
-    init(*init_args) -> state; both are compiled ahead of time (compile_all)."""
-    label: tuple
-    fn: Callable            # jitted, donating its state
-    init: Callable          # jitted
-    init_args: tuple
-    lowered: object = None
-    lowered_init: object = None
-    compiled: object = None
-    compiled_init: object = None
-    compile_s: float = 0.0
 
 
 def raw_env_job(name, num_envs, steps, solver=(0, 0), episode_length=1000, reset=None) -> Job:
@@ -89,37 +70,6 @@ def chunk_job(label, cfg, seeds=None) -> Job:
     if seeds is not None:
         init, run, key = jax.vmap(init), jax.vmap(run), jax.random.split(key, seeds)
     return Job(label, jax.jit(lambda s: run(s)[0], donate_argnums=0), jax.jit(init), (key,))
-
-
-def compile_all(jobs: list[Job], workers: int):
-    """Lower each job's programs (tracing needs the GIL), then compile them all concurrently."""
-    t0 = time.perf_counter()
-    for job in jobs:
-        job.lowered_init = job.init.lower(*job.init_args)
-        job.lowered = job.fn.lower(jax.eval_shape(job.init, *job.init_args))
-    t1 = time.perf_counter()
-
-    def compile_one(job):
-        t = time.perf_counter()
-        job.compiled = job.lowered.compile()
-        job.compile_s = time.perf_counter() - t
-        job.compiled_init = job.lowered_init.compile()
-
-    with concurrent.futures.ThreadPoolExecutor(max_workers=workers) as pool:
-        list(pool.map(compile_one, jobs))
-    print(f"lowered {len(jobs)} programs in {t1 - t0:.1f} s, compiled them in {time.perf_counter() - t1:.1f} s "
-          f"with {workers} threads", flush=True)
-
-
-def seconds_per_call(job: Job, repeats: int) -> float:
-    state = jax.block_until_ready(job.compiled(job.compiled_init(*job.init_args)))  # warm-up
-    times = []
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        state = jax.block_until_ready(job.compiled(state))
-        times.append(time.perf_counter() - t0)
-    del state
-    return statistics.median(times)
 
 
 def main():

@@ -41,6 +41,7 @@ import time
 import jax
 import jax.numpy as jnp
 
+import bench_common
 import bench_train
 import report
 from pddpg_jax import agent as agent_lib
@@ -104,16 +105,16 @@ def full_buffer_state(parts, key):
     return state.replace(replay=buffer.add(state.replay, items))
 
 
-def update_job(label, cfg, repeats: int) -> bench_train.Job:
+def update_job(label, cfg, repeats: int) -> bench_common.Job:
     parts = train.make_parts(cfg)
 
     def run(state):
         return jax.lax.fori_loop(0, repeats, lambda i, s: train.learn(parts, s, jax.random.fold_in(s.key, i))[0], state)
-    return bench_train.Job(label, jax.jit(run, donate_argnums=0),
+    return bench_common.Job(label, jax.jit(run, donate_argnums=0),
                            jax.jit(lambda key: full_buffer_state(parts, key)), (jax.random.PRNGKey(0),))
 
 
-def stage_job(label, cfg, repeats: int, stage: str) -> bench_train.Job:
+def stage_job(label, cfg, repeats: int, stage: str) -> bench_common.Job:
     """One part of the update alone, U x repeats times in a fori_loop, on a full buffer."""
     parts = train.make_parts(cfg)
     n, size = repeats * cfg.train.updates_per_iteration, cfg.train.batch_size
@@ -135,7 +136,7 @@ def stage_job(label, cfg, repeats: int, stage: str) -> bench_train.Job:
         return state.replace(replay=jax.lax.fori_loop(0, n, step, state.replay))
 
     run = {"networks": networks, "replay": replay_only}[stage]
-    return bench_train.Job(label, jax.jit(run, donate_argnums=0),
+    return bench_common.Job(label, jax.jit(run, donate_argnums=0),
                            jax.jit(lambda key: full_buffer_state(parts, key)), (jax.random.PRNGKey(0),))
 
 
@@ -202,9 +203,9 @@ def main():
     labels = list(jobs)
     for start in range(0, len(labels), args.workers):
         batch = [jobs[label] for label in labels[start:start + args.workers]]
-        bench_train.compile_all(batch, args.workers)
+        bench_common.compile_all(batch, args.workers)
         for job in batch:
-            seconds[job.label] = bench_train.seconds_per_call(job, args.timings)
+            seconds[job.label] = bench_common.seconds_per_call(job, args.timings)
             print(f"timed {job.label}: {seconds[job.label] * 1e3:.2f} ms per call", flush=True)
             job.compiled = job.compiled_init = job.lowered = job.lowered_init = None
 

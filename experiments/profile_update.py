@@ -28,6 +28,7 @@ import tempfile
 
 import jax
 
+import bench_common
 import bench_train
 import bench_update
 import report
@@ -96,11 +97,11 @@ def summarise(events, scopes: dict[str, str], updates: int):
 def profile_variant(variant: str, cfg, repeats: int, calls: int) -> dict:
     """Time bench_update's update program (median of `calls`), then trace `calls` more calls of it."""
     job = bench_update.update_job(variant, cfg, repeats)
-    bench_train.compile_all([job], 1)
+    bench_common.compile_all([job], 1)
     hlo = job.compiled.as_text()
     module_name = re.match(r"HloModule ([\w.\-]+)", hlo).group(1)
     updates = repeats * cfg.train.updates_per_iteration
-    wall_us = bench_train.seconds_per_call(job, calls) / updates * 1e6
+    wall_us = bench_common.seconds_per_call(job, calls) / updates * 1e6
     state = jax.block_until_ready(job.compiled(job.compiled_init(*job.init_args)))
     with tempfile.TemporaryDirectory() as trace_dir:
         jax.profiler.start_trace(trace_dir)
