@@ -85,7 +85,7 @@ class Experiment:
         finally:
             for sig, handler in previous.items():
                 signal.signal(sig, handler)
-        from pddpg_jax import plot
+        from pddpg_jax.commands import plot
         return plot.main([self.out])
 
     def on_signal(self, signum, frame):
