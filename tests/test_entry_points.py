@@ -94,3 +94,11 @@ def test_the_library_never_imports_a_command():
     proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=ROOT, timeout=300)
     assert proc.returncode == 0 and len(library) >= 20, proc.stderr
     assert json.loads(proc.stdout.splitlines()[-1]) == []
+
+
+def test_a_command_given_a_bad_option_says_so_in_one_line():
+    results = run_all(COMMANDS[1:], "some_run_dir", "--no-such-option")
+    for command in COMMANDS[1:]:
+        code, out, err = results[command]
+        assert code == 2 and out == "" and err.startswith("error: ") and len(err.splitlines()) == 1, (command, err)
+        assert "--no-such-option" in err and err.endswith(f"; see python -m {command} --help\n"), (command, err)

@@ -2,9 +2,8 @@
 (or chosen) checkpoint."""
 from __future__ import annotations
 
-import pddpg_jax.commands.guard  # noqa: F401  first: a bad environment (MUJOCO_GL) is one line, not a traceback
+from pddpg_jax.commands import guard  # first: a bad environment (MUJOCO_GL) is one line, not a traceback
 
-import argparse
 
 import jax
 
@@ -13,7 +12,7 @@ def main(argv=None) -> int:
     """python -m pddpg_jax.evaluate RUN_DIR [--step N] [--seed S]: eval return of a checkpoint."""
     from pddpg_jax.rundir import restore_or_exit
 
-    p = argparse.ArgumentParser(prog="python -m pddpg_jax.evaluate", description=main.__doc__)
+    p = guard.ArgumentParser(prog="python -m pddpg_jax.evaluate", description=main.__doc__)
     p.add_argument("run_dir")
     p.add_argument("--step", type=int, default=None, help="checkpoint step (default: latest)")
     p.add_argument("--seed", type=int, default=0, help="seed of the evaluation episodes")

@@ -7,6 +7,7 @@ a later import meets it.
 """
 from __future__ import annotations
 
+import argparse
 import os
 import sys
 
@@ -27,6 +28,14 @@ def mujoco_gl_problem() -> str | None:
     except Exception:
         return None
     return None
+
+
+class ArgumentParser(argparse.ArgumentParser):
+    """argparse's parser with its errors in one line, as every other bad input (argparse prints the usage
+    and the error on two): the commands' options."""
+
+    def error(self, message: str):
+        self.exit(2, f"error: {message}; see {self.prog} --help\n")
 
 
 def environment_problem() -> str | None:

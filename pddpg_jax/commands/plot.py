@@ -2,7 +2,7 @@
 summary.md for any set of runs (pddpg_jax/plot.py draws them)."""
 from __future__ import annotations
 
-import pddpg_jax.commands.guard  # noqa: F401  first: a bad environment (MUJOCO_GL) is one line, not a traceback
+from pddpg_jax.commands import guard  # first: a bad environment (MUJOCO_GL) is one line, not a traceback
 
 import argparse
 import os
@@ -13,7 +13,7 @@ from pddpg_jax.plot import figures, find_runs, groups, summary
 
 
 def main(argv=None) -> int:
-    p = argparse.ArgumentParser(prog="python -m pddpg_jax.plot", description=plot.__doc__,
+    p = guard.ArgumentParser(prog="python -m pddpg_jax.plot", description=plot.__doc__,
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("paths", nargs="+", help="run directories, or directories holding them (an experiment)")
     p.add_argument("--out", default=None, help="where the figures and summary.md go (default: the first path)")

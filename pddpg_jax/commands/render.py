@@ -12,7 +12,7 @@ which failed and why, and exits 1 without writing anything.
 """
 from __future__ import annotations
 
-import pddpg_jax.commands.guard  # noqa: F401  first: a bad environment (MUJOCO_GL) is one line, not a traceback
+from pddpg_jax.commands import guard  # first: a bad environment (MUJOCO_GL) is one line, not a traceback
 
 import argparse
 import contextlib
@@ -166,7 +166,7 @@ def write_gif(frames, path: str, frame_ms: int) -> None:
 def main(argv=None, *, rerun_with_fallback: bool = False) -> int:
     """The command. rerun_with_fallback (the command line only): with MUJOCO_GL unset and MuJoCo's default backend
     unable to start, replace this process by the same command with the first fallback backend that works."""
-    p = argparse.ArgumentParser(prog="python -m pddpg_jax.render", description=__doc__,
+    p = guard.ArgumentParser(prog="python -m pddpg_jax.render", description=__doc__,
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("run_dir")
     p.add_argument("--out", default=None, help="GIF path (default RUN_DIR/policy.gif)")
