@@ -345,6 +345,39 @@ def test_in_a_small_run_a_second_ctrl_c_soon_after_the_first_stops_at_once_and_r
     assert not (d / ".lock").exists()
 
 
+def test_two_stop_signals_that_python_handles_in_one_call_are_counted_as_two():
+    """While the main thread is inside one long C call (a compile; here a sum), Python runs the handler
+    once for two signals; the run's handler counts the deliveries and so stops at once on the second."""
+    deliveries, seen = run.Deliveries(), []
+    previous = signal.signal(signal.SIGTERM, lambda signum, frame: seen.append(deliveries.take()))
+    try:
+        subprocess.Popen(["sh", "-c", f"sleep 0.2; kill -TERM {os.getpid()}; sleep 0.15; kill -TERM {os.getpid()}"])
+        t0 = time.perf_counter()
+        sum(range(100_000_000))  # a second or more in C, where Python runs no signal handler
+        assert time.perf_counter() - t0 > 0.6, "the sum ended before both signals came"
+        time.sleep(0.1)
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+        deliveries.close()
+    assert seen == [2]
+
+
+def test_one_handler_call_for_two_deliveries_stops_at_once(monkeypatch, capfd):
+    from types import SimpleNamespace
+    session = SimpleNamespace(stop_signal=None, chunks_done=False, progress=None, dir="runs/x",
+                              deliveries=SimpleNamespace(take=lambda: 2), mgr=SimpleNamespace(latest_step=lambda: 400),
+                              lock=SimpleNamespace(release=lambda: None))
+
+    def exit_(code):
+        raise SystemExit(code)
+    monkeypatch.setattr(run.os, "_exit", exit_)
+    with pytest.raises(SystemExit) as stop:
+        run.Session.on_signal(session, signal.SIGINT, None)
+    assert stop.value.code == 130
+    assert capfd.readouterr().err == ("SIGINT again: stopped at once, without a checkpoint; resume=runs/x continues "
+                                      "from env step 400\n")
+
+
 def test_resume_of_a_run_without_a_checkpoint_says_so_and_starts_over_without_duplicate_rows(tmp_path):
     d = tmp_path / "run"
     _, code, _, err = ctrl_c_twice(d, "run.checkpoint_every=0")

@@ -104,7 +104,8 @@ class Session:
         with self.lock:  # no other run may write this directory until this one ends (.lock removed at the end)
             state, start_chunk = self.start_or_resume()
             # Until the very end: a Ctrl-C during the plot or the summary is acted on too.
-            previous = {sig: signal.signal(sig, self.on_signal) for sig in (signal.SIGINT, signal.SIGTERM)}
+            previous = {sig: signal.signal(sig, self.on_signal) for sig in STOP_SIGNALS}
+            self.deliveries = Deliveries()
             try:
                 try:
                     state, code = self.loop(state, start_chunk)
@@ -121,6 +122,7 @@ class Session:
             finally:
                 for sig, handler in previous.items():
                     signal.signal(sig, handler)
+                self.deliveries.close()
 
     def build(self):
         """The trainer and its jitted programs (sharded over the devices if there are several)."""
@@ -192,7 +194,8 @@ class Session:
 
     def on_signal(self, signum, frame):
         name = signal.Signals(signum).name
-        if self.stop_signal is None and not self.chunks_done:
+        twice = self.deliveries.take() > 1  # two presses that Python answers with one call of this handler
+        if self.stop_signal is None and not self.chunks_done and not twice:
             self.stop_signal = name
             print(f"{name}: stopping after this chunk, with a checkpoint (again: stop at once, without one)",
                   flush=True)
@@ -204,7 +207,8 @@ class Session:
         last = self.mgr.latest_step()
         where = (f"resume={self.dir} continues from env step {last:,}" if last is not None
                  else f"no checkpoint yet: resume={self.dir} starts the run over")
-        what = f"{name} again: stopped at once, without a checkpoint" if self.stop_signal else f"{name}: stopped at once"
+        what = (f"{name} again: stopped at once, without a checkpoint" if self.stop_signal or twice
+                else f"{name}: stopped at once")
         # sys.__stderr__: a checkpoint being written holds sys.stderr back (checkpoint._orbax_quiet).
         print(f"{what}; {where}", file=sys.__stderr__, flush=True)
         self.lock.release()
@@ -277,6 +281,34 @@ class Session:
         final = [r for r in rundir.rows(self.dir) if r.get("eval_return") is not None]
         summary = f", final eval return {final[-1]['eval_return']:.1f}" if final else ""
         print(f"done: {int(state.env_steps):,} env steps{summary}; results in {self.dir}")
+
+
+STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM)
+
+
+class Deliveries:
+    """Counts the stop signals the OS delivers. Python calls a handler once for several signals of a kind
+    that arrive before it gets to run it (the main thread inside one C call: a compile, a wait), so the
+    handler alone would take two quick Ctrl-Cs for one; the wakeup fd receives a byte per delivery."""
+
+    def __init__(self):
+        self.read, self.write = os.pipe()
+        for fd in (self.read, self.write):
+            os.set_blocking(fd, False)
+        self.previous = signal.set_wakeup_fd(self.write, warn_on_full_buffer=False)
+
+    def take(self) -> int:
+        """Stop signals delivered since the last take()."""
+        try:
+            data = os.read(self.read, 4096)
+        except BlockingIOError:
+            return 0
+        return sum(byte in STOP_SIGNALS for byte in data)
+
+    def close(self):
+        signal.set_wakeup_fd(self.previous)
+        os.close(self.read)
+        os.close(self.write)
 
 
 def wait_for(tree, poll: float = 0.05):
