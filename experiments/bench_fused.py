@@ -21,6 +21,8 @@ A program that fails to compile (a Triton limit) is reported, not fatal.
 """
 from __future__ import annotations
 
+import pddpg_jax.commands.guard  # noqa: F401  first: a bad environment (MUJOCO_GL) is one line, not a traceback
+
 import argparse
 import time
 import traceback

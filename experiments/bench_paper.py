@@ -15,6 +15,8 @@ for a single-variant program's speed: `--single pddpg:adaptive`). `--set` adds o
 """
 from __future__ import annotations
 
+import pddpg_jax.commands.guard  # noqa: F401  first: a bad environment (MUJOCO_GL) is one line, not a traceback
+
 import argparse
 import concurrent.futures
 import statistics

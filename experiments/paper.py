@@ -20,6 +20,8 @@ from the last checkpoint. Bad arguments: one line, exit 2.
 """
 from __future__ import annotations
 
+import pddpg_jax.commands.guard  # noqa: F401  first: a bad environment (MUJOCO_GL) is one line, not a traceback
+
 import argparse
 import dataclasses
 import os
@@ -105,7 +107,7 @@ class Experiment:
         finally:
             for sig, handler in previous.items():
                 signal.signal(sig, handler)
-        from pddpg_jax import plot
+        from pddpg_jax.commands import plot
         return plot.main([self.out])
 
     def on_signal(self, signum, frame):
@@ -158,14 +160,15 @@ class Experiment:
                     state, metrics = run_chunk(state)
                     metrics = jax.device_get(wait_for(metrics))
                     metrics["env_steps_per_s"] = np.full(len(runs), steps_per_chunk / (time.perf_counter() - tc))
-                    if cfg.evaluation_due(chunk):
+                    evaluated = bool(cfg.evaluation_due(chunk))
+                    if evaluated:
                         chunk_keys = jax.vmap(jax.random.fold_in, in_axes=(0, None))(eval_keys, chunk)
                         metrics.update(jax.device_get(evaluate(state, chunk_keys)))
                     metrics["wall_time"] = np.full(len(runs), time.perf_counter() - t0)
                     if not metrics["finite"].all():
                         bad = [f"{v} seed{k}" for (v, k, _, _), ok in zip(runs, metrics["finite"]) if not ok]
                         raise RuntimeError(f"non-finite loss or parameters at chunk {chunk}: {', '.join(bad)}")
-                    rows = [log.write({k: v[i] for k, v in metrics.items()}) for i, log in enumerate(logs)]
+                    rows = [log.write({k: v[i] for k, v in metrics.items()}, evaluated) for i, log in enumerate(logs)]
                     progress.update(int(metrics["env_steps"][0]), rows[0], trained=bool(metrics["trained"].all()))
                     last = chunk == cfg.num_chunks - 1
                     stop = self.stop_signal is not None or time.perf_counter() > self.deadline

@@ -39,6 +39,8 @@ Too few runs (fewer than 2 on a side) give no interval: unclear.
 """
 from __future__ import annotations
 
+import pddpg_jax.commands.guard  # noqa: F401  first: a bad environment (MUJOCO_GL) is one line, not a traceback
+
 import argparse
 import os
 import sys

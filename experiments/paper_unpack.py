@@ -12,6 +12,8 @@ lists what each task holds.
 """
 from __future__ import annotations
 
+import pddpg_jax.commands.guard  # noqa: F401  first: a bad environment (MUJOCO_GL) is one line, not a traceback
+
 import argparse
 import csv
 import json
@@ -21,7 +23,7 @@ import sys
 import tarfile
 import tempfile
 
-from pddpg_jax import plot
+from pddpg_jax.commands import plot
 from pddpg_jax.metrics_log import COLUMNS
 
 

@@ -11,6 +11,8 @@ deviation over episodes and the number of episodes.
 """
 from __future__ import annotations
 
+import pddpg_jax.commands.guard  # noqa: F401  first: a bad environment (MUJOCO_GL) is one line, not a traceback
+
 import argparse
 import sys
 

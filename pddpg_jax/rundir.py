@@ -12,9 +12,11 @@ Only `run.*` options (how to run, not what) may change when a run is resumed.
 """
 from __future__ import annotations
 
+import contextlib
 import fcntl
 import os
 import sys
+import tempfile
 
 import yaml
 
@@ -41,47 +43,109 @@ def default_path(cfg: Config, now: str) -> str:
     return os.path.join("runs", f"{cfg.env.name}-{algo}-{cfg.noise.kind}-{now}")
 
 
+def refuse_if_used(path: str) -> None:
+    """A new run must not write into someone's directory: a non-empty one is refused (exit 2)."""
+    if os.path.isdir(path) and set(os.listdir(path)) - {LOCK}:
+        raise RunDirError(f"run directory {path!r} exists and is not empty; "
+                          f"resume it with resume={path} or choose run.dir=...", 2)
+
+
+def why_unwritable(path: str) -> str | None:
+    """Why a run directory could not be made or written at `path` (one line), or None. Tries for real
+    (a temporary directory made and removed in the nearest existing parent): permissions alone say
+    nothing to root, or on a read-only or virtual filesystem."""
+    parent = os.path.abspath(path)
+    while not os.path.exists(parent):
+        parent = os.path.dirname(parent)
+    if not os.path.isdir(parent):
+        return f"{parent} is not a directory"
+    try:
+        os.rmdir(tempfile.mkdtemp(dir=parent, prefix=".pddpg-write-check-"))
+    except OSError as e:
+        return e.strerror or str(e)
+    return None
+
+
+def check_usable(path: str, new: bool) -> None:
+    """Before anything is built (seconds to minutes): a new run's directory must be unused, and every
+    run's directory writable; else one RunDirError line, exit 2."""
+    if new:
+        refuse_if_used(path)
+    problem = why_unwritable(path)
+    if problem:
+        raise RunDirError(f"cannot write run directory {path!r}: {problem}; choose run.dir=...", 2)
+
+
 def create(path: str, resolved: dict):
     """Makes a new run directory holding the resolved config and returns its lock (see `lock`);
-    refuses a non-empty one (exit 2) and says so in one line if it cannot be written (exit 1)."""
-    def refuse_if_used():
-        if os.path.isdir(path) and set(os.listdir(path)) - {LOCK}:
-            raise RunDirError(f"run directory {path!r} exists and is not empty; "
-                              f"resume it with resume={path} or choose run.dir=...", 2)
-    refuse_if_used()  # before anything is written into someone's directory
+    refuses a non-empty one and says so in one line if it cannot be written (exit 2)."""
+    refuse_if_used(path)  # before anything is written into someone's directory
     try:
         os.makedirs(path, exist_ok=True)
         held = lock(path)
         try:
-            refuse_if_used()  # again under the lock: another run may have started here meanwhile
+            refuse_if_used(path)  # again under the lock: another run may have started here meanwhile
             with open(os.path.join(path, CONFIG), "w") as f:
                 yaml.safe_dump({**resolved, "resume": None, "run": {**resolved.get("run", {}), "dir": path}},
                                f, sort_keys=False)
         except BaseException:
-            held.close()
+            held.release()
             raise
         return held
     except OSError as e:
-        raise RunDirError(f"cannot write run directory {path!r}: {e.strerror or e}", 1) from None
+        raise RunDirError(f"cannot write run directory {path!r}: {e.strerror or e}; choose run.dir=...", 2) from None
 
 
-def lock(path: str):
-    """Takes the run directory's lock for as long as the returned file stays open (closing it, or the
-    process ending, releases it), so that two runs never write one directory; refuses (exit 2) while
-    another process holds it."""
-    f = open(os.path.join(path, LOCK), "a+")
-    try:
-        fcntl.flock(f, fcntl.LOCK_EX | fcntl.LOCK_NB)
-    except BlockingIOError:
-        f.seek(0)
-        holder = f.read().strip() or "?"
-        f.close()
-        raise RunDirError(f"run directory {path!r} is in use by another run (pid {holder}); "
-                          "wait for it to end, or choose run.dir=...", 2) from None
+class Lock:
+    """A run directory's .lock, held (flock) by the run using the directory, with its pid. release()
+    removes the file: a .lock that stays behind is stale (its process was killed with kill -9 or
+    lost power) and harmless, since the lock died with its process and the next run takes it."""
+
+    def __init__(self, path: str, file):
+        self.path, self.file = path, file
+
+    def release(self) -> None:
+        if self.file.closed:
+            return
+        with contextlib.suppress(OSError):
+            os.unlink(self.path)  # before the unlock: no other run can take this file's lock meanwhile
+        self.file.close()
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.release()
+
+
+def lock(path: str) -> Lock:
+    """Takes the run directory's lock until release() (or the process ends), so that two runs never
+    write one directory; refuses (exit 2) while another process holds it."""
+    file = os.path.join(path, LOCK)
+    while True:
+        f = open(file, "a+")
+        try:
+            fcntl.flock(f, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            f.seek(0)
+            holder = f.read().strip() or "?"
+            f.close()
+            raise RunDirError(f"run directory {path!r} is in use by another run (pid {holder}); "
+                              "wait for it to end, or choose run.dir=...", 2) from None
+        if _same_file(f, file):
+            break
+        f.close()  # its holder removed that .lock just before letting go: take the new one
     f.truncate(0)
     f.write(f"{os.getpid()}\n")
     f.flush()
-    return f
+    return Lock(file, f)
+
+
+def _same_file(f, path: str) -> bool:
+    try:
+        return os.stat(path).st_ino == os.fstat(f.fileno()).st_ino
+    except FileNotFoundError:
+        return False
 
 
 def saved_config(path: str) -> dict:
@@ -139,8 +203,38 @@ def _flat(d: dict, prefix: str = "") -> dict:
     return out
 
 
+def unreadable_line(step: int, why: str) -> str:
+    return f"checkpoint {step:,} cannot be read ({why})"
+
+
+def no_intact_message(path: str, unreadable: list[tuple[int, str]]) -> str:
+    """The one line for a run none of whose checkpoints can be read, saying how to start over."""
+    if not unreadable:
+        return f"{path!r} has no checkpoint yet"
+    step, why = unreadable[0]
+    older = len(unreadable) - 1
+    nor = f", nor can the {older} older one{'s' if older > 1 else ''}" if older else ""
+    return (f"no checkpoint of {path!r} can be read: {unreadable_line(step, why)}{nor}; to start the run over, "
+            f"move {os.path.join(path, CHECKPOINTS)} aside and run: python -m pddpg_jax.run resume={path}")
+
+
+def newest_intact(path: str, mgr, abstract_state, move_aside: bool = False):
+    """checkpoint.restore_newest_intact for a run directory: one line (stderr) per newer checkpoint that
+    cannot be read (with move_aside, which resume uses, that one is renamed: see set_aside), and a
+    RunDirError (exit 2) saying how to start over if none can be read."""
+    try:
+        state, step, has_buffer, unreadable = checkpoint.restore_newest_intact(mgr, abstract_state)
+    except checkpoint.NoIntactCheckpoint as e:
+        raise RunDirError(no_intact_message(path, e.unreadable), 2) from None
+    for bad, why in unreadable:
+        kept = f"; kept as {set_aside(path, bad)}" if move_aside else ""
+        print(f"{unreadable_line(bad, why)}; using checkpoint {step:,}, the newest intact one{kept}",
+              file=sys.stderr, flush=True)
+    return state, step, has_buffer, unreadable
+
+
 def restore(path: str, step: int | None = None):
-    """(config, trainer, state, step) of a run directory's latest (or given) checkpoint."""
+    """(config, trainer, state, step) of a run directory's newest intact (or the given) checkpoint."""
     import jax
     from pddpg_jax.train import make_trainer
 
@@ -150,14 +244,32 @@ def restore(path: str, step: int | None = None):
     if step is not None and step not in mgr.all_steps():
         raise FileNotFoundError(f"no checkpoint at step {step} in {path!r}; available: {sorted(mgr.all_steps())}")
     abstract = jax.eval_shape(trainer.init, jax.random.PRNGKey(cfg.seed))
-    state, step, _ = checkpoint.restore(mgr, abstract, step)
+    if step is None:
+        state, step, _, _ = newest_intact(path, mgr, abstract)
+        return cfg, trainer, state, step
+    try:
+        state, step, _ = checkpoint.restore(mgr, abstract, step)
+    except checkpoint.Unreadable as e:
+        raise RunDirError(f"{unreadable_line(step, str(e))}; available: {sorted(mgr.all_steps())}", 2) from None
     return cfg, trainer, state, step
 
 
 def restore_or_exit(path: str, step: int | None = None):
-    """restore() for the command-line tools: a missing run or step is one line and exit 2."""
+    """restore() for the command-line tools: a missing run or step, or no checkpoint that can be read,
+    is one line and exit 2."""
     try:
         return restore(path, step)
-    except FileNotFoundError as e:
+    except (FileNotFoundError, RunDirError) as e:
         print(f"error: {e}", file=sys.stderr)
         raise SystemExit(2) from None
+
+
+def set_aside(path: str, step: int) -> str:
+    """Renames a checkpoint that cannot be read to checkpoints/<step>.damaged (kept for a look; orbax
+    ignores it), so that the resumed run can save that step again; returns the new name."""
+    source = os.path.join(path, CHECKPOINTS, str(step))
+    target, n = f"{source}.damaged", 1
+    while os.path.exists(target):
+        target, n = f"{source}.damaged{n}", n + 1
+    os.rename(source, target)
+    return os.path.relpath(target, path)

@@ -9,7 +9,8 @@ import jax
 import numpy as np
 import pytest
 
-from pddpg_jax import rundir, run
+from pddpg_jax import rundir
+from pddpg_jax.commands import run
 from pddpg_jax.metrics_log import read_jsonl
 
 # A run of 30 chunks x 400 env steps on the physics-free `fast` env: seconds on a CPU.
@@ -69,6 +70,7 @@ def test_end_to_end_writes_config_metrics_checkpoints_tensorboard_and_plot(full_
     # run.save_buffer=last (the default): only the newest checkpoint holds the replay buffer.
     assert [(d / "checkpoints" / str(s) / "replay").is_dir() for s in steps] == [False, True]
     assert (d / "metrics.csv").read_text().count("\n") == 31
+    assert not (d / ".lock").exists()
 
 
 def test_a_seed_gives_the_same_run_from_the_cli_and_from_make_train(full_run):
@@ -106,6 +108,8 @@ def test_evaluate_a_saved_run(full_run):
     (["agent.gamma=1"], "agent.gamma=1.0 must be in [0, 1)"),
     (["train.batch_size=4096", "replay.capacity=1000"], "train.batch_size=4096 must be <= replay.capacity=1000"),
     (["train.num_envs=0"], "train.num_envs=0 must be > 0"),
+    (["train.total_steps=1e5", "train.learning_starts=1e5"],
+     "train.learning_starts=100000 must be < train.total_steps=100000 (the warm-up of random actions would last"),
     (["train.total_steps"], "argument 'train.total_steps' is not key=value"),
     (["train.total_steps=1e30"], "train.total_steps=1e+30 is too large (at most 2,147,483,647)"),
     (["train.total_steps=1e30", "--print-config"], "train.total_steps=1e+30 is too large"),
@@ -177,8 +181,10 @@ def test_a_run_directory_is_locked_while_a_run_uses_it(tmp_path):
     held = rundir.lock(str(tmp_path))
     with pytest.raises(rundir.RunDirError, match=rf"is in use by another run \(pid {os.getpid()}\)"):
         rundir.lock(str(tmp_path))
-    held.close()
-    rundir.lock(str(tmp_path)).close()  # released: free again
+    held.release()
+    assert not (tmp_path / ".lock").exists()  # released: gone, and free again
+    (tmp_path / ".lock").write_text("12345\n")  # stale: left by a process killed with kill -9
+    rundir.lock(str(tmp_path)).release()
 
 
 def test_a_second_run_or_resume_of_a_directory_in_use_is_refused(tmp_path):
@@ -196,9 +202,44 @@ def test_a_second_run_or_resume_of_a_directory_in_use_is_refused(tmp_path):
     assert proc.returncode == 130  # the first run went on and stopped with its checkpoint
 
 
-def test_unwritable_run_dir_is_a_clear_error():
-    proc = cli(*TINY, "run.dir=/proc/pddpg_cannot_write_here")
-    assert proc.returncode == 1 and proc.stderr.startswith("error: cannot write run directory") and "Traceback" not in proc.stderr
+class Built(Exception):
+    """Raised by a trainer hook: the run got as far as building its trainer."""
+
+
+def stop_when_built(trainer):
+    raise Built
+
+
+@pytest.mark.parametrize("where, why", [("/proc/pddpg_cannot_write_here", "No such file or directory"),
+                                        ("{file}/run", "is not a directory")])
+def test_an_unwritable_run_dir_is_refused_before_anything_is_built(tmp_path, capsys, where, why):
+    (tmp_path / "file").write_text("")
+    d = where.format(file=tmp_path / "file")
+    assert run.main([*TINY, f"run.dir={d}"], trainer_hook=stop_when_built) == 2  # no Built: refused before
+    err = capsys.readouterr().err.strip()
+    assert err.startswith(f"error: cannot write run directory {d!r}: ") and why in err and len(err.splitlines()) == 1
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["file"]
+
+
+def test_an_unwritable_run_dir_is_one_line_and_exit_2_from_the_command_line():
+    proc = cli(*TINY, "run.dir=/proc/pddpg_cannot_write_here", timeout=120)
+    assert proc.returncode == 2 and proc.stderr.startswith("error: cannot write run directory") and "Traceback" not in proc.stderr
+
+
+def test_a_run_of_less_than_one_chunk_says_at_start_how_it_is_rounded(tmp_path, capsys):
+    tiny = [a for a in TINY if not a.startswith("train.total_steps")] + ["train.total_steps=150"]
+    with pytest.raises(Built):
+        run.main([*tiny, f"run.dir={tmp_path / 'run'}"], trainer_hook=stop_when_built)
+    assert ("train.total_steps=150 is rounded up to 400 env steps = 1 chunk of 400 (train.num_envs x "
+            "train.iterations_per_chunk)") in capsys.readouterr().out
+
+
+def test_whole_chunks_are_not_rounded_and_more_chunks_are_said_as_such():
+    import pddpg_jax as pj
+    cfg = pj.Config(env="fast", train=dict(total_steps=1000, num_envs=10, iterations_per_chunk=10, learning_starts=0))
+    assert run.rounding_note(cfg) is None
+    assert run.rounding_note(cfg.replace(train={"total_steps": 1001})).startswith(
+        "train.total_steps=1,001 is rounded up to 1,100 env steps = 11 chunks of 100")
 
 
 def test_resume_with_a_conflicting_config_is_refused(full_run):
@@ -285,6 +326,58 @@ def test_a_second_ctrl_c_stops_at_once_and_resume_continues_from_the_last_checkp
     assert [r["env_steps"] for r in read_jsonl(str(d / "metrics.jsonl"))] == [12000, 24000, 36000]
 
 
+def test_in_a_small_run_a_second_ctrl_c_soon_after_the_first_stops_at_once_and_removes_the_lock(tmp_path):
+    """Chunks of a fraction of a second: the second Ctrl-C lands after the chunk, its checkpoint saved,
+    while the run writes its plot; it stops at once there too."""
+    d = tmp_path / "run"
+    out = tmp_path / "stdout.txt"
+    with open(out, "w") as f:
+        proc = start(*TINY, f"run.dir={d}", stdout=f)
+        wait_for(lambda: len(read_jsonl(str(d / "metrics.jsonl"))) >= 2)
+        proc.send_signal(signal.SIGINT)
+        wait_for(lambda: "checkpoint saved" in out.read_text(), timeout=60)
+        time.sleep(0.3)  # into the plot (a second or more: matplotlib)
+        proc.send_signal(signal.SIGINT)
+        proc.wait(timeout=60)
+    err = proc.stderr.read()
+    assert proc.returncode == 130 and "Traceback" not in err and "KeyboardInterrupt" not in err, err
+    assert err.startswith("SIGINT again: stopped at once, without a checkpoint; resume=") and len(err.splitlines()) == 1
+    assert not (d / ".lock").exists()
+
+
+def test_two_stop_signals_that_python_handles_in_one_call_are_counted_as_two():
+    """While the main thread is inside one long C call (a compile; here a sum), Python runs the handler
+    once for two signals; the run's handler counts the deliveries and so stops at once on the second."""
+    deliveries, seen = run.Deliveries(), []
+    previous = signal.signal(signal.SIGTERM, lambda signum, frame: seen.append(deliveries.take()))
+    try:
+        subprocess.Popen(["sh", "-c", f"sleep 0.2; kill -TERM {os.getpid()}; sleep 0.15; kill -TERM {os.getpid()}"])
+        t0 = time.perf_counter()
+        sum(range(100_000_000))  # a second or more in C, where Python runs no signal handler
+        assert time.perf_counter() - t0 > 0.6, "the sum ended before both signals came"
+        time.sleep(0.1)
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+        deliveries.close()
+    assert seen == [2]
+
+
+def test_one_handler_call_for_two_deliveries_stops_at_once(monkeypatch, capfd):
+    from types import SimpleNamespace
+    session = SimpleNamespace(stop_signal=None, chunks_done=False, progress=None, dir="runs/x",
+                              deliveries=SimpleNamespace(take=lambda: 2), mgr=SimpleNamespace(latest_step=lambda: 400),
+                              lock=SimpleNamespace(release=lambda: None))
+
+    def exit_(code):
+        raise SystemExit(code)
+    monkeypatch.setattr(run.os, "_exit", exit_)
+    with pytest.raises(SystemExit) as stop:
+        run.Session.on_signal(session, signal.SIGINT, None)
+    assert stop.value.code == 130
+    assert capfd.readouterr().err == ("SIGINT again: stopped at once, without a checkpoint; resume=runs/x continues "
+                                      "from env step 400\n")
+
+
 def test_resume_of_a_run_without_a_checkpoint_says_so_and_starts_over_without_duplicate_rows(tmp_path):
     d = tmp_path / "run"
     _, code, _, err = ctrl_c_twice(d, "run.checkpoint_every=0")
@@ -317,9 +410,134 @@ def test_non_finite_loss_stops_and_keeps_the_last_good_checkpoint(tmp_path, caps
 def test_a_full_disk_is_one_clear_error(tmp_path, capsys, monkeypatch):
     from pddpg_jax import metrics_log
 
-    def no_space(self, metrics):
+    def no_space(self, metrics, evaluated=False):
         raise OSError(28, "No space left on device")
     monkeypatch.setattr(metrics_log.MetricsLog, "write", no_space)
     code = run.main([*TINY, f"run.dir={tmp_path / 'run'}"])
     err = capsys.readouterr().err
     assert code == 1 and err.strip() == f"error: writing to {str(tmp_path / 'run')!r} failed: No space left on device"
+
+
+# Damaged checkpoints: each damage a user met, planted in a copy of the tiny run's newest checkpoint
+# (full_run keeps 10,000 and 12,000; only 12,000 holds the replay buffer).
+def write_garbage(path):
+    path.write_bytes(b"\xff\xfe garbage \x00\x9c")
+
+
+def empty_all(files):
+    for f in files:
+        f.write_bytes(b"")
+
+
+DAMAGE = {  # how, and what the one line says about it
+    "state/_METADATA garbage": (lambda c: write_garbage(c / "state" / "_METADATA"), "UnicodeDecodeError: 'utf-8'"),
+    "replay/ocdbt files emptied": (lambda c: empty_all((c / "replay").glob("ocdbt.process_0/d/*")),
+                                   "OUT_OF_RANGE: replay"),
+    "state/d files emptied": (lambda c: empty_all((c / "state" / "d").iterdir()), "OUT_OF_RANGE: state/d/"),
+}
+
+
+def damaged_copy(full_run, tmp_path, damage, steps=(12000,)):
+    import shutil
+    d = tmp_path / "run"
+    shutil.copytree(full_run[0], d)
+    for step in steps:
+        DAMAGE[damage][0](d / "checkpoints" / str(step))
+    return d
+
+
+@pytest.mark.parametrize("damage", DAMAGE)
+def test_a_damaged_newest_checkpoint_is_named_in_one_line_and_the_newest_intact_one_is_used(full_run, tmp_path,
+                                                                                           capsys, damage):
+    d = damaged_copy(full_run, tmp_path, damage)
+    _, step = final_state(d)
+    err = capsys.readouterr().err
+    assert step == 10000 and len(err.splitlines()) == 1, err
+    assert err.startswith(f"checkpoint 12,000 cannot be read ({DAMAGE[damage][1]}") and "Traceback" not in err
+    assert err.endswith("); using checkpoint 10,000, the newest intact one\n"), err
+
+
+def test_resume_after_a_damaged_checkpoint_continues_from_the_newest_intact_one(full_run, tmp_path, capsys):
+    d = damaged_copy(full_run, tmp_path, "state/d files emptied")
+    assert run.main([f"resume={d}", "run.quiet=true"]) == 0
+    out, err = capsys.readouterr()
+    assert err.startswith("checkpoint 12,000 cannot be read (OUT_OF_RANGE: state/d/") and len(err.splitlines()) == 1
+    assert err.endswith("using checkpoint 10,000, the newest intact one; kept as checkpoints/12000.damaged\n"), err
+    assert f"resuming {d} from env step 10,000 (checkpoint without replay buffer: refilling it)" in out
+    assert (d / "checkpoints" / "12000.damaged").is_dir() and final_state(d)[1] == 12000
+    assert [r["env_steps"] for r in read_jsonl(str(d / "metrics.jsonl"))] == list(range(400, 12001, 400))
+
+
+def test_when_no_checkpoint_can_be_read_every_command_says_how_to_start_over(full_run, tmp_path, capsys):
+    from pddpg_jax.commands import render
+    d = damaged_copy(full_run, tmp_path, "state/d files emptied", steps=(10000, 12000))
+    before = sorted(p.name for p in (d / "checkpoints").iterdir())
+    line = (f"error: no checkpoint of {str(d)!r} can be read: checkpoint 12,000 cannot be read (OUT_OF_RANGE: "
+            f"state/d/")
+    advice = (f"nor can the 1 older one; to start the run over, move {d / 'checkpoints'} aside and run: "
+              f"python -m pddpg_jax.run resume={d}\n")
+    proc = cli(str(d), module="pddpg_jax.evaluate")  # a process of its own: orbax's threads print at its end too
+    assert proc.returncode == 2 and proc.stderr.startswith(line) and proc.stderr.endswith(advice), proc.stderr
+    assert len(proc.stderr.splitlines()) == 1, proc.stderr
+    with pytest.raises(SystemExit) as stop:
+        render.main([str(d)])
+    err = capsys.readouterr().err
+    assert stop.value.code == 2 and err.startswith(line) and err.endswith(advice) and len(err.splitlines()) == 1
+    assert run.main([f"resume={d}", "run.quiet=true"]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith(line) and err.endswith(advice) and len(err.splitlines()) == 1, err
+    assert sorted(p.name for p in (d / "checkpoints").iterdir()) == before  # nothing moved or lost
+
+
+def test_a_checkpoint_of_another_training_state_layout_is_named_by_its_version(full_run, tmp_path, capsys):
+    import json
+    import shutil
+    d = tmp_path / "run"
+    shutil.copytree(full_run[0], d)
+    for fmt in (d / "checkpoints").glob("*/format/*"):
+        if fmt.is_file() and fmt.read_text().startswith("{"):
+            fmt.write_text(json.dumps({"version": 1, "layout": "0123abcd"}))
+    with pytest.raises(rundir.RunDirError, match=r"checkpoint 12,000 cannot be read \(it was written as checkpoint "
+                       r"format 1, training-state layout 0123abcd; this pddpg_jax reads format 1, layout [0-9a-f]{8}: "
+                       r"read it with the version of pddpg_jax that wrote it\), nor can the 1 older one"):
+        final_state(d)
+    # A checkpoint from before formats were stored (version 0) is still read when it fits.
+    for fmt in (d / "checkpoints").glob("*/format"):
+        shutil.rmtree(fmt)
+    assert final_state(d)[1] == 12000
+
+
+def test_a_checkpoint_write_that_fails_stops_in_one_line_and_resume_continues_from_the_previous_one(tmp_path, capsys,
+                                                                                                   monkeypatch):
+    import resource
+    from pddpg_jax import checkpoint
+
+    save, saved = checkpoint.save, []
+
+    def second_save_fails(mgr, step, state, buffer="all"):
+        """The second checkpoint's files may hold at most 1,000 bytes: its writes fail for real (EFBIG)."""
+        saved.append(step)
+        if len(saved) != 2:
+            return save(mgr, step, state, buffer)
+        limit = resource.getrlimit(resource.RLIMIT_FSIZE)
+        previous = signal.signal(signal.SIGXFSZ, signal.SIG_IGN)  # a failed write, not a killed process
+        resource.setrlimit(resource.RLIMIT_FSIZE, (1000, limit[1]))
+        try:
+            return save(mgr, step, state, buffer)
+        finally:
+            resource.setrlimit(resource.RLIMIT_FSIZE, limit)
+            signal.signal(signal.SIGXFSZ, previous)
+
+    monkeypatch.setattr(checkpoint, "save", second_save_fails)
+    d = tmp_path / "run"
+    assert run.main([*TINY, f"run.dir={d}"]) == 1
+    err = capsys.readouterr().err
+    assert err.startswith("error: checkpoint 4,000 could not be written (") and "File too large" in err, err
+    assert err.endswith(f"); checkpoint 2,000 and the logs are intact: resume={d} continues from it\n"), err
+    assert len(err.splitlines()) == 1 and sorted(p.name for p in (d / "checkpoints").iterdir()) == ["2000"]
+    assert [r["env_steps"] for r in read_jsonl(str(d / "metrics.jsonl"))] == list(range(400, 4001, 400))
+    monkeypatch.setattr(checkpoint, "save", save)
+    assert run.main([f"resume={d}", "run.quiet=true"]) == 0
+    assert f"resuming {d} from env step 2,000" in capsys.readouterr().out
+    assert [r["env_steps"] for r in read_jsonl(str(d / "metrics.jsonl"))] == list(range(400, 12001, 400))
+    assert final_state(d)[1] == 12000
