@@ -18,8 +18,10 @@ def adaptive_trainer():
 
 def test_vmap_over_two_seeds_equals_two_single_runs():
     # Short on purpose: RL amplifies float rounding (batched vs. unbatched matmuls sum in another
-    # order; one flipped stratum boundary changes a batch), so long runs drift apart by ~1e-3.
-    trainer = pj.make_trainer(small_config("adaptive", total_steps=160, iterations_per_chunk=10))
+    # order; one flipped stratum boundary changes a batch), so long runs drift apart by ~1e-3. At 26
+    # updates (160 steps) the two already differed by 4e-4 of a weight on some CPUs (jax 0.10.2), so
+    # one chunk of 80 steps: 6 updates, in which a run mixed up with another seed still differs by O(1).
+    trainer = pj.make_trainer(small_config("adaptive", total_steps=80, iterations_per_chunk=10))
     keys = jax.random.split(jax.random.PRNGKey(0), 2)
     both_state, both_metrics = jax.jit(jax.vmap(trainer.train))(keys)
     single = jax.jit(trainer.train)
