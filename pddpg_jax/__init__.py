@@ -6,18 +6,18 @@
     state, metrics = jax.jit(train)(jax.random.PRNGKey(0))
 
 The trainer (and with it Brax and MuJoCo) is imported on first use, so `pddpg_jax.replay`,
-`pddpg_jax.noise` and the config need only JAX and Flax.
+`pddpg_jax.noise`, `pddpg_jax.variants` and the config need only JAX and Flax.
 """
 import importlib
 
-from pddpg_jax import noise, replay
+from pddpg_jax import noise, replay, variants
 from pddpg_jax.config import (AgentConfig, Config, ConfigError, EnvConfig, Hyperparams, NoiseConfig,
                               ReplayConfig, TrainConfig, hyperparams)
 
 _FROM_TRAIN = ("make_train", "make_trainer", "Trainer", "TrainState")
 
 __all__ = ["Config", "ConfigError", "EnvConfig", "NoiseConfig", "ReplayConfig", "AgentConfig", "TrainConfig",
-           "Hyperparams", "hyperparams", *_FROM_TRAIN, "noise", "replay"]
+           "Hyperparams", "hyperparams", *_FROM_TRAIN, "noise", "replay", "variants"]
 
 
 def __getattr__(name):
