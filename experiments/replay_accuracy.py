@@ -65,6 +65,8 @@ def stored_leaves(state, capacity: int) -> np.ndarray:
         sums = np.asarray(priorities.sums)
         first = sums.shape[0] // 2
         return sums[first : first + capacity].astype(np.float64)
+    if hasattr(priorities, "leaves"):  # replay.BlockLeaves: padded to whole blocks
+        return np.asarray(priorities.leaves[:capacity], np.float64)
     return np.asarray(priorities, np.float64)
 
 

@@ -22,7 +22,7 @@ def test_a_nan_eval_return_is_logged_as_nan_and_a_chunk_without_evaluation_as_nu
 def test_a_nan_eval_return_is_plotted_as_nan_not_as_the_earlier_value():
     rows = [{"env_steps": 100, "epoch": 1, "eval_return": 5.0}, {"env_steps": 200, "epoch": 2, "eval_return": None},
             {"env_steps": 300, "epoch": 3, "eval_return": float("nan")}]
-    run = plot.Run("fast", "PDDPG", "none", rows)
+    run = plot.Run("fast", "PDDPG", "none", 0, rows, "run", epoch_steps=100, total_steps=300)
     assert np.isnan(plot.final([run], "eval_return")[0])
     epochs, values = plot.curve([run], "eval_return")
     assert list(epochs) == [1, 3] and values[0, 0] == 5.0 and np.isnan(values[0, 1])

@@ -17,6 +17,9 @@ sys.path.insert(0, str(pathlib.Path(__file__).parents[1] / "experiments"))
 import replay_accuracy  # noqa: E402  (the float64 reference of the large-capacity test)
 
 METHODS = ["tree", "cumsum", "blocks"]
+# The two large statistical tests run the tree and cumsum samplers: blocks draws exactly cumsum's slots
+# and weights (test_blocks_keeps_each_blocks_sum_and_min_equal_to_its_leaves), and each costs a minute.
+STATISTICAL_METHODS = ["tree", "cumsum"]
 # Test inputs are NumPy arrays: each eager jnp op would compile a small program
 # of its own, which is most of the time a CPU test spends.
 EXAMPLE = {"obs": np.zeros((3,), np.float32), "reward": np.zeros((), np.float32)}
@@ -52,6 +55,8 @@ def raw_leaves(state):
         sums = np.asarray(state.priorities.sums)
         first = sums.shape[0] // 2
         return sums[first : first + capacity]
+    if isinstance(state.priorities, replay.BlockLeaves):
+        return np.asarray(state.priorities.leaves[:capacity])
     return np.asarray(state.priorities)
 
 
@@ -60,6 +65,9 @@ def planted(buf, method, values):
     state = buf.add(buf.init(EXAMPLE), make_items(0, len(values)))
     if method == "tree":
         return state.replace(priorities=sum_tree.set_leaves(state.priorities, np.arange(len(values)), values))
+    if method == "blocks":  # its block sums and mins follow the leaves
+        index = replay._INDEXES["blocks"](len(values))
+        return state.replace(priorities=index.write(index.init(), np.arange(len(values)), values))
     return state.replace(priorities=values)
 
 
@@ -126,7 +134,7 @@ def test_sampling_matches_probabilities_chi_square(method):
     assert scipy.stats.chisquare(counts[:stored], uniform_expected).pvalue < 1e-3
 
 
-@pytest.mark.parametrize("method", METHODS)
+@pytest.mark.parametrize("method", STATISTICAL_METHODS)
 def test_sampling_at_2_20_slots_matches_exact_float64_procedure(method):
     # 2**20 slots full of exponentially distributed |TD| (leaves (|td| + eps) ** 0.6), 40 * 2**20
     # draws through the public API (163,840 calls of batch 256, vmapped, in one program), compared
@@ -149,7 +157,7 @@ def test_sampling_at_2_20_slots_matches_exact_float64_procedure(method):
     assert abs(got["never_drawn"] - got["exact_never_drawn"]) < 5 * got["exact_never_drawn_sd"], got
 
 
-@pytest.mark.parametrize("method", METHODS)
+@pytest.mark.parametrize("method", STATISTICAL_METHODS)
 def test_non_power_of_two_partly_filled_matches_exact_procedure(method):
     # 3000 slots (blocks of 64, the last padded with 8 zero leaves), 2345 stored: the stored
     # part ends inside a block and the last 10 blocks are empty. Batch 16, well below the 37
@@ -564,7 +572,7 @@ def _bad_add(kind, transitions, capacity=8):
         (lambda: replay.prioritized(8, alpha=np.float32(2)), r"alpha must be in \[0, 1\]"),
         (lambda: replay.prioritized(8, eps=0.0), r"eps must be in \(0, inf\), got 0\.0"),
         (lambda: replay.prioritized(8, eps=-1e-6), r"eps must be in \(0, inf\), got -1e-06"),
-        (lambda: replay.prioritized(8, method="heap"), r"method must be one of \('tree', 'cumsum'\), got 'heap'"),
+        (lambda: replay.prioritized(8, method="heap"), r"method must be one of \('tree', 'cumsum', 'blocks'\), got 'heap'"),
     ],
 )
 def test_constructor_errors(make, match):
@@ -623,7 +631,8 @@ def test_blocks_keeps_each_blocks_sum_and_min_equal_to_its_leaves():
     prio = state.priorities
     block = prio.leaves.shape[0] // prio.sums.shape[0]
     rows = np.asarray(prio.leaves).reshape(-1, block)
-    np.testing.assert_array_equal(np.asarray(prio.sums), np.asarray(jnp.sum(jnp.asarray(rows), axis=1)))
+    # (summed inside the jitted update, in another order than here: float32 rounding apart, equal)
+    np.testing.assert_allclose(np.asarray(prio.sums), rows.astype(np.float64).sum(axis=1), rtol=1e-6)
     np.testing.assert_array_equal(np.asarray(prio.mins), np.where(rows > 0, rows, np.inf).min(axis=1))
     # It draws exactly the cumsum backend's slots and weights from the same leaves and key.
     cum = replay.prioritized(capacity=3000, alpha=0.7, method="cumsum")
