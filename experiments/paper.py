@@ -23,7 +23,6 @@ from __future__ import annotations
 import pddpg_jax.commands.guard  # noqa: F401  first: a bad environment (MUJOCO_GL) is one line, not a traceback
 
 import argparse
-import dataclasses
 import os
 import shutil
 import signal

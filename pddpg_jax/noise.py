@@ -181,10 +181,12 @@ def per_run(kinds: tuple[Exploration, ...]) -> Exploration:
         return action, state.replace(states=tuple(s for _, s in outs))
 
     def on_episode_end(state, key, params, done, hp):
-        return state.replace(states=tuple(k.on_episode_end(s, key, params, done, hp) for k, s in zip(kinds, state.states)))
+        states = tuple(k.on_episode_end(s, key, params, done, hp) for k, s in zip(kinds, state.states))
+        return state.replace(states=states)
 
     def adapt(state, key, params, obs, hp, update):
-        return state.replace(states=tuple(k.adapt(s, key, params, obs, hp, update) for k, s in zip(kinds, state.states)))
+        return state.replace(states=tuple(k.adapt(s, key, params, obs, hp, update)
+                                          for k, s in zip(kinds, state.states)))
 
     def metrics(state):
         out = {}

@@ -1,5 +1,4 @@
 """The paper's grid as one program: every variant inside it is its own single-variant program."""
-import dataclasses
 
 import jax
 import jax.numpy as jnp
