@@ -127,8 +127,7 @@ class Experiment:
         cfg = one_program(self.configs)
         names = list(self.configs)
         trainer = pj.make_trainer(cfg)
-        hp = jax.tree.map(lambda *x: np.stack(x), *[pj.hyperparams(c) for c, _ in self.configs.values()
-                                                    for _ in self.seeds])
+        hp = variants_lib.stack([pj.hyperparams(c) for c, _ in self.configs.values() for _ in self.seeds])
         keys = [run_keys(jax.random.PRNGKey(cfg.seed + k)) for _ in names for k in self.seeds]
         init_keys, eval_keys = jax.numpy.stack([k for k, _ in keys]), jax.numpy.stack([k for _, k in keys])
         init = jax.jit(jax.vmap(trainer.init))

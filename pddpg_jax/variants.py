@@ -41,5 +41,9 @@ def grid_config(cfg: Config) -> Config:
 def grid_hyperparams(cfg: Config, variants: Sequence[str], seeds: int) -> Hyperparams:
     """Hyperparams of `seeds` runs of each variant, stacked variant-major (run v * seeds + k is
     seed k of variants[v]): each variant's own traced values, e.g. alpha 0 for DDPG."""
-    rows = [hyperparams(variant_config(cfg, v)) for v in variants for _ in range(seeds)]
+    return stack([hyperparams(variant_config(cfg, v)) for v in variants for _ in range(seeds)])
+
+
+def stack(rows: Sequence[Hyperparams]) -> Hyperparams:
+    """Several runs' Hyperparams as one, with a leading run axis (what vmap takes)."""
     return jax.tree.map(lambda *x: jnp.stack(x), *rows)
