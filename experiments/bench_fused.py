@@ -49,7 +49,7 @@ QUICK = {"mjx_default": dict(runs=1, batch=128, hidden=(32, 32)), "paper_grid": 
 
 def make_config(shape: dict, precision: str = "default"):
     return pj.Config(env="fast", agent=pj.AgentConfig(actor_hidden=shape["hidden"], critic_hidden=shape["hidden"],
-                                                      update_precision=precision, **shape["agent"]))
+                                                      matmul_precision=precision, **shape["agent"]))
 
 
 def bump(params, key):

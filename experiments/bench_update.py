@@ -11,8 +11,8 @@ A variant is a name and config overrides (VARIANTS), compiled separately, all ti
 
   pddpg         the defaults: prioritized replay (cumsum), TF32 matmuls on an H100 (JAX's default)
   ddpg          replay.prioritized=false: uniform replay
-  float32       agent.update_precision=float32: full float32 matrix products
-  bfloat16      agent.update_precision=bfloat16
+  float32       agent.matmul_precision=float32: full float32 matrix products
+  bfloat16      agent.matmul_precision=bfloat16
   flat          agent.flat_optimizer=true: one Adam over each network's parameter vector
   unroll        train.unroll_updates=true: the U updates as straight-line code, no device loop
   flat_unroll   both                     (ddpg_flat_unroll: both, with uniform replay;
@@ -52,13 +52,13 @@ from pddpg_jax import train
 VARIANTS = {
     "pddpg": {},
     "ddpg": {"replay.prioritized": False},
-    "float32": {"agent.update_precision": "float32"},
-    "bfloat16": {"agent.update_precision": "bfloat16"},
+    "float32": {"agent.matmul_precision": "float32"},
+    "bfloat16": {"agent.matmul_precision": "bfloat16"},
     "flat": {"agent.flat_optimizer": True},
     "unroll": {"train.unroll_updates": True},
     "flat_unroll": {"agent.flat_optimizer": True, "train.unroll_updates": True},
     "ddpg_flat_unroll": {"replay.prioritized": False, "agent.flat_optimizer": True, "train.unroll_updates": True},
-    "flat_unroll_bf16": {"agent.flat_optimizer": True, "train.unroll_updates": True, "agent.update_precision": "bfloat16"},
+    "flat_unroll_bf16": {"agent.flat_optimizer": True, "train.unroll_updates": True, "agent.matmul_precision": "bfloat16"},
     "gaussian": {"noise.kind": "gaussian"},
     "no_layernorm": {"agent.layer_norm": False},
     "nets_64": {"agent.actor_hidden": (64, 64), "agent.critic_hidden": (64, 64)},

@@ -7,7 +7,8 @@ differ between vmapped runs of one compiled program.
 """
 from __future__ import annotations
 
-from typing import Any
+import functools
+from typing import Any, Callable
 
 import jax
 import jax.numpy as jnp
@@ -86,15 +87,26 @@ def soft_update(target, online, tau):
 
 def update(agent: AgentState, batch: dict, weights, cfg: Config, hp: Hyperparams, nets: Networks):
     """One DDPG step on a batch (obs and next_obs as network inputs); returns the new agent,
-    |TD error| per item (the critics' mean) and scalar metrics. Its matrix products run at cfg.agent.update_precision.
+    |TD error| per item (the critics' mean) and scalar metrics. Its matrix products run at cfg.agent.matmul_precision.
     agent.update_impl=fused runs the same step in Pallas kernels (pddpg_jax.fused); auto is xla for now."""
     if cfg.agent.update_impl == "fused":
         return fused.update(agent, batch, weights, cfg, hp, nets)
-    precision = MATMUL_PRECISIONS[cfg.agent.update_precision]
+    return at_matmul_precision(_update, cfg.agent.matmul_precision)(agent, batch, weights, cfg, hp, nets)
+
+
+def at_matmul_precision(fn: Callable, name: str) -> Callable:
+    """fn, whose matrix products (traced inside it) run at precision `name` (agent.matmul_precision):
+    JAX resolves a product's default precision when it is traced, so a trainer's functions wrapped
+    here are that precision wherever they are jitted."""
+    precision = MATMUL_PRECISIONS[name]
     if precision is None:
-        return _update(agent, batch, weights, cfg, hp, nets)
-    with jax.default_matmul_precision(precision):
-        return _update(agent, batch, weights, cfg, hp, nets)
+        return fn
+
+    @functools.wraps(fn)
+    def at_precision(*args, **kwargs):
+        with jax.default_matmul_precision(precision):
+            return fn(*args, **kwargs)
+    return at_precision
 
 
 def _update(agent: AgentState, batch: dict, weights, cfg: Config, hp: Hyperparams, nets: Networks):

@@ -28,7 +28,7 @@ ENV_NAMES = ("ant", "halfcheetah", "hopper", "humanoid", "humanoidstandup", "inv
 NOISE_KINDS = tuple(noise.KINDS)  # none, gaussian, ou, adaptive
 RESET_MODES = ("fresh", "first")  # envs.AutoReset: a new random initial state per episode, or the first one
 ACTIVATIONS = ("relu", "tanh", "elu", "gelu", "swish")
-# agent.update_precision -> jax.default_matmul_precision's value ("bfloat16" there is JAX's DEFAULT,
+# agent.matmul_precision -> jax.default_matmul_precision's value ("bfloat16" there is JAX's DEFAULT,
 # which is TF32 on an H100; the dot algorithm preset asks for bf16 inputs for real).
 MATMUL_PRECISIONS = {"default": None, "float32": "float32", "tensorfloat32": "tensorfloat32",
                      "bfloat16": "BF16_BF16_F32"}
@@ -130,7 +130,8 @@ class AgentConfig:
                           "bootstraps with gamma^n (1: DDPG's one-step target)")
     clipped_double_q: bool = knob(False, "two critics and the smaller target Q in the TD target (TD3's clipped "
                                          "double Q); the actor climbs the first, priorities are their mean |TD|")
-    update_precision: str = knob("default", "matmul precision of the updates: default (JAX's: TF32 on an H100, "
+    matmul_precision: str = knob("default", "precision of every matrix product of the program (acting, the updates, "
+                                            "parameter noise's distance, evaluation): default (JAX's: TF32 on an H100, "
                                             "float32 on a CPU) | float32 | tensorfloat32 | bfloat16 (bf16 inputs, "
                                             "float32 accumulation)")
     flat_optimizer: bool = knob(False, "Adam over each network's parameters as one vector (optax.flatten): "
@@ -390,13 +391,13 @@ def validate(cfg: Config) -> None:
     _check(a.obs_var_floor >= 0, f"agent.obs_var_floor={a.obs_var_floor} must be >= 0")
     _one_of("agent.initializers", a.initializers, INITIALIZERS)
     _check(1 <= a.n_step <= 1000, f"agent.n_step={a.n_step} must be in [1, 1000]")
-    _one_of("agent.update_precision", a.update_precision, MATMUL_PRECISIONS)
+    _one_of("agent.matmul_precision", a.matmul_precision, MATMUL_PRECISIONS)
     _check(a.max_grad_norm >= 0, f"agent.max_grad_norm={a.max_grad_norm} must be >= 0")
     _one_of("agent.update_impl", a.update_impl, UPDATE_IMPLS)
     if a.update_impl == "fused":
         unsupported = {"agent.clipped_double_q": a.clipped_double_q, "agent.n_step": a.n_step != 1,
                        "agent.max_grad_norm": a.max_grad_norm > 0, "agent.flat_optimizer": a.flat_optimizer,
-                       "agent.update_precision": a.update_precision not in ("default", "float32"),
+                       "agent.matmul_precision": a.matmul_precision not in ("default", "float32"),
                        "agent.activation": a.activation != "relu"}
         for path, used in unsupported.items():
             value = getattr(a, path.split(".")[1])

@@ -469,7 +469,7 @@ def update(agent, batch: dict, weights, cfg, hp, nets=None, rows_per_program: in
         raise ValueError(f"rows_per_program={rows_per_program} must be a power of two >= {MIN_DIM}")
     obs, action = batch["obs"], batch["action"]
     s = shapes_of(cfg, obs.shape[-1], action.shape[-1])
-    precision = lax.Precision.HIGHEST if cfg.agent.update_precision == "float32" else None
+    precision = lax.Precision.HIGHEST if cfg.agent.matmul_precision == "float32" else None
     size = obs.shape[0]
     tile = min(rows_per_program, padded(size))
     rows_padded = tile * pl.next_power_of_2(-(-size // tile))  # a power-of-two count of tiles

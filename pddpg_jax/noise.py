@@ -123,8 +123,8 @@ def adaptive_parameter_noise(actor_apply, num_envs, adapt_every, adapt_factor, s
     perturb_policy_ops at every episode start: a fresh normal draw added to the actor's current
     non-LayerNorm variables, the LayerNorm ones copied). Baselines makes ~500 updates per
     1,000-step episode; a vectorised run stretches an episode over far more (80 envs x 40 updates
-    per step: 40,000), so `copy_refresh_updates` > 0 also retakes every env's copy once that many
-    updates have passed, at the next env step (preset=paper: 500)."""
+    per step: 40,000). `copy_refresh_updates` > 0 retakes every env's copy once that many updates
+    have passed, at the next env step; preset=paper keeps 0, a copy per episode as baselines."""
     def init(key, params, hp):
         eps = sample_perturbations(key, params, num_envs)
         if not perturbed_copy:

@@ -253,7 +253,8 @@ def make_parts(cfg: Config, env=None) -> Parts:
 def make_trainer(cfg: Config, env=None) -> Trainer:
     """Builds the pure functions of a run; `env` overrides cfg.env with any Brax-style Env."""
     parts = make_parts(cfg, env)
-    bind = lambda fn: functools.partial(fn, parts)
+    # Every matrix product of the run (acting, updates, sigma's distance, evaluation) at one precision.
+    bind = lambda fn: agent_lib.at_matmul_precision(functools.partial(fn, parts), cfg.agent.matmul_precision)
     return Trainer(cfg, bind(init), bind(run_chunk), bind(evaluate), bind(train), parts.nets, parts.policy)
 
 

@@ -221,9 +221,9 @@ def test_the_flat_optimizer_takes_the_same_steps(setup):
 
 
 @ONE_ARCHITECTURE
-def test_update_precision_sets_the_matrix_products_precision(setup):
+def test_matmul_precision_sets_the_matrix_products_precision(setup):
     cfg, hp, nets, state, batch, weights = setup
-    lowered = {p: jax.jit(lambda s, p=p: agent.update(s, batch, weights, _with_agent(cfg, update_precision=p), hp, nets)[0])
+    lowered = {p: jax.jit(lambda s, p=p: agent.update(s, batch, weights, _with_agent(cfg, matmul_precision=p), hp, nets)[0])
                .lower(state).as_text() for p in ("default", "float32", "bfloat16")}
     assert "HIGHEST" in lowered["float32"] and "HIGHEST" not in lowered["default"]
     assert "lhs_precision_type = bf16" in lowered["bfloat16"] and "bf16" not in lowered["default"]
@@ -231,7 +231,7 @@ def test_update_precision_sets_the_matrix_products_precision(setup):
     # updates are the default's, bit for bit.
     if jax.default_backend() == "cpu":
         for p in ("float32", "bfloat16"):
-            got, _ = _two_updates(state, batch, weights, _with_agent(cfg, update_precision=p), hp, nets)
+            got, _ = _two_updates(state, batch, weights, _with_agent(cfg, matmul_precision=p), hp, nets)
             want, _ = _two_updates(state, batch, weights, cfg, hp, nets)
             for a, b in zip(jax.tree.leaves(got), jax.tree.leaves(want)):
                 np.testing.assert_array_equal(a, b)

@@ -5,8 +5,11 @@ import numpy as np
 
 import pddpg_jax as pj
 from helpers import small_config
-from pddpg_jax import networks, noise, normalization, replay
-from pddpg_jax.train import adaptation_states, make_parts
+from pddpg_jax import networks, noise, normalization, replay, variants
+from pddpg_jax.cli_config import compose, split
+from pddpg_jax.train import adaptation_states, iteration, make_parts
+
+PAPER = split(compose(["env=hopper", "preset=paper"]))[0]  # preset=paper's options, read from the preset itself
 
 
 def test_time_limit_ends_are_stored_as_terminal_only_when_asked():
@@ -95,3 +98,54 @@ def test_tf_initializers_are_baselines():
     np.testing.assert_array_equal(p["Dense_0"]["bias"], 0.0)
     flax_final = networks.Actor(3, (64, 64)).init(jax.random.PRNGKey(0), jnp.zeros((1, 17)))["params"]["Dense_0"]
     assert np.abs(flax_final["bias"]).max() > 0  # the library's default keeps its small random final bias
+
+
+def test_under_preset_paper_a_copy_is_held_for_its_whole_episode_and_retaken_at_the_next():
+    # preset=paper's copy options on the `fast` env (12-step episodes, all 8 envs in step) with 4 updates
+    # per env step: 48 updates per episode, so any refresh in updates would retake a copy mid-episode.
+    n = PAPER.noise
+    cfg = small_config("adaptive", updates_per_iteration=4, learning_starts=16).replace(
+        noise={"perturbed_copy": n.perturbed_copy, "copy_refresh_updates": n.copy_refresh_updates})
+    assert cfg.noise.perturbed_copy
+    parts = make_parts(cfg)
+    step = jax.jit(lambda s: iteration(parts, s, None)[0])
+    state = jax.jit(pj.make_trainer(cfg).init)(jax.random.PRNGKey(0))
+    copies = [state.noise.perturbation]
+    for _ in range(30):
+        state = step(state)
+        copies.append(state.noise.perturbation)
+    changed = [not all(np.array_equal(a, b) for a, b in zip(jax.tree.leaves(x), jax.tree.leaves(y)))
+               for x, y in zip(copies, copies[1:])]
+    # copies[k] acts at env step k + 1; episodes end at env steps 12 and 24 (each env's), and only then
+    assert [k + 1 for k, c in enumerate(changed) if c] == [12, 24]
+    assert int(state.updates) > 48  # the actor learned all along, so a refresh would have shown
+    kernel = lambda c: np.asarray(c["params"]["MLP_0"]["Dense_0"]["kernel"])
+    assert not np.allclose(kernel(copies[12]), kernel(copies[11]))  # every env's copy was retaken
+
+
+def _dot_precisions(lowered_text: str) -> list[str]:
+    """The precision of every matrix product in a lowered program ("default" where none is set)."""
+    dots = [line for line in lowered_text.splitlines() if "stablehlo.dot_general" in line]
+    return ["HIGHEST" if "HIGHEST" in line else "default" for line in dots]
+
+
+def test_one_switch_sets_the_precision_of_every_matrix_product_of_the_program():
+    # The grid program runs every noise kind's acting, both samplers, parameter noise's distance and
+    # the updates; evaluation and init are the trainer's other functions.
+    def precisions(precision):
+        cfg = variants.grid_config(small_config("adaptive")).replace(
+            agent={"matmul_precision": precision}, noise={"perturbed_copy": True, "adapt_batch": "uniform"})
+        trainer = pj.make_trainer(cfg)
+        hp = pj.hyperparams(cfg)
+        key = jax.random.PRNGKey(0)
+        state = jax.eval_shape(trainer.init, key, hp)
+        lowered = [jax.jit(trainer.init).lower(key, hp), jax.jit(trainer.run_chunk).lower(state),
+                   jax.jit(trainer.evaluate).lower(state, key)]
+        return [_dot_precisions(x.as_text()) for x in lowered]
+    assert PAPER.agent.matmul_precision == "float32"
+    init, run_chunk, evaluate = precisions(PAPER.agent.matmul_precision)
+    assert set(init) <= {"HIGHEST"}, init  # (init's forward passes are dead code: often no product is left)
+    for program, dots in (("run_chunk", run_chunk), ("evaluate", evaluate)):
+        assert dots and set(dots) == {"HIGHEST"}, (program, dots)
+    run_chunk_default = precisions("default")[1]
+    assert len(run_chunk_default) > 10 and set(run_chunk_default) == {"default"}

@@ -127,8 +127,8 @@ def test_evaluate_a_saved_run(full_run):
     (["run.save_buffer=some"], "run.save_buffer='some' is not valid; valid: all, last, none"),
     (["env.reset=last"], "env.reset='last' is not valid; valid: fresh, first"),
     (["noise.env_scale_min=1.5"], "noise.env_scale_min=1.5 must be in [0, 1]"),
-    (["agent.update_precision=fp8"],
-     "agent.update_precision='fp8' is not valid; valid: default, float32, tensorfloat32, bfloat16"),
+    (["agent.matmul_precision=fp8"],
+     "agent.matmul_precision='fp8' is not valid; valid: default, float32, tensorfloat32, bfloat16"),
 ])
 def test_bad_input_is_one_line_exit_2_and_writes_nothing(tmp_path, args, message):
     proc = cli(*args, cwd=tmp_path, timeout=120)

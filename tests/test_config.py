@@ -105,8 +105,8 @@ def test_preset_paper_is_baselines_ddpg_on_every_env():
     assert t.total_steps == 1000 * t.epoch_steps and t.learning_starts == 0
     assert split(compose(["env=hopper", "preset=paper", "algo=ddpg"]))[0].replay.prioritized is False
     # Closer to baselines where it changes the comparison (issue 22 item 3).
-    assert (a.bootstrap_time_limits, a.obs_var_floor, a.initializers, a.update_precision) == (False, 1e-2, "tf", "float32")
-    assert (n.perturbed_copy, n.copy_refresh_updates, n.adapt_batch, r.method) == (True, 500, "uniform", "blocks")
+    assert (a.bootstrap_time_limits, a.obs_var_floor, a.initializers, a.matmul_precision) == (False, 1e-2, "tf", "float32")
+    assert (n.perturbed_copy, n.copy_refresh_updates, n.adapt_batch, r.method) == (True, 0, "uniform", "blocks")
 
 
 def test_the_costly_solvers_cut_only_the_line_search_in_both_presets():

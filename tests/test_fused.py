@@ -29,7 +29,7 @@ CASES = {
                       100, False),
     # LayerNorm over padded hidden features (only the real ones count), float32 matrix products.
     "padded_layer_norm": (dict(actor_hidden=(24, 40), critic_hidden=(40, 24), critic_l2=0.1,
-                               update_precision="float32"), 100, True),
+                               matmul_precision="float32"), 100, True),
 }
 
 
@@ -148,7 +148,7 @@ def test_auto_takes_the_xla_update_until_fused_is_proven_on_a_gpu(monkeypatch):
 
 
 @pytest.mark.parametrize("field, value", [("clipped_double_q", True), ("n_step", 3), ("max_grad_norm", 1.0),
-                                          ("flat_optimizer", True), ("update_precision", "bfloat16"),
+                                          ("flat_optimizer", True), ("matmul_precision", "bfloat16"),
                                           ("activation", "tanh")])
 def test_the_fused_update_refuses_what_it_does_not_implement(field, value):
     with pytest.raises(ConfigError, match=f"update_impl=fused does not support agent.{field}"):

@@ -23,7 +23,7 @@ agent:
   initializers: tf            # models.py: tf.layers.dense's glorot-uniform kernels and zero biases; the last
                               # layers' kernels random_uniform_initializer(-3e-3, 3e-3), their biases zero
   bootstrap_time_limits: false  # ddpg/training.py stores gym's done (time limits included) as terminal (terminal1)
-  update_precision: float32   # TF's float32 matmuls (JAX's default is TF32 on an H100)
+  matmul_precision: float32   # TF's float32 matmuls (JAX's default is TF32 on an H100)
   max_grad_norm: 0.0          # main.py --clip-norm None
   n_step: 1                   # ddpg.py: one-step TD targets
   clipped_double_q: false     # models.py: one critic
@@ -34,8 +34,8 @@ noise:
   adapt_every: 50             # training.py param_noise_adaption_interval=50 (train steps)
   adapt_batch: uniform        # ddpg.py adapt_param_noise(): self.memory.sample(batch_size), baselines' uniform Memory
   perturbed_copy: true        # ddpg.py reset() -> perturb_policy_ops at every episode start; the copy acts until the next
-  copy_refresh_updates: 500   # baselines makes 500 updates per 1,000-step episode (50 per 100 steps); 80 envs make
-                              # 40,000 per episode, so the copy is retaken every 500 updates as well
+  copy_refresh_updates: 0     # held from its episode's start to its end, as baselines (ddpg/training.py: one copy
+                              # per episode); the price, a copy up to episode length x U updates old: see the README
   ou_theta: 0.15              # noise.py OrnsteinUhlenbeckActionNoise(theta=.15, dt=1e-2)
   ou_dt: 0.01
   ou_mu: 0.0
