@@ -2,10 +2,13 @@
 variants ({DDPG, PDDPG} x {none, gaussian, ou, adaptive}) x S seeds vmapped in one compiled program
 (train.variants_as_data), one chunk = one epoch of 2,000 env steps of every run.
 
-    python experiments/bench_paper.py --envs hopper halfcheetah humanoid:2,5 --seeds 5 10 20 \
+    python experiments/bench_paper.py --envs hopper/8,16,40,80 halfcheetah humanoid:2,5 --seeds 5 10 20 \
         --out experiments/results/paper_speed.md
 
-An env may name its own seed counts (`humanoid:2,5`); the others use --seeds.
+An env may name its own seed counts (`humanoid:2,5`; the others use --seeds) and its own envs per
+run (`hopper:10/8,16,40,80`; the others use --num-envs, default the preset's 80). N envs per run
+keep baselines' 0.5 updates per env step (U = N / 2) and one chunk = one epoch (2000 / N
+iterations); a perturbed copy held for a 1,000-step episode is then 1,000 x U updates old by its end.
 Every row's program is compiled first, --workers at a time (its compile seconds are wall-clock with
 others compiling beside it: an upper bound of its own); then each runs a warm-up epoch and times
 the median of --repeats epochs, one program at a time, and projects the whole task: compile +
@@ -31,8 +34,28 @@ from pddpg_jax import variants as variants_lib
 from pddpg_jax.cli_config import compose, split
 
 
-def paper_config(env: str, extra=()) -> pj.Config:
-    return split(compose([f"env={env}", "preset=paper", *extra]))[0]
+def paper_config(env: str, extra=(), num_envs: int | None = None) -> pj.Config:
+    cfg = split(compose([f"env={env}", "preset=paper", *extra]))[0]
+    return cfg if num_envs is None else with_num_envs(cfg, num_envs)
+
+
+def with_num_envs(cfg: pj.Config, num_envs: int) -> pj.Config:
+    """cfg with `num_envs` envs per run, U = num_envs / 2 updates per step (baselines' 50 per 100 env
+    steps) and one chunk still one epoch."""
+    epoch = cfg.train.epoch_steps
+    if num_envs % 2 or epoch % num_envs:
+        raise SystemExit(f"error: envs per run {num_envs} must be even and divide an epoch ({epoch} env steps)")
+    return cfg.replace(train={"num_envs": num_envs, "updates_per_iteration": num_envs // 2,
+                              "iterations_per_chunk": epoch // num_envs})
+
+
+def parse_env(item: str, seeds: list[int], num_envs: list[int] | None):
+    """(env, its seed counts, its envs per run: None for the preset's) of "env[:S,S][/N,N]"."""
+    item, _, own_envs = item.partition("/")
+    env, _, own_seeds = item.partition(":")
+    seeds = [int(k) for k in own_seeds.split(",")] if own_seeds else seeds
+    sizes = [int(n) for n in own_envs.split(",")] if own_envs else (num_envs or [None])
+    return env, seeds, sizes
 
 
 def state_bytes(trainer, keys, hp) -> int:
@@ -87,8 +110,8 @@ def memory_table(args, cards: list[float]) -> None:
              "| env | state per run, GB | " + " | ".join(f"seeds per variant in {c:.0f} GB" for c in cards) + " |",
              "|---|---|" + "---|" * len(cards)]
     for item in args.envs:
-        env = item.partition(":")[0]
-        trainer, keys, hp = program(paper_config(env, args.set), args.variants, 1, args.single)
+        env, _, sizes = parse_env(item, [1], args.num_envs)
+        trainer, keys, hp = program(paper_config(env, args.set, sizes[0]), args.variants, 1, args.single)
         per_run = state_bytes(trainer, keys, hp) / len(keys)
         fits = [int(0.9 * c * 1e9 // (per_run * len(args.variants))) for c in cards]
         lines.append(f"| {env} | {per_run / 1e9:.2f} | " + " | ".join(map(str, fits)) + " |")
@@ -98,8 +121,11 @@ def memory_table(args, cards: list[float]) -> None:
 
 def main(argv=None):
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("--envs", nargs="+", default=["hopper"], help="env or env:S,S (its own seeds per variant)")
+    p.add_argument("--envs", nargs="+", default=["hopper"],
+                   help="env, env:S,S (its own seeds per variant), env/N,N or env:S,S/N,N (its own envs per run)")
     p.add_argument("--seeds", nargs="+", type=int, default=[5, 10, 20], help="seeds per variant")
+    p.add_argument("--num-envs", nargs="+", type=int, default=None,
+                   help="envs per run, each with U = N/2 updates per step (default: the preset's)")
     p.add_argument("--variants", nargs="+", default=list(variants_lib.VARIANTS), help="algo:noise")
     p.add_argument("--single", action="store_true", help="time --variants[0]'s own program instead of the grid's")
     p.add_argument("--repeats", type=int, default=3)
@@ -114,18 +140,22 @@ def main(argv=None):
         return memory_table(args, args.memory or [78.0, 139.0])
     lines = [*report.header("bench_paper", "preset=paper; one chunk = one epoch (2,000 env steps of every run); "
                             "a task = 1,000 epochs", f"overrides: {' '.join(args.set) or 'none'}"),
-             "| env | program | runs vmapped | state GB | compile s | ms per epoch | updates/s per run | "
-             "projected task, s (compile + 1,000 epochs) |", "|---|---|---|---|---|---|---|---|"]
+             "| env | program | envs per run (U) | a held copy's age at episode end, updates | runs vmapped | state GB | "
+             "compile s | ms per epoch | updates/s per run | projected task, s (compile + 1,000 epochs) |",
+             "|---|---|---|---|---|---|---|---|---|---|"]
     print("\n".join(lines), flush=True)
     limit = device_bytes()
     rows = []  # (env, what, trainer, keys, hp, bytes): every program that fits, built first (Hydra: one at a time)
     for item in args.envs:
-        env, _, own = item.partition(":")
-        cfg = paper_config(env, args.set)
-        for seeds in [int(k) for k in own.split(",")] if own else args.seeds:
-            trainer, keys, hp = program(cfg, args.variants, seeds, args.single)
-            what = f"{args.variants[0]} alone" if args.single else f"grid of {len(args.variants)} variants x {seeds} seeds"
-            rows.append((env, what, trainer, keys, hp, state_bytes(trainer, keys, hp)))
+        env, seed_counts, sizes = parse_env(item, args.seeds, args.num_envs)
+        for num_envs in sizes:
+            cfg = paper_config(env, args.set, num_envs)
+            t = cfg.train
+            lag = f"{t.num_envs} ({t.updates_per_iteration}) | {cfg.env.episode_length * t.updates_per_iteration:,}"
+            for seeds in seed_counts:
+                trainer, keys, hp = program(cfg, args.variants, seeds, args.single)
+                what = f"{args.variants[0]} alone" if args.single else f"grid of {len(args.variants)} variants x {seeds} seeds"
+                rows.append((env, f"{what} | {lag}", trainer, keys, hp, state_bytes(trainer, keys, hp)))
     fits = lambda size: limit is None or size <= 0.9 * limit
     with concurrent.futures.ThreadPoolExecutor(args.workers) as pool:
         compiled = [pool.submit(compile_row, trainer, keys, hp) if fits(size) else None

@@ -18,11 +18,12 @@
 #                   "first" (Brax's: back to the first state), ant and humanoid at 1024 and 32768 envs
 #   same            experiments/same_results.py for each tree of SAME_TREES (two: compared), one process each
 #   paper_speed ~5 min  bench_paper: the paper grid's program (8 variants x S seeds vmapped, preset=paper) on hopper,
-#                   halfcheetah and humanoid (PAPER_SPEED_ENVS) at S = 5, 10, 20 (humanoid: 2, 5), ms per epoch and the
-#                   projected task, all compiled at once; then hopper at S = 10 with replay.method=cumsum (the preset: blocks)
+#                   halfcheetah and humanoid (PAPER_SPEED_ENVS, env:S,S/N,N: seeds per variant / envs per run, U = N/2)
+#                   ms per epoch and the projected task, all compiled at once (PAPER_SPEED_SECONDS, default 330); then
+#                   hopper at S = 10 with replay.method=cumsum (the preset: blocks; PAPER_SPEED_CUMSUM=0: not)
 #   paper           PAPER_TASKS' grids under preset=paper (PAPER_SEEDS, default 10), each packed as $OUT/paper_<task>.tar.xz
 #   fused  ~6 min   bench_fused: the Pallas update beside XLA's at the MJX default and paper-grid shapes; then the
-#                   paper grid's program (hopper, 10 seeds) with agent.update_impl=fused
+#                   paper grid's program (hopper, 10 seeds) with agent.update_impl=fused (FUSED_GRID=0: not)
 #   peers           bench_peers: Brax PPO/SAC beside PDDPG, eval return vs wall-clock (PEERS_ARGS,
 #                   default --envs ant --scale 0.2: a fifth of Brax's published budget), PEERS_SECONDS (540)
 #   update  ~6 min  bench_update: one update and one training iteration (ant, 1024 envs, U=8, batch 4096) by
@@ -93,7 +94,8 @@ part() {
            for ((j = 1; j <= i; j++)); do [[ -s $OUT/same_$j.json ]] || failed+=("same_$j (no results)"); done
            ((i == 2)) && python3 experiments/same_results.py --compare "$OUT/same_1.json" "$OUT/same_2.json" \
              > "$OUT/same.log" 2>&1 ;;
-    paper_speed) run_part paper_speed 330 python3 experiments/bench_paper.py --envs ${PAPER_SPEED_ENVS:-hopper halfcheetah humanoid:2,5} \
+    paper_speed) run_part paper_speed ${PAPER_SPEED_SECONDS:-330} python3 experiments/bench_paper.py \
+               --envs ${PAPER_SPEED_ENVS:-hopper:10,20/8,16,40,80 halfcheetah:10/16,80 humanoid:2/80} \
                --seeds 5 10 20 --repeats 3 --out "$OUT/paper_speed.md"
              [[ ${PAPER_SPEED_CUMSUM:-1} == 1 ]] && run_part paper_speed_cumsum 120 python3 experiments/bench_paper.py --envs hopper --seeds 10 --repeats 3 \
                --set replay.method=cumsum --out "$OUT/paper_speed_cumsum.md" ;;
@@ -118,7 +120,7 @@ part() {
     fused) # the fused update beside XLA's (issue 23): MJX default and paper-grid shapes, then the grid program with it
            run_part fused 180 python3 experiments/bench_fused.py --rows ${FUSED_ROWS:-64} --num-warps ${FUSED_WARPS:-4} \
              --out "$OUT/fused.md"
-           run_part paper_speed_fused 150 python3 experiments/bench_paper.py --envs hopper --seeds 10 --repeats 3 \
+           [[ ${FUSED_GRID:-1} == 1 ]] && run_part paper_speed_fused 150 python3 experiments/bench_paper.py --envs hopper --seeds 10 --repeats 3 \
              --set agent.update_impl=fused --out "$OUT/paper_speed_fused.md" ;;
     peers) run_part peers "${PEERS_SECONDS:-540}" python3 experiments/bench_peers.py ${PEERS_ARGS:---envs ant --scale 0.2} --out "$OUT/peers" ;;
     update) run_part update 420 python3 experiments/bench_update.py --out "$OUT/update.md" ;;

@@ -7,7 +7,6 @@ differ between vmapped runs of one compiled program.
 """
 from __future__ import annotations
 
-import functools
 from typing import Any, Callable
 
 import jax
@@ -102,10 +101,11 @@ def at_matmul_precision(fn: Callable, name: str) -> Callable:
     if precision is None:
         return fn
 
-    @functools.wraps(fn)
     def at_precision(*args, **kwargs):
         with jax.default_matmul_precision(precision):
             return fn(*args, **kwargs)
+    # keeps fn's name (a partial's function's), which names the jitted program in profiles and logs
+    at_precision.__name__ = at_precision.__qualname__ = getattr(fn, "__name__", None) or fn.func.__name__
     return at_precision
 
 
