@@ -71,7 +71,14 @@ Prioritized replay (Schaul et al., 2016, proportional variant):
 smallest leaf, recomputed from the block's leaves whenever a write touches it;
 sampling reads the block sums and one block of leaves per draw, so its work is
 O(capacity / B + batch * B) rather than O(capacity): the backend for small
-batches and many vmapped runs (the paper's grid, batch 64).
+batches and many vmapped runs (the paper's grid, batch 64). It draws from the
+same distribution as cumsum and, from the same leaves and key, the same slot,
+except where a target falls within float32 rounding of a block edge: its block
+sums are ``jnp.sum`` of the leaves, cumsum's the end of their prefix sums, the
+same numbers added in another order, so the two put an edge a rounding error or
+two apart and such a draw goes to the neighbouring block instead (at the same
+fraction of that block's mass). Measured on CPU at 2**16 slots, partly filled
+and wrapped: about 5e-6 of draws (tests/test_replay.py).
 ``method="tree"`` keeps a sum tree and a min tree (:mod:`pddpg_jax.sum_tree`):
 O(log capacity) work per item, but one small kernel per tree level (~22 levels
 at 4M slots) for every add, sample and update; its block sums are the tree's
@@ -422,7 +429,9 @@ def _blocks_index(capacity: int) -> _PriorityIndex:
     batch 64 over 2**20 slots each), where prefix sums over every run's whole
     buffer on every update would dominate. A write recomputes the sum and min of
     each block it touches from that block's leaves (never by adding
-    differences), so nothing drifts and duplicate slots are harmless.
+    differences), so nothing drifts and duplicate slots are harmless. Its draws
+    are cumsum's but where rounding moves a target across a block edge (module
+    docstring).
     """
     block = sum_tree.block_size(capacity)
     num_blocks = -(-capacity // block)

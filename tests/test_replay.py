@@ -17,8 +17,8 @@ sys.path.insert(0, str(pathlib.Path(__file__).parents[1] / "experiments"))
 import replay_accuracy  # noqa: E402  (the float64 reference of the large-capacity test)
 
 METHODS = ["tree", "cumsum", "blocks"]
-# The two large statistical tests run the tree and cumsum samplers: blocks draws exactly cumsum's slots
-# and weights (test_blocks_keeps_each_blocks_sum_and_min_equal_to_its_leaves), and each costs a minute.
+# The two large statistical tests run the tree and cumsum samplers: blocks draws cumsum's slots but for about
+# one draw in 10^5 (test_blocks_draws_cumsum_slots_but_where_rounding_moves_a_block_edge), and each costs a minute.
 STATISTICAL_METHODS = ["tree", "cumsum"]
 # Test inputs are NumPy arrays: each eager jnp op would compile a small program
 # of its own, which is most of the time a CPU test spends.
@@ -634,12 +634,67 @@ def test_blocks_keeps_each_blocks_sum_and_min_equal_to_its_leaves():
     # (summed inside the jitted update, in another order than here: float32 rounding apart, equal)
     np.testing.assert_allclose(np.asarray(prio.sums), rows.astype(np.float64).sum(axis=1), rtol=1e-6)
     np.testing.assert_array_equal(np.asarray(prio.mins), np.where(rows > 0, rows, np.inf).min(axis=1))
-    # It draws exactly the cumsum backend's slots and weights from the same leaves and key.
-    cum = replay.prioritized(capacity=3000, alpha=0.7, method="cumsum")
-    cum_state = state.replace(priorities=prio.leaves[:3000])
-    for k in range(5):
-        key = jax.random.PRNGKey(k)
-        _, s1, w1 = buf.sample(state, key, 64, 0.5)
-        _, s2, w2 = cum.sample(cum_state, key, 64, 0.5)
-        np.testing.assert_array_equal(s1, s2)
-        np.testing.assert_allclose(w1, w2, rtol=1e-6)
+
+
+def _blocks_and_cumsum_draws(states, keys, batch_size):
+    """(blocks slots, cumsum slots, blocks weights, cumsum weights) of each blocks state in `states` (stacked)
+    and of a cumsum state holding the same leaves, for every key in `keys` (steps, calls): one program."""
+    capacity = states.storage["x"].shape[1]
+    blocks = replay.prioritized(capacity, alpha=replay_accuracy.ALPHA, method="blocks")
+    cumsum = replay.prioritized(capacity, alpha=replay_accuracy.ALPHA, method="cumsum")
+
+    def one_state(state):
+        cum_state = state.replace(priorities=state.priorities.leaves[:capacity])
+        def step(step_keys):  # a step of vmapped calls; lax.map keeps one step's block rows in memory
+            _, b, wb = jax.vmap(lambda k: blocks.sample(state, k, batch_size, 0.4))(step_keys)
+            _, c, wc = jax.vmap(lambda k: cumsum.sample(cum_state, k, batch_size, 0.4))(step_keys)
+            return b, c, wb, wc
+        return jax.lax.map(step, keys)
+    return jax.jit(jax.vmap(one_state))(states)
+
+
+def test_blocks_draws_cumsum_slots_but_where_rounding_moves_a_block_edge():
+    # The blocks sampler keeps each block's sum as jnp.sum of its leaves; cumsum takes it as the end of the
+    # block's prefix sums: the same number summed in another order, so the two blocks' float32 edges differ by
+    # a rounding error or two, and a stratified target that falls between them goes to the neighbouring block
+    # (at the same fraction of that block's mass). Measured on this CPU at 2**16 slots: 5.7e-6 and 3.8e-6 of
+    # 2**20 and 2**21 draws of batch 64. Everything else is the same code on the same numbers.
+    capacity, batch_size, steps, calls = 2**16, 64, 8, 1024  # 256 blocks of 256; 2**19 draws per buffer
+    buf = replay.prioritized(capacity, alpha=replay_accuracy.ALPHA, method="blocks")
+    block = sum_tree.block_size(capacity)
+    rng = np.random.default_rng(5)
+    # |TD| whose scale grows along the buffer, so that blocks differ in mass (the chi-square below has power).
+    def td(n):
+        return (rng.exponential(1.0, n) * np.linspace(0.5, 4.0, n)).astype(np.float32)
+    example = {"x": np.zeros((), np.float32)}
+    # Partly filled: 45,000 stored, the last stored block partly and the last 80 blocks not at all.
+    partly = buf.update(buf.add(buf.init(example), {"x": np.zeros(45_000, np.float32)}), np.arange(45_000),
+                        td(45_000))
+    # Wrapped: 100,000 written; the newest items hold the running max, 30,000 random slots updated since.
+    wrapped = buf.add(buf.init(example), {"x": np.zeros(capacity, np.float32)})
+    wrapped = buf.update(wrapped, np.arange(capacity), td(capacity))
+    wrapped = buf.add(wrapped, {"x": np.zeros(100_000 - capacity, np.float32)})
+    some = rng.choice(capacity, 30_000, replace=False)
+    wrapped = buf.update(wrapped, some, td(30_000))
+    states = jax.tree.map(lambda a, b: jnp.stack([a, b]), partly, wrapped)
+    keys = jax.random.split(jax.random.PRNGKey(0), steps * calls).reshape(steps, calls, -1)
+    b, c, wb, wc = (np.asarray(x).reshape(2, -1) for x in _blocks_and_cumsum_draws(states, keys, batch_size))
+    draws = b.size  # 2**20
+    moved = b != c
+    # Only at a block edge: a draw either takes cumsum's slot or one in the next block up or down.
+    assert np.all(np.abs(b[moved] // block - c[moved] // block) == 1), list(zip(b[moved], c[moved]))[:10]
+    assert moved.sum() / draws < 1e-4, moved.sum()  # measured 4e-6 to 6e-6; a plain sum's error is ~1e-7 of a block
+    np.testing.assert_allclose(wb[~moved], wc[~moved], rtol=1e-6)  # the same slot, the same weight
+    # The same distribution: each buffer's draws per block against the blocks' float64 share of the mass.
+    # (Stratified over blocks, the counts vary less than multinomial ones: the test errs toward passing, and
+    # the agreement above with cumsum, whose distribution the float64 tests check, carries the rest.)
+    for name, state, slots in (("partly", partly, b[0]), ("wrapped", wrapped, b[1])):
+        leaves = replay_accuracy.stored_leaves(state, capacity)
+        mass = np.pad(leaves, (0, -capacity % block)).reshape(-1, block).sum(axis=1)
+        stored = mass > 0
+        counts = np.bincount(slots // block, minlength=len(mass))
+        assert counts[~stored].sum() == 0, name
+        expected = mass[stored] / mass.sum() * slots.size
+        assert scipy.stats.chisquare(counts[stored], expected).pvalue > 1e-3, name
+        # ... with power: the same counts reject drawing every stored block alike.
+        assert scipy.stats.chisquare(counts[stored]).pvalue < 1e-6, name
