@@ -9,7 +9,8 @@ PDDPG `algo=pddpg` (proportional PER). All the variants asked for (--variants, d
 their --seeds seeds run side by side in one compiled program (train.variants_as_data: a run's noise
 kind and replay are its hyperparameters), so a task costs one compilation and one pass of
 iterations. Seed k of a variant is the same run as `python -m pddpg_jax.run <overrides> algo=..
-noise=.. seed=<seed+k>` (to float tolerance: tests/test_variants.py).
+noise=.. seed=<seed+k>`, to float rounding (tests/test_variants.py: over a short horizon; PER turns
+rounding into another draw now and then, after which the two part).
 
 Written to --out: experiment.yaml (what ran), per variant OUT/<algo>-<noise>/ with one run directory
 per seed (seed<k>/: config.yaml, metrics.jsonl, metrics.csv, as the CLI writes them) and, once
@@ -84,6 +85,17 @@ def one_program(configs: dict) -> pj.Config:
     return variants_lib.grid_config(base)
 
 
+def program_inputs(configs: dict, seeds: range):
+    """(hyperparameters, init keys, evaluation keys) of every run, stacked in the program's order
+    (variant-major). Seed k of every variant gets the key of `seed=<seed + k>`, as its own CLI run
+    would: seed k starts alike in all the variants (the same initial networks and first env states:
+    tests/test_variants.py), which differ only in their noise kind and replay."""
+    first = next(iter(configs.values()))[0]
+    hp = variants_lib.stack([pj.hyperparams(c) for c, _ in configs.values() for _ in seeds])
+    keys = [run_keys(jax.random.PRNGKey(first.seed + k)) for _ in configs for k in seeds]
+    return hp, jax.numpy.stack([k for k, _ in keys]), jax.numpy.stack([k for _, k in keys])
+
+
 class Experiment:
     def __init__(self, out: str, configs: dict, seeds: range, seconds: float, checkpoint_every: int | None,
                  quiet: bool):
@@ -127,9 +139,7 @@ class Experiment:
         cfg = one_program(self.configs)
         names = list(self.configs)
         trainer = pj.make_trainer(cfg)
-        hp = variants_lib.stack([pj.hyperparams(c) for c, _ in self.configs.values() for _ in self.seeds])
-        keys = [run_keys(jax.random.PRNGKey(cfg.seed + k)) for _ in names for k in self.seeds]
-        init_keys, eval_keys = jax.numpy.stack([k for k, _ in keys]), jax.numpy.stack([k for _, k in keys])
+        hp, init_keys, eval_keys = program_inputs(self.configs, self.seeds)
         init = jax.jit(jax.vmap(trainer.init))
         run_chunk = jax.jit(jax.vmap(trainer.run_chunk), donate_argnums=0)
         evaluate = jax.jit(jax.vmap(trainer.evaluate))
