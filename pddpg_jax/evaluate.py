@@ -1,33 +1,7 @@
-"""Deterministic-policy evaluation on separate envs: one full episode per env, no exploration:
-`make_evaluate(env, policy, ...)`. The command `python -m pddpg_jax.evaluate RUN_DIR` lives in
-pddpg_jax/commands/evaluate.py."""
-from __future__ import annotations
+"""`python -m pddpg_jax.evaluate`: a checkpoint's eval return; the command lives in pddpg_jax/commands/evaluate.py
+(the evaluation itself in pddpg_jax/evaluation.py)."""
+import pddpg_jax.commands.guard  # noqa: F401  first: a bad environment (MUJOCO_GL) is one line, not a traceback
 
-if __name__ == "__main__":  # python -m pddpg_jax.evaluate: the command, before this module's imports load MuJoCo
+if __name__ == "__main__":
     from pddpg_jax.commands.evaluate import main
     raise SystemExit(main())
-
-import jax
-import jax.numpy as jnp
-
-from pddpg_jax import envs
-from pddpg_jax.networks import Policy
-
-
-def make_evaluate(env, policy: Policy, num_envs: int, episode_length: int, action_repeat: int):
-    """Returns evaluate(actor_params, normalizer, key) -> {"eval_return", "eval_return_std"}."""
-    eval_env = envs.vectorize(env, num_envs, episode_length, action_repeat, auto_reset=False)
-    num_steps = -(-episode_length // action_repeat)
-
-    def evaluate(actor_params, normalizer, key):
-        def step(carry, _):
-            state, returns, alive = carry
-            state = eval_env.step(state, policy(actor_params, normalizer, state.obs))
-            returns = returns + jnp.where(alive > 0, state.reward, 0.0)  # a NaN after the end must not count
-            return (state, returns, alive * (1.0 - state.done)), None
-
-        init = (eval_env.reset(key), jnp.zeros(num_envs), jnp.ones(num_envs))
-        (_, returns, _), _ = jax.lax.scan(step, init, None, length=num_steps)
-        return {"eval_return": returns.mean(), "eval_return_std": returns.std()}
-
-    return evaluate

@@ -25,7 +25,7 @@ from flax import struct
 from pddpg_jax import agent as agent_lib
 from pddpg_jax import curves, envs, noise, normalization, nstep, replay
 from pddpg_jax.config import Config, Hyperparams, hyperparams
-from pddpg_jax.evaluate import make_evaluate
+from pddpg_jax.evaluation import make_evaluate
 from pddpg_jax.networks import Networks, Policy, make_networks, make_policy
 
 

@@ -83,14 +83,14 @@ def test_a_command_given_a_missing_run_directory_says_so_in_one_line(tmp_path):
 
 
 def test_the_library_never_imports_a_command():
-    shims = {"run", "render"}  # `python -m pddpg_jax.run` and `.render`: the commands' old addresses
+    shims = {"run", "render", "evaluate"}  # thin `python -m` entry points: each imports its command
     library = sorted(f"pddpg_jax.{p.stem}" for p in (ROOT / "pddpg_jax").glob("*.py") if p.stem not in shims)
     code = ("import importlib, json, sys\n"
             f"for name in {library!r}:\n"
             "    try:\n        importlib.import_module(name)\n"
             "    except ImportError as e:\n        assert 'pddpg_jax' not in str(e), e  # an optional extra (rliable)\n"
             "print(json.dumps(sorted(m for m in sys.modules if m.startswith('pddpg_jax.commands')\n"
-            "                        or m in ('pddpg_jax.run', 'pddpg_jax.render'))))")
+            f"                        or m in {tuple(f'pddpg_jax.{s}' for s in sorted(shims))!r})))")
     proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=ROOT, timeout=300)
     assert proc.returncode == 0 and len(library) >= 20, proc.stderr
     assert json.loads(proc.stdout.splitlines()[-1]) == []
