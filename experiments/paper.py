@@ -37,6 +37,7 @@ import pddpg_jax as pj
 from pddpg_jax import checkpoint, rundir
 from pddpg_jax import variants as variants_lib
 from pddpg_jax.cli_config import UsageError, parse
+from pddpg_jax.commands.run import rounding_note
 from pddpg_jax.config import TRACED_FIELDS
 from pddpg_jax.metrics_log import MetricsLog
 from pddpg_jax.progress import Progress
@@ -202,7 +203,7 @@ def main(argv=None) -> int:
     args = p.parse_args(argv)
     try:
         configs = variant_configs(args.overrides, args.variants, args.seeds)
-        one_program(configs)
+        program = one_program(configs)
         if args.checkpoint_every < 1:
             raise UsageError(f"--checkpoint-every={args.checkpoint_every} must be >= 1")
         if args.first_seed < 0:
@@ -220,6 +221,9 @@ def main(argv=None) -> int:
     except UsageError as e:
         print(f"error: {e}", file=sys.stderr)
         return EXIT_USAGE
+    note = rounding_note(program)  # as `python -m pddpg_jax.run` says it: a run ends at a whole chunk
+    if note:
+        print(note, flush=True)
     os.makedirs(args.out, exist_ok=True)
     with open(saved, "w") as f:
         yaml.safe_dump(what, f, sort_keys=False)

@@ -35,6 +35,7 @@ import numpy as np
 import pddpg_jax as pj
 import report
 from pddpg_jax.cli_config import UsageError, parse
+from pddpg_jax.commands.run import rounding_note
 from pddpg_jax.config import TRACED_FIELDS, ConfigError
 
 
@@ -93,6 +94,9 @@ def main(argv=None) -> int:
     except UsageError as e:
         print(f"error: {e}", file=sys.stderr)
         return 2
+    note = rounding_note(cfg)  # as `python -m pddpg_jax.run` says it: a run ends at a whole chunk
+    if note:
+        print(note, flush=True)
     os.makedirs(args.out, exist_ok=True)
 
     labels = [label for label, _ in runs for _ in range(args.seeds)]

@@ -78,6 +78,25 @@ def test_bad_arguments_are_one_line_and_exit_2(tmp_path, args, message):
     assert len(proc.stderr.splitlines()) == 1 and not (tmp_path / "x").exists()
 
 
+class Built(Exception):
+    """Raised in place of building the grid's trainer: the experiment got that far."""
+
+
+def test_an_experiment_of_part_of_a_chunk_says_first_how_it_is_rounded_as_run_does(tmp_path, monkeypatch, capsys):
+    import pddpg_jax as pj
+    monkeypatch.syspath_prepend(str(ROOT / "experiments"))
+    import paper as paper_script
+
+    def build(cfg):
+        raise Built
+    monkeypatch.setattr(pj, "make_trainer", build)
+    short = [a for a in TINY if not a.startswith("train.total_steps")] + ["train.total_steps=750"]
+    with pytest.raises(Built):
+        paper_script.main([*short, "--variants", "pddpg:none", "--seeds", "1", "--out", str(tmp_path / "x")])
+    assert capsys.readouterr().out.splitlines()[0] == ("train.total_steps=750 is rounded up to 800 env steps = 4 "
+                                                       "chunks of 200 (train.num_envs x train.iterations_per_chunk)")
+
+
 def test_another_experiment_in_the_same_directory_is_refused(experiment):
     out, _, _ = experiment
     proc = paper(*TINY, "--variants", "pddpg:ou", "--out", str(out))

@@ -36,6 +36,21 @@ def test_out_of_range_values_are_refused_before_anything_runs():
         sweep.variants(pj.Config(env="fast"), sweep.parse_grid(["replay.alpha=0.5,2"]))
 
 
+class Built(Exception):
+    """Raised in place of building the trainer: the sweep got that far."""
+
+
+def test_a_sweep_of_part_of_a_chunk_says_first_how_it_is_rounded_as_run_does(tmp_path, monkeypatch, capsys):
+    def build(cfg):
+        raise Built
+    monkeypatch.setattr(pj, "make_trainer", build)
+    with pytest.raises(Built):
+        sweep.main(["env=fast", "train.num_envs=4", "train.iterations_per_chunk=4", "train.learning_starts=0",
+                    "train.total_steps=20", "--out", str(tmp_path)])
+    assert capsys.readouterr().out.splitlines()[0] == ("train.total_steps=20 is rounded up to 32 env steps = 2 chunks "
+                                                       "of 16 (train.num_envs x train.iterations_per_chunk)")
+
+
 def test_a_tiny_sweep_writes_one_row_per_run_and_evaluation(tmp_path):
     base = ["env=fast", "env.episode_length=12", "train.num_envs=4", "train.batch_size=16", "train.learning_starts=16",
             "train.iterations_per_chunk=4", "train.total_steps=64", "train.eval_every_chunks=2", "train.num_eval_envs=2",
