@@ -14,7 +14,7 @@ The two parameter-noise forms must give the same actions (to float32 rounding), 
 """
 from __future__ import annotations
 
-import pddpg_jax.commands.guard  # noqa: F401  first: a bad environment (MUJOCO_GL) is one line, not a traceback
+from pddpg_jax.commands import guard  # first: a bad environment (MUJOCO_GL) is one line, not a traceback
 
 import argparse
 import time
@@ -64,7 +64,7 @@ def seconds_per_step(run, args, steps, repeats) -> float:
 
 
 def main(argv=None):
-    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p = guard.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--num-envs", nargs="+", type=int, default=[1024, 32768])
     p.add_argument("--steps", type=int, default=20)
     p.add_argument("--repeats", type=int, default=5)

@@ -9,7 +9,7 @@ Each variant runs in its own subprocess (XLA reads XLA_FLAGS once, at start-up).
 """
 from __future__ import annotations
 
-import pddpg_jax.commands.guard  # noqa: F401  first: a bad environment (MUJOCO_GL) is one line, not a traceback
+from pddpg_jax.commands import guard  # first: a bad environment (MUJOCO_GL) is one line, not a traceback
 
 import argparse
 import json
@@ -77,7 +77,7 @@ def hlo_stats(env_name: str, num_envs: int) -> str:
 
 
 def main():
-    p = argparse.ArgumentParser(description=__doc__)
+    p = guard.ArgumentParser(description=__doc__)
     p.add_argument("--env", default="ant")
     p.add_argument("--num-envs", nargs="+", type=int, default=[1024, 4096])
     p.add_argument("--steps", type=int, default=50)

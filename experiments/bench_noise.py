@@ -14,7 +14,7 @@ runs under vmap (as experiments/sweep.py and vmapped seeds run it):
 """
 from __future__ import annotations
 
-import pddpg_jax.commands.guard  # noqa: F401  first: a bad environment (MUJOCO_GL) is one line, not a traceback
+from pddpg_jax.commands import guard  # first: a bad environment (MUJOCO_GL) is one line, not a traceback
 
 import argparse
 import functools
@@ -66,7 +66,7 @@ def check_same(results: dict, label: str):
 
 
 def main(argv=None):
-    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p = guard.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--num-envs", nargs="+", type=int, default=[1024, 4096, 16384, 32768])
     p.add_argument("--starts", nargs="+", type=int, default=[0, 3, 32, 512],
                    help="envs starting an episode per step (over num_envs // 16: all are drawn)")

@@ -15,7 +15,7 @@ for a single-variant program's speed: `--single pddpg:adaptive`). `--set` adds o
 """
 from __future__ import annotations
 
-import pddpg_jax.commands.guard  # noqa: F401  first: a bad environment (MUJOCO_GL) is one line, not a traceback
+from pddpg_jax.commands import guard  # first: a bad environment (MUJOCO_GL) is one line, not a traceback
 
 import argparse
 import concurrent.futures
@@ -97,7 +97,7 @@ def memory_table(args, cards: list[float]) -> None:
 
 
 def main(argv=None):
-    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p = guard.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--envs", nargs="+", default=["hopper"], help="env or env:S,S (its own seeds per variant)")
     p.add_argument("--seeds", nargs="+", type=int, default=[5, 10, 20], help="seeds per variant")
     p.add_argument("--variants", nargs="+", default=list(variants_lib.VARIANTS), help="algo:noise")

@@ -25,7 +25,7 @@ Writes <out>/curves.jsonl (one row per evaluation), <out>/<env>.png and <out>/pe
 """
 from __future__ import annotations
 
-import pddpg_jax.commands.guard  # noqa: F401  first: a bad environment (MUJOCO_GL) is one line, not a traceback
+from pddpg_jax.commands import guard  # first: a bad environment (MUJOCO_GL) is one line, not a traceback
 
 import argparse
 import json
@@ -183,7 +183,7 @@ def goal_lines(rows: list[dict]) -> list[str]:
 
 
 def main(argv=None) -> int:
-    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p = guard.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--envs", nargs="+", default=["ant", "humanoid", "halfcheetah", "hopper", "walker2d"],
                    choices=sorted(PEER_SETTINGS))
     p.add_argument("--agents", nargs="+", default=["peer", "pddpg"], choices=["peer", "pddpg"],

@@ -41,9 +41,8 @@ it must be.
 
 from __future__ import annotations
 
-import pddpg_jax.commands.guard  # noqa: F401  first: a bad environment (MUJOCO_GL) is one line, not a traceback
+from pddpg_jax.commands import guard  # first: a bad environment (MUJOCO_GL) is one line, not a traceback
 
-import argparse
 import sys
 import time
 from typing import Callable
@@ -282,7 +281,7 @@ def flashbax_installed() -> bool:
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = guard.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="tiny sizes, for a CPU smoke test")
     parser.add_argument("--out", help="also write the markdown report to this path")
     parser.add_argument("--capacities", type=int, nargs="+", default=[2**17, 2**20, 2**22])

@@ -19,7 +19,7 @@ median of --repeats calls of one compiled program after a warm-up call.
 """
 from __future__ import annotations
 
-import pddpg_jax.commands.guard  # noqa: F401  first: a bad environment (MUJOCO_GL) is one line, not a traceback
+from pddpg_jax.commands import guard  # first: a bad environment (MUJOCO_GL) is one line, not a traceback
 
 import argparse
 import json
@@ -73,7 +73,7 @@ def chunk_job(label, cfg, seeds=None) -> Job:
 
 
 def main():
-    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p = guard.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--section", nargs="+", default=["env", "train", "ratio", "seeds"],
                    choices=["env", "train", "ratio", "seeds"])
     p.add_argument("--envs", nargs="+", default=["ant", "halfcheetah", "humanoid"])

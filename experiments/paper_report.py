@@ -39,7 +39,7 @@ Too few runs (fewer than 2 on a side) give no interval: unclear.
 """
 from __future__ import annotations
 
-import pddpg_jax.commands.guard  # noqa: F401  first: a bad environment (MUJOCO_GL) is one line, not a traceback
+from pddpg_jax.commands import guard  # first: a bad environment (MUJOCO_GL) is one line, not a traceback
 
 import argparse
 import os
@@ -303,7 +303,7 @@ def report(paths: list[str], bounds: dict, out: str | None, reps: int = stats.RE
 
 
 def main(argv=None) -> int:
-    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p = guard.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("results", help="the directory holding the tasks' experiments")
     p.add_argument("--bounds", default=BOUNDS, help="per-task random and reference returns (YAML)")
     p.add_argument("--out", default=None, help="where the figures go (default: the results directory)")

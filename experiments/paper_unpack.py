@@ -12,7 +12,7 @@ lists what each task holds.
 """
 from __future__ import annotations
 
-import pddpg_jax.commands.guard  # noqa: F401  first: a bad environment (MUJOCO_GL) is one line, not a traceback
+from pddpg_jax.commands import guard  # first: a bad environment (MUJOCO_GL) is one line, not a traceback
 
 import argparse
 import csv
@@ -64,7 +64,7 @@ def describe(task_dir: str) -> str:
 
 
 def main(argv=None) -> int:
-    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p = guard.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("archives", nargs="+")
     p.add_argument("--replace", action="store_true", help="drop what a task's directory held before")
     p.add_argument("--into", default=os.path.join(os.path.dirname(os.path.abspath(__file__)), "results", "paper"))

@@ -17,7 +17,7 @@ name, `--command-buffers off` their scopes.
 """
 from __future__ import annotations
 
-import pddpg_jax.commands.guard  # noqa: F401  first: a bad environment (MUJOCO_GL) is one line, not a traceback
+from pddpg_jax.commands import guard  # first: a bad environment (MUJOCO_GL) is one line, not a traceback
 
 import argparse
 import collections
@@ -137,7 +137,7 @@ def report_lines(variant: str, result: dict, top: int) -> list[str]:
 
 
 def main(argv=None):
-    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p = guard.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     bench_update.add_shape_arguments(p)
     p.add_argument("--variants", nargs="+", default=["pddpg"], choices=list(bench_update.VARIANTS))
     p.add_argument("--calls", type=int, default=3, help="calls timed, then as many traced")

@@ -11,7 +11,7 @@ The program is `make_train(cfg)(PRNGKey(seed))` for a small ant run (adaptive no
 """
 from __future__ import annotations
 
-import pddpg_jax.commands.guard  # noqa: F401  first: a bad environment (MUJOCO_GL) is one line, not a traceback
+from pddpg_jax.commands import guard  # first: a bad environment (MUJOCO_GL) is one line, not a traceback
 
 import argparse
 import json
@@ -60,7 +60,7 @@ def compare(a: dict, b: dict) -> int:
 
 
 def main(argv=None) -> int:
-    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p = guard.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--out")
     p.add_argument("--compare", nargs=2, metavar=("A", "B"))
     p.add_argument("--env", default="ant")

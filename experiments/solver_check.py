@@ -19,9 +19,8 @@ the own-solver env's initial states:
 """
 from __future__ import annotations
 
-import pddpg_jax.commands.guard  # noqa: F401  first: a bad environment (MUJOCO_GL) is one line, not a traceback
+from pddpg_jax.commands import guard  # first: a bad environment (MUJOCO_GL) is one line, not a traceback
 
-import argparse
 import time
 
 import jax
@@ -203,7 +202,7 @@ def lines(r: dict) -> list[str]:
 
 
 def main():
-    p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    p = guard.ArgumentParser(description=__doc__.split("\n")[0])
     p.add_argument("--env", nargs="+", default=["halfcheetah"])
     p.add_argument("--solver", nargs=2, type=int, default=[1, 4], metavar=("ITER", "LS"))
     p.add_argument("--num-envs", type=int, default=32)

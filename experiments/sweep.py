@@ -19,7 +19,7 @@ Wall-clock counts from before the trainer is built, so it includes every compila
 """
 from __future__ import annotations
 
-import pddpg_jax.commands.guard  # noqa: F401  first: a bad environment (MUJOCO_GL) is one line, not a traceback
+from pddpg_jax.commands import guard  # first: a bad environment (MUJOCO_GL) is one line, not a traceback
 
 import argparse
 import csv
@@ -74,7 +74,7 @@ def variants(cfg: pj.Config, grid: dict[str, list[float]]) -> list[tuple[str, pj
 
 
 def main(argv=None) -> int:
-    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p = guard.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("overrides", nargs="*", help="base config, as for python -m pddpg_jax.run")
     p.add_argument("--grid", nargs="*", default=[], help="section.field=v1,v2,... of a traced hyperparameter")
     p.add_argument("--seeds", type=int, default=1)

@@ -1,6 +1,6 @@
 """Every entry point behaves like `python -m pddpg_jax.run`: --help works, and a bad input (the
-environment's MUJOCO_GL, and for the commands a run directory that does not exist) is one line and
-exit 2, never a traceback.
+environment's MUJOCO_GL, an unknown option, and for the commands a run directory that does not exist)
+is one line and exit 2, never a traceback.
 
 Each check runs every entry point in one subprocess, one after the other (runpy, as `python -m` and
 `python script.py` run them), so that the imports are paid once: seconds, not minutes."""
@@ -17,17 +17,17 @@ COMMANDS = ["pddpg_jax.run", "pddpg_jax.evaluate", "pddpg_jax.render", "pddpg_ja
 # Every experiments/ script that runs as a program (the others are modules that the scripts import).
 SCRIPTS = sorted(str(p) for p in (ROOT / "experiments").glob("*.py") if 'if __name__ == "__main__"' in p.read_text())
 
-# Runs each entry point of argv[1] (a JSON list) with the arguments argv[2:]; prints, per entry point,
-# [exit code or the exception that escaped, stdout, stderr] as JSON.
+# Runs each entry point of argv[1] (JSON: {entry point: its own arguments}) with its own arguments and then
+# argv[2:]; prints, per entry point, [exit code or the exception that escaped, stdout, stderr] as JSON.
 DRIVER = r"""
 import contextlib, io, json, os, runpy, sys
 entries, args, results = json.loads(sys.argv[1]), sys.argv[2:], {}
 sys.path.insert(0, os.path.join(os.getcwd(), "experiments"))  # the scripts import their neighbours
-for entry in entries:
+for entry, own in entries.items():
     sys.modules.pop("pddpg_jax.commands.guard", None)  # each entry point's own import of it checks again
     out, err, code = io.StringIO(), io.StringIO(), 0
     with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
-        sys.argv = [entry, *args]
+        sys.argv = [entry, *own, *args]
         try:
             if entry.endswith(".py"):
                 runpy.run_path(entry, run_name="__main__")
@@ -43,6 +43,8 @@ sys.__stdout__.write(json.dumps(results))
 
 
 def run_all(entries, *args, **env) -> dict:
+    """entries: entry points (a list), or {entry point: the arguments it gets before args}."""
+    entries = entries if isinstance(entries, dict) else dict.fromkeys(entries, [])
     path = os.pathsep.join([str(ROOT), os.environ.get("PYTHONPATH", "")]).rstrip(os.pathsep)  # this checkout's package
     proc = subprocess.run([sys.executable, "-c", DRIVER, json.dumps(entries), *args], capture_output=True, text=True,
                           cwd=ROOT, timeout=600, env={**os.environ, "PYTHONPATH": path, **env})
@@ -96,9 +98,16 @@ def test_the_library_never_imports_a_command():
     assert json.loads(proc.stdout.splitlines()[-1]) == []
 
 
-def test_a_command_given_a_bad_option_says_so_in_one_line():
-    results = run_all(COMMANDS[1:], "some_run_dir", "--no-such-option")
-    for command in COMMANDS[1:]:
-        code, out, err = results[command]
-        assert code == 2 and out == "" and err.startswith("error: ") and len(err.splitlines()) == 1, (command, err)
-        assert "--no-such-option" in err and err.endswith(f"; see python -m {command} --help\n"), (command, err)
+# What an entry point needs besides options (a required argument), so that the bad option is all that is wrong.
+NEEDS = {"pddpg_jax.evaluate": ["some_run_dir"], "pddpg_jax.render": ["some_run_dir"], "pddpg_jax.plot": ["some_run_dir"],
+         "bench_peers.py": ["--out", "x"], "paper.py": ["--out", "x"], "paper_report.py": ["x"], "paper_unpack.py": ["x"]}
+
+
+def test_a_bad_option_is_one_line_and_exit_2_at_every_entry_point():
+    # `python -m pddpg_jax.run` takes key=value overrides, not options: tests/test_cli.py has its bad input
+    entries = {e: NEEDS.get(pathlib.Path(e).name, NEEDS.get(e, [])) for e in COMMANDS[1:] + SCRIPTS}
+    results = run_all(entries, "--no-such-option")
+    for entry in entries:
+        prog = f"python {entry}" if entry.endswith(".py") else f"python -m {entry}"
+        assert results[entry] == [2, "", f"error: unrecognized arguments: --no-such-option; see {prog} --help\n"], \
+            (entry, results[entry])

@@ -32,7 +32,11 @@ def mujoco_gl_problem() -> str | None:
 
 class ArgumentParser(argparse.ArgumentParser):
     """argparse's parser with its errors in one line, as every other bad input (argparse prints the usage
-    and the error on two): the commands' options."""
+    and the error on two): the commands' and the experiments/ scripts' options. A script's usage and errors
+    name it as it was run (`python experiments/sweep.py`), where argparse would keep its file name alone."""
+
+    def __init__(self, *args, prog: str | None = None, **kwargs):
+        super().__init__(*args, prog=prog or f"python {sys.argv[0]}", **kwargs)
 
     def error(self, message: str):
         self.exit(2, f"error: {message}; see {self.prog} --help\n")
