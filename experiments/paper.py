@@ -37,11 +37,10 @@ import pddpg_jax as pj
 from pddpg_jax import checkpoint, rundir
 from pddpg_jax import variants as variants_lib
 from pddpg_jax.cli_config import UsageError, parse
-from pddpg_jax.commands.run import rounding_note
+from pddpg_jax.commands.run import rounding_note, wait_for
 from pddpg_jax.config import TRACED_FIELDS
 from pddpg_jax.metrics_log import MetricsLog
 from pddpg_jax.progress import Progress
-from pddpg_jax.run import wait_for
 from pddpg_jax.train import run_keys
 
 VARIANTS = variants_lib.VARIANTS
