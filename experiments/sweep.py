@@ -19,7 +19,7 @@ Wall-clock counts from before the trainer is built, so it includes every compila
 """
 from __future__ import annotations
 
-import pddpg_jax.commands.guard  # noqa: F401  first: a bad environment (MUJOCO_GL) is one line, not a traceback
+from pddpg_jax.commands import guard  # first: a bad environment (MUJOCO_GL) is one line, not a traceback
 
 import argparse
 import csv
@@ -35,6 +35,7 @@ import numpy as np
 import pddpg_jax as pj
 import report
 from pddpg_jax.cli_config import UsageError, parse
+from pddpg_jax.commands.run import rounding_note
 from pddpg_jax.config import TRACED_FIELDS, ConfigError
 
 
@@ -73,7 +74,7 @@ def variants(cfg: pj.Config, grid: dict[str, list[float]]) -> list[tuple[str, pj
 
 
 def main(argv=None) -> int:
-    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p = guard.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("overrides", nargs="*", help="base config, as for python -m pddpg_jax.run")
     p.add_argument("--grid", nargs="*", default=[], help="section.field=v1,v2,... of a traced hyperparameter")
     p.add_argument("--seeds", type=int, default=1)
@@ -93,6 +94,9 @@ def main(argv=None) -> int:
     except UsageError as e:
         print(f"error: {e}", file=sys.stderr)
         return 2
+    note = rounding_note(cfg)  # as `python -m pddpg_jax.run` says it: a run ends at a whole chunk
+    if note:
+        print(note, flush=True)
     os.makedirs(args.out, exist_ok=True)
 
     labels = [label for label, _ in runs for _ in range(args.seeds)]
