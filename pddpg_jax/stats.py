@@ -1,24 +1,27 @@
 """Statistics over seeds, in the manner of rliable (Agarwal et al., 2021): means, interquartile means,
-mean differences and the probability of improvement, each with a 95% stratified-bootstrap interval.
+mean differences and the probability of improvement, each with a 95% interval, and the tests the
+paper report's verdicts come from.
 
 Scores are one array of run scores (one task), a list of such arrays (one per task: a stratum each,
-lengths may differ) or a (runs, tasks) matrix. A stratified bootstrap resamples the runs of each task
-(and, for two-sample statistics, of each side) independently, with replacement.
+lengths may differ) or a (runs, tasks) matrix.
 
-Intervals are *expanded* percentile intervals (Hesterberg, "What teachers should know about the
-bootstrap", 2015, section 5): the plain percentile interval of a mean covers too rarely at a few runs
-(83% for a "95%" interval at 5 runs, 90% at 10), because the bootstrap spreads sqrt((n-1)/n) as wide
-as the sampling distribution and ignores that the spread itself is estimated. The expanded interval
-takes the bootstrap percentiles at the level where a normal interval would be as wide as Student's
-t interval with n-1 degrees of freedom, stretched by sqrt(n/(n-1)); n is the smallest stratum, so the
-correction errs on the wide side. It tends to the plain percentile interval as n grows. Fewer than
-2 runs in any stratum give no interval (low = -inf, high = +inf), which reads as "unclear".
+Intervals. Means and mean differences: t intervals (Welch-Satterthwaite degrees of freedom).
+P(X > Y): a score interval (Newcombe 2006), never zero-width. IQM and curve bands: a stratified
+bootstrap (the runs of each task resampled independently, with replacement) read at *expanded*
+percentiles (Hesterberg, "What teachers should know about the bootstrap", 2015, section 5): the
+plain percentile interval covers too rarely at a few runs, because the bootstrap spreads
+sqrt((n-1)/n) as wide as the sampling distribution and ignores that the spread itself is estimated;
+the expansion reads the percentiles where a normal interval would be as wide as Student's t
+interval, n being the smallest stratum. Fewer than 2 runs in any stratum give no interval
+(low = -inf, high = +inf), which reads as "unclear". tests/test_stats.py measures the coverage.
 
-Vectorised numpy (all replications at once), so a report of many claims takes seconds; the point
-estimates equal rliable's (tests/test_stats.py checks them).
+Tests. One-sided exact Mann-Whitney rank tests, one-sided t tests, Holm's adjustment of a family,
+and the partial-conjunction test of "at least u of n". The point estimates equal rliable's
+(tests/test_stats.py checks them).
 """
 from __future__ import annotations
 
+import functools
 from typing import Callable, NamedTuple, Sequence
 
 import numpy as np
@@ -80,10 +83,6 @@ def bootstrap(samples: Sequence[np.ndarray], statistic: Callable, reps: int = RE
     return Estimate(value, float(low), float(high))
 
 
-def _mean_of_tasks(samples):
-    return np.mean([s.mean(-1) for s in samples], axis=0)
-
-
 def _iqm(samples):
     from scipy.stats import trim_mean
     return trim_mean(np.concatenate(samples, axis=-1), 0.25, axis=-1)
@@ -95,9 +94,11 @@ def _improvement(x: np.ndarray, y: np.ndarray) -> np.ndarray:
     return ((a > b) + 0.5 * (a == b)).mean((-1, -2))
 
 
-def mean(scores, reps: int = REPS, seed: int = 0) -> Estimate:
-    """The mean score (of each task's mean, over tasks)."""
-    return bootstrap(strata(scores), _mean_of_tasks, reps, seed)
+def mean(scores) -> Estimate:
+    """The mean score (of each task's mean, over tasks), with its t interval (see t_interval)."""
+    xs = strata(scores)
+    return t_interval(float(np.mean([x.mean() for x in xs])) if all(len(x) for x in xs) else float("nan"),
+                      [(x, 1.0 / len(xs)) for x in xs])
 
 
 def iqm(scores, reps: int = REPS, seed: int = 0) -> Estimate:
@@ -109,20 +110,134 @@ def _two_sample(x, y):
     xs, ys = strata(x), strata(y)
     if len(xs) != len(ys):
         raise ValueError(f"x has {len(xs)} tasks and y {len(ys)}")
-    return xs + ys, len(xs)
+    return xs, ys
 
 
-def mean_difference(x, y, reps: int = REPS, seed: int = 0) -> Estimate:
-    """mean(X) - mean(Y): each task's difference of means, averaged over tasks."""
-    samples, k = _two_sample(x, y)
-    return bootstrap(samples, lambda s: _mean_of_tasks(s[:k]) - _mean_of_tasks(s[k:]), reps, seed)
+def mean_difference(x, y) -> Estimate:
+    """mean(X) - mean(Y): each task's difference of means, averaged over tasks, with its Welch t interval."""
+    xs, ys = _two_sample(x, y)
+    k = len(xs)
+    if not all(len(a) for a in xs + ys):
+        return Estimate(float("nan"), -np.inf, np.inf)
+    value = float(np.mean([a.mean() - b.mean() for a, b in zip(xs, ys)]))
+    return t_interval(value, [(a, 1.0 / k) for a in xs] + [(b, -1.0 / k) for b in ys])
 
 
-def probability_of_improvement(x, y, reps: int = REPS, seed: int = 0) -> Estimate:
-    """P(a run of X scores higher than a run of Y), averaged over tasks (0.5: no difference)."""
-    samples, k = _two_sample(x, y)
-    return bootstrap(samples, lambda s: np.mean([_improvement(a, b) for a, b in zip(s[:k], s[k:])], axis=0),
-                     reps, seed)
+def t_interval(value, parts, level: float = LEVEL) -> Estimate:
+    """`value` = sum of weight * mean(sample) over `parts` ((sample, weight) pairs; samples' last
+    axis holds the runs, leading axes broadcast), with its t interval: the standard error from each
+    sample's variance, Welch-Satterthwaite's degrees of freedom. Not a bootstrap: a bootstrap's
+    spread is sqrt((n-1)/n) of the sampling spread and its percentiles ignore that the spread is
+    estimated, so at 5-10 seeds it covers too rarely (84-87% for skewed returns); the t interval
+    covers 95% on normal draws at any n (tests/test_stats.py measures skewed ones too). A sample of
+    fewer than 2 runs, or no spread at all, gives no interval (unclear)."""
+    from scipy import stats as st
+    value = np.asarray(value, np.float64)
+    if any(np.shape(x)[-1] < 2 for x, _ in parts):
+        return Estimate(value[()], -np.inf + 0 * value, np.inf + 0 * value)
+    v = np.stack([w * w * np.var(x, ddof=1, axis=-1) / np.shape(x)[-1] for x, w in parts])
+    dof = np.array([np.shape(x)[-1] - 1 for x, _ in parts], np.float64).reshape((-1,) + (1,) * (v.ndim - 1))
+    total = v.sum(0)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        df = total ** 2 / np.sum(v ** 2 / dof, 0)
+        half = np.where(total > 0, st.t.ppf(0.5 + level / 2, np.where(total > 0, df, 1.0)) * np.sqrt(total), np.inf)
+    return Estimate(value[()], (value - half)[()], (value + half)[()])
+
+
+def _hanley_mcneil(theta: np.ndarray, n: int, m: int) -> np.ndarray:
+    """The variance of the U / (n m) estimate of P(X > Y) at truth theta (Hanley & McNeil 1982, with
+    Newcombe's 2006 n* = (n + m) / 2 - 1), scaled so that at theta = 0.5 it is the exact null variance
+    (n + m + 1) / (12 n m), which the exponential model understates (the scale fades towards 0 and 1)."""
+    k = (n + m) / 2 - 1
+    hm = lambda t: t * (1 - t) / (n * m) * (1 + (k - 1) * (1 - t) / (2 - t) + (k - 1) * t / (1 + t))
+    c = (n + m + 1) / (12 * n * m) / hm(0.5)
+    return hm(theta) * (1 + (c - 1) * 4 * theta * (1 - theta))
+
+
+THETAS = np.linspace(0.0, 1.0, 4001)  # where the score interval of P(X > Y) is looked for
+
+
+def probability_of_improvement(x, y, level: float = LEVEL) -> Estimate:
+    """P(a run of X scores higher than a run of Y) (+ half the ties), averaged over tasks (0.5: no
+    difference), with a score interval: the truths theta whose own variance puts the estimate within
+    z standard errors (Newcombe 2006, method 5; tasks' variances add). Never zero-width: at 5 v 5 with
+    every X above every Y it reads [0.65, 1.00], where a bootstrap reads [1.00, 1.00] (and covers 41%
+    at a truth of 0.96). tests/test_stats.py checks its coverage."""
+    xs, ys = _two_sample(x, y)
+    if not all(len(a) for a in xs + ys):
+        return Estimate(float("nan"), -np.inf, np.inf)
+    value = float(np.mean([_improvement(a, b) for a, b in zip(xs, ys)]))
+    if min(len(a) for a in xs + ys) < 2:
+        return Estimate(value, -np.inf, np.inf)
+    variance = np.mean([_hanley_mcneil(THETAS, len(a), len(b)) for a, b in zip(xs, ys)], 0) / len(xs)
+    low, high = score_interval(value, variance, level)
+    return Estimate(value, float(low), float(high))
+
+
+def score_interval(value, variance: np.ndarray, level: float = LEVEL) -> tuple[np.ndarray, np.ndarray]:
+    """The truths theta in THETAS with (value - theta)^2 <= z^2 variance(theta): variance holds the
+    estimate's variance at each of THETAS; value's leading axes broadcast (many draws at once)."""
+    from scipy import stats as st
+    z = st.norm.ppf(0.5 + level / 2)
+    inside = (np.asarray(value)[..., None] - THETAS) ** 2 <= z * z * variance
+    return np.where(inside, THETAS, np.inf).min(-1)[()], np.where(inside, THETAS, -np.inf).max(-1)[()]
+
+
+# --- tests ------------------------------------------------------------------------------------------
+
+def mann_whitney(x, y) -> tuple[np.ndarray, np.ndarray]:
+    """(p that X is stochastically greater than Y, p that it is smaller): one-sided exact
+    Mann-Whitney rank tests (the exact null distribution of U, no normal approximation) over the
+    last axis; leading axes broadcast (many simulated grids at once). No runs on a side: p = 1."""
+    from scipy.stats import mannwhitneyu
+    x, y = np.asarray(x, np.float64), np.asarray(y, np.float64)
+    if not (x.shape[-1] and y.shape[-1]):
+        one = np.ones(np.broadcast_shapes(x.shape[:-1], y.shape[:-1]))[()]
+        return one, one
+    return (mannwhitneyu(x, y, alternative="greater", method="exact", axis=-1).pvalue[()],
+            mannwhitneyu(x, y, alternative="less", method="exact", axis=-1).pvalue[()])
+
+
+def t_test_above(x, margin: float) -> tuple[np.ndarray, np.ndarray]:
+    """(p that mean(X) > margin, p that mean(X) < margin): one-sided one-sample t tests over the
+    last axis. Fewer than 2 runs or no spread: p = 1 both ways."""
+    from scipy import stats as st
+    x = np.asarray(x, np.float64)
+    n = x.shape[-1]
+    if n < 2:
+        one = np.ones(x.shape[:-1])[()]
+        return one, one
+    sd = x.std(ddof=1, axis=-1)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        t = (x.mean(-1) - margin) / (sd / np.sqrt(n))
+    ok = sd > 0
+    return (np.where(ok, st.t.sf(t, n - 1), 1.0)[()], np.where(ok, st.t.cdf(t, n - 1), 1.0)[()])
+
+
+def holm(pvalues) -> np.ndarray:
+    """Holm's step-down adjusted p-values (last axis: the family): rejecting where adjusted p < alpha
+    keeps the chance of any false rejection in the family below alpha, whatever the dependence."""
+    p = np.asarray(pvalues, np.float64)
+    m = p.shape[-1]
+    order = np.argsort(p, axis=-1)
+    ranked = np.take_along_axis(p, order, -1) * (m - np.arange(m))
+    ranked = np.minimum(np.maximum.accumulate(ranked, axis=-1), 1.0)
+    out = np.empty_like(ranked)
+    np.put_along_axis(out, order, ranked, -1)
+    return out
+
+
+def at_least(pvalues, u: int) -> np.ndarray:
+    """The p-value of "at least u of these hypotheses are false" from independent p-values, one per
+    hypothesis (last axis): Fisher's combination of the n - u + 1 largest (Benjamini & Heller 2008's
+    partial conjunction test), valid whichever u - 1 hypotheses are false."""
+    from scipy import stats as st
+    p = np.sort(np.asarray(pvalues, np.float64), axis=-1)
+    k = p.shape[-1] - u + 1
+    if k < 1:
+        return np.ones(p.shape[:-1])
+    fisher = -2 * np.log(np.maximum(p[..., -k:], 1e-300)).sum(-1)
+    return st.chi2.sf(fisher, 2 * k)
 
 
 def band(curves, reps: int = REPS, seed: int = 0) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -140,3 +255,34 @@ def band(curves, reps: int = REPS, seed: int = 0) -> tuple[np.ndarray, np.ndarra
     tail = (1 - expanded_level(n)) / 2
     low, high = np.quantile(replicates, [tail, 1 - tail], axis=0)
     return value, low, high
+
+
+# --- what a test can find ---------------------------------------------------------------------------
+
+def detectable_improvement(n: int, m: int, alpha: float, power: float = 0.8, draws: int = 1000) -> float:
+    """The P(X > Y) that a one-sided exact Mann-Whitney test at `alpha` finds with `power` at n v m
+    runs, by simulation (normal draws, X shifted; the same draws at every shift, so power rises with
+    it); NaN when no shift up to 5 sd gets there (at 5 v 5 no p-value is below 1/252)."""
+    return _detectable_improvement(int(n), int(m), float(alpha), float(power), int(draws))
+
+
+@functools.lru_cache(maxsize=None)
+def _detectable_improvement(n, m, alpha, power, draws):
+    from scipy.stats import mannwhitneyu, norm
+    rng = np.random.default_rng(12345)
+    shifts = np.linspace(0.0, 5.0, 51)
+    x, y = rng.normal(size=(draws, n)), rng.normal(size=(draws, m))
+    p = mannwhitneyu(x[None] + shifts[:, None, None], y[None], alternative="greater", method="exact", axis=-1).pvalue
+    found = (p < alpha).mean(-1) >= power
+    return float(norm.cdf(shifts[found.argmax()] / np.sqrt(2))) if found.any() else float("nan")
+
+
+def detectable_shift_t(n: int, alpha: float, power: float = 0.8) -> float:
+    """The mean shift, in sds of a run, that a one-sided one-sample t test at `alpha` finds with
+    `power` at n runs (the noncentral t distribution); NaN below 2 runs."""
+    from scipy import optimize
+    from scipy import stats as st
+    if n < 2:
+        return float("nan")
+    crit = st.t.isf(alpha, n - 1)
+    return float(optimize.brentq(lambda d: st.nct.sf(crit, n - 1, d * np.sqrt(n)) - power, 0.0, 50.0))

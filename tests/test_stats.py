@@ -1,5 +1,10 @@
-"""pddpg_jax.stats: its point estimates are rliable's, and its "95%" intervals cover the truth about
-95% of the time at the seed counts the paper's grid uses."""
+"""pddpg_jax.stats: its point estimates are rliable's, its "95%" intervals cover the truth 93-97% of the
+time at the seed counts the paper's grid uses (normal and skewed draws), and its tests keep their level.
+
+Coverage is measured on many vectorised draws, so that the Monte-Carlo error (sd sqrt(0.95 * 0.05 / draws))
+is well under the 2 points allowed: 20,000 draws (0.15 points) for means, 6,000 (0.28) for P(X > Y)."""
+import itertools
+
 import numpy as np
 import pytest
 from scipy.stats import norm
@@ -7,31 +12,100 @@ from scipy.stats import norm
 from pddpg_jax import stats
 
 
-def coverage(draw, truth, estimate, trials=600):
-    rng = np.random.default_rng(0)
-    hits = [(e.low <= truth <= e.high) for e in (estimate(*draw(rng), seed=i) for i in range(trials))]
-    return float(np.mean(hits))
+def mc_allowance(rate: float, draws: int) -> float:
+    """Three Monte-Carlo sds of a rate measured on `draws` draws: how far above `rate` a valid test's
+    observed rejection rate may land by chance (one time in 700)."""
+    return 3 * np.sqrt(rate * (1 - rate) / draws)
+
+
+def t_coverage(x, truth):
+    e = stats.t_interval(x.mean(-1), [(x, 1.0)])
+    return float(np.mean((e.low <= truth) & (truth <= e.high)))
+
+
+FAILING = (lambda rng, s: np.where(rng.random(s) < 0.2, rng.normal(0.0, 1.0, s), rng.normal(3.0, 1.0, s)), 2.4)
 
 
 @pytest.mark.parametrize("n", [5, 10])
-def test_the_mean_interval_covers_the_truth(n):
-    """Here 92% (n=5) and 93% (n=10); a plain percentile bootstrap covers 85% and 89% on these draws."""
-    c = coverage(lambda rng: (rng.normal(3.0, 2.0, n),), 3.0, lambda x, seed: stats.mean(x, seed=seed))
-    assert 0.9 <= c <= 0.99, c
+def test_the_mean_interval_covers_the_truth_on_normal_draws(n):
+    """Here 94.8% (n=5) and 95.0% (n=10); with the normal quantile for t's (a planted bug) 88% at n=5,
+    and the old expanded-percentile bootstrap covered 92-93%."""
+    x = np.random.default_rng(n).normal(3.0, 2.0, (20000, n))
+    assert abs(t_coverage(x, 3.0) - 0.95) <= 0.02
 
 
-def test_the_probability_of_improvement_interval_covers_the_truth():
-    """X ~ N(0.5, 1), Y ~ N(0, 1): P(X > Y) = Phi(0.5 / sqrt(2)), 10 runs a side."""
-    truth = float(norm.cdf(0.5 / np.sqrt(2)))
-    c = coverage(lambda rng: (rng.normal(0.5, 1, 10), rng.normal(0, 1, 10)), truth,
-                 lambda x, y, seed: stats.probability_of_improvement(x, y, seed=seed))
-    assert 0.9 <= c <= 0.99, c
+def test_the_mean_interval_covers_the_truth_on_skewed_draws():
+    """Returns of which 20% fail (N(0, 1) instead of N(3, 1)), 10 seeds: 93.6% here; the old
+    expanded-percentile bootstrap covered 84-87% on such draws. (At 5 seeds the t interval covers
+    93.3% on these, and 91.9% on lognormal(0, 0.5) draws: no interval built from 5 runs can see a
+    failure none of them had.)"""
+    draw, truth = FAILING
+    x = draw(np.random.default_rng(7), (20000, 10))
+    assert abs(t_coverage(x, truth) - 0.95) <= 0.02
 
 
 def test_the_mean_difference_interval_covers_the_truth():
-    c = coverage(lambda rng: (rng.normal(1.0, 1, 5), rng.normal(0, 2, 5)), 1.0,
-                 lambda x, y, seed: stats.mean_difference(x, y, seed=seed))
-    assert 0.9 <= c <= 0.99, c
+    """Welch: unequal spreads and one side skewed, 10 v 10."""
+    rng = np.random.default_rng(8)
+    draw, truth = FAILING
+    x, y = draw(rng, (20000, 10)), rng.normal(1.0, 2.0, (20000, 10))
+    e = stats.t_interval(x.mean(-1) - y.mean(-1), [(x, 1.0), (y, -1.0)])
+    assert abs(np.mean((e.low <= truth - 1.0) & (truth - 1.0 <= e.high)) - 0.95) <= 0.02
+
+
+@pytest.mark.parametrize("n,m", [(5, 5), (10, 10), (5, 10)])
+def test_the_probability_of_improvement_interval_covers_the_truth_and_is_never_zero_wide(n, m):
+    """X ~ N(d, 1), Y ~ N(0, 1): P(X > Y) = Phi(d / sqrt(2)), at truths from 0.5 to 0.96 (rank-based,
+    so any monotone skew of both sides gives the same coverage). Here 94-96.3%; a bootstrap covered
+    82% at 0.86 and 41% at 0.96 (printing [1.00, 1.00]); Hanley-McNeil's variance unscaled (a planted
+    bug) covers 90.7% at 0.5 at 5 v 5."""
+    rng = np.random.default_rng(n * 100 + m)
+    variance = stats._hanley_mcneil(stats.THETAS, n, m)
+    for truth in (0.5, 0.64, 0.76, 0.86, 0.96):
+        x = rng.normal(np.sqrt(2) * norm.ppf(truth), 1, (6000, n))
+        y = rng.normal(0, 1, (6000, m))
+        low, high = stats.score_interval(stats._improvement(x, y), variance)
+        assert (high > low).all(), truth
+        assert abs(np.mean((low <= truth) & (truth <= high)) - 0.95) <= 0.02, truth
+    e = stats.probability_of_improvement(np.arange(n) + 100.0, np.arange(m, dtype=float))
+    assert e.value == 1.0 and e.low < 0.9 and e.high == 1.0
+
+
+def test_mann_whitney_is_exact():
+    """Its p-value is the share of all 252 ways to split the 10 runs 5 / 5 whose U is at least the
+    observed one (no normal approximation)."""
+    x, y = np.array([3.1, 2.2, 5.0, 4.4, 0.3]), np.array([1.0, 0.1, 2.0, -1.0, 0.5])
+    both = np.concatenate([x, y])
+    u = lambda a, b: (a[:, None] > b[None, :]).sum()
+    observed = u(x, y)
+    splits = [u(both[list(i)], np.delete(both, list(i))) for i in itertools.combinations(range(10), 5)]
+    greater, less = stats.mann_whitney(x, y)
+    assert greater == pytest.approx(np.mean(np.array(splits) >= observed))
+    assert less == pytest.approx(np.mean(np.array(splits) <= observed))
+
+
+def test_holm_keeps_the_family_and_matches_its_definition():
+    p = np.array([0.01, 0.04, 0.03, 0.005])
+    np.testing.assert_allclose(stats.holm(p), [0.03, 0.06, 0.06, 0.02])  # sorted: 4x, 3x, 2x, 1x, made monotone
+    null = np.random.default_rng(9).random((20000, 9))  # 9 true nulls
+    assert np.mean((stats.holm(null) < 0.05).any(-1)) <= 0.05 + mc_allowance(0.05, 20000)
+
+
+def test_at_least_keeps_its_level_when_all_but_the_claimed_number_are_false():
+    """'At least 8 of 10': 7 hypotheses plainly false (p near 0), 3 true (uniform p): the claim is
+    false and must be held at most 5% of the time. Fisher on all ten p-values (a planted bug) holds it
+    on every draw."""
+    rng = np.random.default_rng(10)
+    p = np.concatenate([rng.random((20000, 7)) * 1e-6, rng.random((20000, 3))], -1)
+    assert np.mean(stats.at_least(p, 8) < 0.05) <= 0.05 + mc_allowance(0.05, 20000)
+    assert np.mean(stats.at_least(p, 7) < 0.05) > 0.99  # 7 are false: found
+
+
+def test_t_test_above_keeps_its_level_at_the_margin():
+    x = np.random.default_rng(11).normal(0.1, 0.3, (20000, 10))
+    above, below = stats.t_test_above(x, 0.1)
+    assert np.mean(above < 0.05) <= 0.05 + mc_allowance(0.05, 20000)
+    assert np.mean(below < 0.05) <= 0.05 + mc_allowance(0.05, 20000)
 
 
 def test_point_estimates_are_rliables():
@@ -46,6 +120,7 @@ def test_point_estimates_are_rliables():
 def test_too_few_runs_give_no_interval_and_nans_are_dropped():
     e = stats.mean(np.array([1.0, np.nan]))
     assert e.value == 1.0 and (e.low, e.high) == (-np.inf, np.inf)
+    assert (stats.mean([2.0, 2.0, 2.0]).low, stats.mean([2.0, 2.0, 2.0]).high) == (-np.inf, np.inf)  # no spread
     mean, low, high = stats.band(np.ones((1, 4)))
     assert (mean == low).all() and (mean == high).all()
 
