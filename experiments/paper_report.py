@@ -50,23 +50,32 @@ import numpy as np
 import yaml
 
 from pddpg_jax import stats
-from pddpg_jax.plot import (NOISES, PAPER_TASKS, best_noise, curve, final, find_runs,
-                            finished_and_missing, groups, interval_figure, missing_lines, split_seeds)
+from pddpg_jax.plot import (ACTION_NOISES, NOISES, PAPER_TASKS, curve, final, find_runs, finished_and_missing, groups,
+                            interval_figure, missing_lines)
 
 BOUNDS = os.path.join(os.path.dirname(os.path.abspath(__file__)), "results", "paper", "bounds.yaml")
 MARGIN = 0.1  # a tenth of a task's random-to-reference span: what "marginal" and "falls" are measured against
 TASKS = PAPER_TASKS
+ALPHA = 0.05   # each directional verdict's one-sided level, for the family of them (Holm)
+PERMS = 2000   # permutations of a cross-fitted test
 
 
 class MissingBounds(ValueError):
     pass
 
 
+class RefusedRuns(ValueError):
+    """Runs that must not be pooled: one (task, algo, noise, seed) twice, or a task's runs of
+    different lengths."""
+
+
 class Claim(NamedTuple):
     claim: str
     task: str
-    verdict: str   # held | not held | unclear
+    verdict: str      # held | not held | unclear
     numbers: str
+    p: str            # directional claims: Holm-adjusted p held / p not held
+    detectable: str   # the effect the claim's test finds 80% of the time at the runs it had
 
 
 # --- bounds and scores ---------------------------------------------------------------------------
@@ -96,132 +105,330 @@ def speed(runs) -> np.ndarray:
                                or [np.nan]) for run in runs])
 
 
-# --- verdicts (pure functions of an estimate) -------------------------------------------------------
+# --- the scores, as arrays --------------------------------------------------------------------------
 
-def beats(p: stats.Estimate) -> str:
-    """'X beats Y' from the interval of P(X > Y)."""
-    return "held" if p.low > 0.5 else "not held" if p.high < 0.5 else "unclear"
+VARIANTS = tuple((a, n) for a in ("DDPG", "PDDPG") for n in NOISES)  # the rows of Scores' arrays
 
 
-def within_margin(d: stats.Estimate, margin: float = MARGIN) -> str:
+def row(algo: str, noise: str) -> int:
+    return VARIANTS.index((algo, noise))
+
+
+class Scores(NamedTuple):
+    """A grid's normalised scores, per task: arrays (..., variant, seed) (VARIANTS' order; NaN where
+    a run is missing), leading axes for many simulated grids at once. Seed k of every variant is the
+    same start (experiments/paper.py gives it one key in all variants: same initial networks, same
+    first env states), so a column is a seed across variants."""
+    final: dict     # {task: (..., 8, seeds)} final reward history
+    speed: dict     # {task: (..., 8, seeds)} mean reward history over the epochs
+    curves: dict    # {task: (..., 8, seeds, epochs)} reward history at the epochs every run logged (ant)
+    seeds: dict     # {task: (seeds,)} the seed numbers of the columns
+    epochs: dict    # {task: (epochs,)}
+
+
+def scores_of(by_group: dict, bounds: dict, curve_tasks=("ant",)) -> Scores:
+    """Scores from finished runs (by_group), normalised with the fixed bounds."""
+    final_, speed_, curves_, seeds_, epochs_ = {}, {}, {}, {}, {}
+    for task in TASKS:
+        groups_ = [by_group.get((task, a, n), []) for a, n in VARIANTS]
+        seeds = sorted({r.seed for runs in groups_ for r in runs})
+        if not seeds:
+            continue
+        col = {s: i for i, s in enumerate(seeds)}
+        lo, hi = normalise(np.array([0.0, 1.0]), task, bounds)  # raises for a task without bounds
+        final_[task], speed_[task] = np.full((len(VARIANTS), len(seeds)), np.nan), np.full((len(VARIANTS), len(seeds)), np.nan)
+        for v, runs in enumerate(groups_):
+            cols = [col[r.seed] for r in runs]
+            final_[task][v, cols] = normalise(final(runs), task, bounds)
+            speed_[task][v, cols] = normalise(speed(runs), task, bounds)
+        seeds_[task] = np.asarray(seeds)
+        if task in curve_tasks:
+            everyone = [r for runs in groups_ for r in runs]
+            epochs, _ = curve(everyone, "reward_history")
+            values = np.full((len(VARIANTS), len(seeds), len(epochs)), np.nan)
+            for v, runs in enumerate(groups_):
+                if runs and len(epochs):
+                    e, vals = curve(runs, "reward_history")
+                    keep = np.isin(e, epochs)
+                    values[v, [col[r.seed] for r in runs]] = normalise(vals[:, keep], task, bounds)
+            curves_[task], epochs_[task] = values, np.asarray(epochs)
+    return Scores(final_, speed_, curves_, seeds_, epochs_)
+
+
+def complete(a: np.ndarray, seeds: np.ndarray, seed_axis: int = -1):
+    """(a, seeds) with only the seeds every row of a has (one grid: a 2-D array); simulated grids
+    (more axes) are complete already."""
+    if a.ndim > 2:
+        return a, seeds
+    keep = np.isfinite(a).all(axis=0 if seed_axis == -1 else 1)
+    return np.compress(keep, a, axis=seed_axis), seeds[keep]
+
+
+# --- cross-fitting and its test ---------------------------------------------------------------------
+
+def crossfit(candidates: np.ndarray, even: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Each seed's score under the candidate chosen on the other half of the seeds: candidates
+    (..., k, seeds); the best on the even seeds (highest mean) is taken on the odd seeds, the best on
+    the odd ones on the even seeds, so every seed tests a choice it did not make. (scores (..., seeds),
+    chosen on even, chosen on odd)."""
+    on_even, on_odd = candidates @ even, candidates @ ~even  # sums over each half: its means' order
+    on_even, on_odd = on_even.argmax(-1), on_odd.argmax(-1)
+    pick = np.where(even, on_odd[..., None], on_even[..., None])  # (..., seeds)
+    return np.take_along_axis(candidates, pick[..., None, :], -2)[..., 0, :], on_even, on_odd
+
+
+def permuted(stack: np.ndarray, rng, perms: int) -> np.ndarray:
+    """`perms` copies of stack (..., variants, seeds), the variants shuffled within each seed:
+    (..., perms, variants, seeds). Under "no variant differs" a seed's variants are exchangeable (they
+    share its start), so these are draws of the grid under that null. The same shuffles serve every
+    leading index (a valid test for each; and cheap for many simulated grids)."""
+    idx = rng.random((perms,) + stack.shape[-2:]).argsort(-2)
+    return np.take_along_axis(stack[..., None, :, :], idx.reshape((1,) * (stack.ndim - 2) + idx.shape), -2)
+
+
+def p_values(value: np.ndarray, null: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(p of value being this high, p of it being this low) against null draws (..., perms)."""
+    n = null.shape[-1]
+    v = np.asarray(value)[..., None]
+    return (1 + (null >= v - 1e-12).sum(-1)) / (n + 1), (1 + (null <= v + 1e-12).sum(-1)) / (n + 1)
+
+
+def noise_gain_auc(stack: np.ndarray, even: np.ndarray) -> np.ndarray:
+    """P(PDDPG with its cross-fitted best noise > PDDPG without noise, every seed): stack rows none,
+    gaussian, ou, adaptive."""
+    return stats._improvement(crossfit(stack[..., 1:, :], even)[0], stack[..., 0, :])
+
+
+def best_vs_best_auc(stack: np.ndarray, even: np.ndarray) -> np.ndarray:
+    """P(PDDPG with its cross-fitted best noise > DDPG with its): stack rows PDDPG gaussian, ou,
+    adaptive, then DDPG's."""
+    return stats._improvement(crossfit(stack[..., :3, :], even)[0], crossfit(stack[..., 3:, :], even)[0])
+
+
+def drops(curves: np.ndarray, even: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Each run's drop from the peak epoch to its final epoch (curves (..., seeds, epochs)), the
+    peak chosen on the other half's mean curve (cross-fitted); (drops, peak on even, peak on odd)."""
+    on_even = (np.swapaxes(curves, -1, -2) @ even).argmax(-1)  # the halves' summed curves peak where their means do
+    on_odd = (np.swapaxes(curves, -1, -2) @ ~even).argmax(-1)
+    pick = np.where(even, on_odd[..., None], on_even[..., None])
+    return np.take_along_axis(curves, pick[..., None], -1)[..., 0] - curves[..., -1], on_even, on_odd
+
+
+# --- verdicts --------------------------------------------------------------------------------------
+
+class Decision(NamedTuple):
+    """One claim's evidence. Directional claims carry one-sided p-values (p_held: that the claim is
+    true, p_not: that it is false), decided together under Holm; the others carry their verdict."""
+    claim: str
+    task: str
+    directional: bool
+    p_held: np.ndarray
+    p_not: np.ndarray
+    verdict: np.ndarray    # 1 held, -1 not held, 0 unclear: final for non-directional claims
+    unclear: np.ndarray    # True: unclear whatever the p-values say (too few runs, no information)
+    numbers: str
+    detectable: str
+
+
+def within_margin(d: stats.Estimate, margin: float = MARGIN) -> np.ndarray:
     """'no clear difference' from the interval of a normalised difference: an equivalence test."""
-    if -margin < d.low and d.high < margin:
-        return "held"
-    return "not held" if d.low >= margin or d.high <= -margin else "unclear"
+    inside = (-margin < np.asarray(d.low)) & (np.asarray(d.high) < margin)
+    outside = (np.asarray(d.low) >= margin) | (np.asarray(d.high) <= -margin)
+    return np.where(inside, 1, np.where(outside, -1, 0))
 
 
-def below_margin(d: stats.Estimate, margin: float = MARGIN) -> str:
+def below_margin(d: stats.Estimate, margin: float = MARGIN) -> np.ndarray:
     """'at most a marginal gain' from the interval of a normalised gain."""
-    return "held" if d.high < margin else "not held" if d.low >= margin else "unclear"
+    return np.where(np.asarray(d.high) < margin, 1, np.where(np.asarray(d.low) >= margin, -1, 0))
 
 
-def enough(*samples) -> bool:
-    return all(np.isfinite(s).sum() >= 2 for s in samples)
-
-
-def compare(x, y, reps: int) -> tuple[str, str]:
-    """(verdict, numbers) for 'runs x beat runs y'."""
-    if not enough(x, y):
-        return "unclear", f"too few runs ({np.isfinite(x).sum()} vs {np.isfinite(y).sum()})"
-    p = stats.probability_of_improvement(x, y, reps=reps)
-    return beats(p), f"P = {p.fmt()}; means {np.nanmean(x):.1f} vs {np.nanmean(y):.1f} ({len(x)} vs {len(y)} runs)"
-
-
-def gain(x, y, task: str, bounds: dict, reps: int) -> stats.Estimate | None:
-    """The normalised mean difference x - y with its interval; None with too few runs."""
-    if not enough(x, y):
-        return None
-    return stats.mean_difference(normalise(x, task, bounds), normalise(y, task, bounds), reps=reps)
-
-
-def drop_from_peak(runs, task: str, bounds: dict, reps: int) -> tuple[stats.Estimate | None, str]:
-    """The mean normalised drop of the test runs' reward history from the peak epoch (chosen on the
-    selection runs' mean curve) to their final epoch."""
-    selection, test = split_seeds(runs)
-    if len(selection) < 1 or len(test) < 2:
-        return None, f"too few runs ({len(selection)} selection, {len(test)} test)"
-    epochs, values = curve(selection, "reward_history")
-    test_epochs, test_values = curve(test, "reward_history")
-    if not len(epochs) or not len(test_epochs):
-        return None, "no reward history"
-    peak = epochs[np.argmax(values.mean(0))]
-    if peak not in test_epochs:
-        return None, f"the test runs did not log epoch {peak}"
-    at_peak, at_end = test_values[:, list(test_epochs).index(peak)], test_values[:, -1]
-    d = stats.mean(normalise(at_peak, task, bounds) - normalise(at_end, task, bounds), reps=reps)
-    return d, (f"drop {d.fmt()} of the span from peak epoch {peak:g} (selection seeds) to the end; test runs "
-               f"{np.mean(at_peak):.1f} -> {np.mean(at_end):.1f} ({len(test)} runs)")
-
-
-# --- the claims ------------------------------------------------------------------------------------
-
-def claims(by_group: dict, bounds: dict, reps: int = stats.REPS) -> list[Claim]:
-    """The paper's claims, each with its verdict and numbers (by_group: finished runs only)."""
-    get = lambda task, algo, noise: by_group.get((task, algo, noise), [])
+def decide(decisions: list[Decision], alpha: float = ALPHA) -> tuple[list[np.ndarray], np.ndarray, np.ndarray]:
+    """(verdicts, Holm-adjusted p_held, p_not) of the directional claims as one family: held where
+    the adjusted p_held < alpha, not held where the adjusted p_not < alpha, so the chance that any
+    directional claim is held wrongly (or not held wrongly) stays below alpha."""
+    family = [i for i, d in enumerate(decisions) if d.directional]
+    held = stats.holm(np.stack([np.broadcast_to(decisions[i].p_held, np.shape(decisions[family[0]].p_held))
+                                for i in family], -1)) if family else None
+    not_ = stats.holm(np.stack([np.broadcast_to(decisions[i].p_not, np.shape(decisions[family[0]].p_held))
+                                for i in family], -1)) if family else None
     out = []
+    for i, d in enumerate(decisions):
+        if d.directional:
+            j = family.index(i)
+            word = np.where(held[..., j] < alpha, 1, np.where(not_[..., j] < alpha, -1, 0))
+        else:
+            word = np.asarray(d.verdict)
+        out.append(np.where(d.unclear, 0, word))
+    return out, held, not_
+
+
+WORDS = {1: "held", -1: "not held", 0: "unclear"}
+
+
+def _f(x, digits: int = 2) -> str:
+    return f"{float(x):.{digits}f}" if np.ndim(x) == 0 else "-"
+
+
+def _fe(e: stats.Estimate) -> str:
+    return e.fmt() if np.ndim(e.value) == 0 else "-"
+
+
+def detectable_p(n: int, m: int, alpha: float) -> str:
+    """What an exact one-sided Mann-Whitney test at alpha finds 80% of the time at n v m runs."""
+    p = stats.detectable_improvement(n, m, alpha)
+    return f"P(X > Y) >= {p:.2f} ({n} v {m} runs)" if np.isfinite(p) else f"nothing ({n} v {m} runs)"
+
+
+def claim_decisions(scores: Scores, rng=None, perms: int = PERMS, alpha: float = ALPHA) -> list[Decision]:
+    """The paper's claims as Decisions, from a grid's (or many grids') normalised scores."""
+    rng = np.random.default_rng(0) if rng is None else rng
+    out = []
+    family = 9  # the directional claims below: what Holm's first step divides alpha by
+    strict = alpha / family
+    nothing = np.zeros((), bool)
+
+    def batch_shape():
+        a = next(iter(scores.final.values()))
+        return a.shape[:-2]
+
+    def none_p():
+        return np.ones(batch_shape())[()]
+
+    def rows(kind: dict, task: str, variants):
+        if task not in kind:
+            return np.full(batch_shape() + (len(variants), 0), np.nan), np.zeros(0, int)
+        return complete(kind[task][..., [row(a, n) for a, n in variants], :], scores.seeds[task])
 
     for task in ("halfcheetah", "humanoidstandup", "hopper", "ant"):
-        out.append(Claim("PDDPG learns faster than DDPG (no noise; mean reward history over epochs)", task,
-                         *compare(speed(get(task, "PDDPG", "none")), speed(get(task, "DDPG", "none")), reps)))
+        stack, seeds = rows(scores.speed, task, [("PDDPG", "none"), ("DDPG", "none")])
+        x, y = stack[..., 0, :], stack[..., 1, :]
+        pg, pl = stats.mann_whitney(x, y)
+        n = len(seeds)
+        p = stats.probability_of_improvement(x, y) if np.ndim(pg) == 0 and n else None
+        out.append(Decision("PDDPG learns faster than DDPG (no noise; mean reward history over epochs)", task, True,
+                            pg, pl, 0, nothing | (n < 2), (f"P = {p.fmt()}; means {_f(x.mean())} vs {_f(y.mean())} of "
+                            f"the span; exact Mann-Whitney p = {_f(pg, 4)} ({n} v {n} runs)") if p else f"{n} runs a side",
+                            detectable_p(n, n, strict) if n >= 2 else "-"))
 
+    ant, ant_seeds = (scores.curves.get("ant"), scores.seeds.get("ant"))
     for algo, should in (("DDPG", "falls"), ("PDDPG", "holds")):
-        d, numbers = drop_from_peak(get("ant", algo, "none"), "ant", bounds, reps)
-        holds = "unclear" if d is None else below_margin(d)  # holds: the drop's interval lies below the margin
-        word = holds if should == "holds" else {"held": "not held", "not held": "held"}.get(holds, "unclear")
-        out.append(Claim(f"ant: {algo}'s curve {should} (falls: drop from peak > {MARGIN:g} of the span)", "ant",
-                         word, numbers))
+        what = f"ant: {algo}'s curve {should} (falls: drop from peak > {MARGIN:g} of the span)"
+        if ant is None or ant.shape[-1] < 2:
+            out.append(Decision(what, "ant", should == "falls", none_p(), none_p(), 0, nothing | True, "no reward history", "-"))
+            continue
+        c, seeds = complete(ant[..., row(algo, "none"), :, :], ant_seeds, seed_axis=-2)
+        even = seeds % 2 == 0
+        if even.sum() < 2 or (~even).sum() < 2:
+            out.append(Decision(what, "ant", should == "falls", none_p(), none_p(), 0, nothing | True,
+                                f"too few runs ({len(seeds)})", "-"))
+            continue
+        d, on_even, on_odd = drops(c, even)
+        last = c.shape[-1] - 1
+        # A peak at the last epoch makes the drop 0 with no spread: no information, not "holds".
+        blind = (on_even == last) | (on_odd == last)
+        n = len(seeds)
+        e = stats.t_interval(d.mean(-1), [(d, 1.0)])
+        peaks = scores.epochs["ant"]
+        numbers = (f"drop {_fe(e)} of the span from the peak epoch (chosen on the other half: {peaks[on_even]:g} on "
+                   f"even seeds, {peaks[on_odd]:g} on odd) to the end; {n} runs" if np.ndim(on_even) == 0 else "-") + (
+                   "; a peak at the last epoch: no information" if np.ndim(blind) == 0 and blind else "")
+        if should == "falls":
+            pg, pl = stats.t_test_above(d, MARGIN)
+            k = stats.detectable_shift_t(n, strict)
+            out.append(Decision(what, "ant", True, pg, pl, 0, blind, numbers,
+                                f"a mean drop of {MARGIN:g} + {k:.2f} sd ({n} runs)"))
+        else:
+            out.append(Decision(what, "ant", False, none_p(), none_p(), below_margin(e), blind, numbers,
+                                f"equivalence: held needs the interval's half-width below the margin"))
 
     for task in ("reacher", "inverted_double_pendulum", "walker2d"):
-        x, y = final(get(task, "PDDPG", "none")), final(get(task, "DDPG", "none"))
-        d = gain(x, y, task, bounds, reps)
-        out.append(Claim(f"PDDPG's gain over DDPG is marginal (no noise; |difference| < {MARGIN:g} of the span)", task,
-                         *(("unclear", "too few runs") if d is None else
-                           (within_margin(d), f"difference {d.fmt()} of the span; means {np.nanmean(x):.1f} vs "
-                                              f"{np.nanmean(y):.1f}"))))
+        stack, seeds = rows(scores.final, task, [("PDDPG", "none"), ("DDPG", "none")])
+        x, y = stack[..., 0, :], stack[..., 1, :]
+        d = stats.t_interval(x.mean(-1) - y.mean(-1), [(x, 1.0), (y, -1.0)]) if len(seeds) else None
+        out.append(Decision(f"PDDPG's gain over DDPG is marginal (no noise; |difference| < {MARGIN:g} of the span)", task,
+                            False, none_p(), none_p(), 0 if d is None else within_margin(d), nothing | (len(seeds) < 2),
+                            f"difference {_fe(d)} of the span ({len(seeds)} v {len(seeds)} runs)" if d else "no runs",
+                            "equivalence (Welch t interval inside the margin)"))
 
+    pddpg_noises = [("PDDPG", n) for n in NOISES]  # none first
     for task, helps in (("humanoidstandup", True), ("walker2d", True), ("inverted_pendulum", False),
                         ("inverted_double_pendulum", False)):
-        noise = best_noise(by_group, task)
         what = f"noise {'helps' if helps else 'does not help'} PDDPG"
-        if noise is None:
-            out.append(Claim(what, task, "unclear", "no runs with noise"))
+        stack, seeds = rows(scores.final, task, pddpg_noises)
+        even = seeds % 2 == 0
+        if even.sum() < 2 or (~even).sum() < 2:
+            out.append(Decision(what, task, helps, none_p(), none_p(), 0, nothing | True, f"too few runs ({len(seeds)})", "-"))
             continue
-        x, y = final(split_seeds(get(task, "PDDPG", noise))[1]), final(split_seeds(get(task, "PDDPG", "none"))[1])
-        chosen = f"its best noise, {noise}, chosen on even seeds; vs none, both on odd seeds"
+        x, on_even, on_odd = crossfit(stack[..., 1:, :], even)
+        y = stack[..., 0, :]
+        chosen = (f"best noise chosen on the other half of the seeds ({ACTION_NOISES[on_even]} on even, "
+                  f"{ACTION_NOISES[on_odd]} on odd), vs none on every seed" if np.ndim(on_even) == 0 else "")
+        n = len(seeds)
         if helps:
-            word, numbers = compare(x, y, reps)
-            out.append(Claim(f"{what} ({chosen})", task, word, numbers))
+            value = noise_gain_auc(stack, even)
+            pg, pl = p_values(value, noise_gain_auc(permuted(stack, rng, perms), even))
+            p = stats.probability_of_improvement(x, y) if np.ndim(value) == 0 else None
+            out.append(Decision(f"{what} (cross-fitted)", task, True, pg, pl, 0, nothing,
+                                f"P = {_fe(p) if p else '-'}; permutation p = {_f(pg, 4)}; {chosen} ({n} v {n} runs)",
+                                detectable_p(n, n, strict) + ", about"))
         else:
-            d = gain(x, y, task, bounds, reps)
-            out.append(Claim(f"{what} (gain < {MARGIN:g} of the span; {chosen})", task,
-                             *(("unclear", "too few runs") if d is None else
-                               (below_margin(d), f"gain {d.fmt()} of the span; means {np.nanmean(x):.1f} vs "
-                                                 f"{np.nanmean(y):.1f}"))))
+            d = stats.t_interval(x.mean(-1) - y.mean(-1), [(x, 1.0), (y, -1.0)])
+            out.append(Decision(f"{what} (gain < {MARGIN:g} of the span; cross-fitted)", task, False, none_p(), none_p(),
+                                below_margin(d), nothing, f"gain {_fe(d)} of the span; {chosen} ({n} v {n} runs)",
+                                "equivalence (Welch t interval below the margin)"))
 
-    ahead = {task: best_vs_best(by_group, task, reps) for task in TASKS}
-    held = sum(w == "held" for w, _ in ahead.values())
-    unclear = sum(w == "unclear" for w, _ in ahead.values())
-    word = "held" if held >= 8 else "not held" if held + unclear < 8 else "unclear"
-    out.append(Claim("PDDPG with its best noise is ahead of DDPG with its best noise on 8 of 10 tasks (each noise "
-                     "chosen on even seeds, compared on odd seeds)", "all", word,
-                     f"ahead on {held}, unclear on {unclear}: " + ", ".join(f"{t} {w}" for t, (w, _) in ahead.items())))
+    bvb = [("PDDPG", n) for n in ACTION_NOISES] + [("DDPG", n) for n in ACTION_NOISES]
+    per_task, aucs, nulls, sizes = {}, [], [], []
+    for task in TASKS:
+        stack, seeds = rows(scores.final, task, bvb)
+        even = seeds % 2 == 0
+        if even.sum() < 2 or (~even).sum() < 2:
+            per_task[task] = (none_p(), none_p(), None)
+            continue
+        value, null = best_vs_best_auc(stack, even), best_vs_best_auc(permuted(stack, rng, perms), even)
+        per_task[task] = (*p_values(value, null), value)
+        aucs.append(value)
+        nulls.append(null)
+        sizes.append(len(seeds))
+    pg = np.stack([np.broadcast_to(v[0], batch_shape()) for v in per_task.values()], -1)
+    pl = np.stack([np.broadcast_to(v[1], batch_shape()) for v in per_task.values()], -1)
+    ahead = ", ".join(f"{t} {_f(v[2])} (p {_f(v[0], 3)})" for t, v in per_task.items() if v[2] is not None)
+    out.append(Decision("PDDPG with its best noise is ahead of DDPG with its best noise on 8 of 10 tasks (best noises "
+                        "cross-fitted)", "all", True, stats.at_least(pg, 8)[()], stats.at_least(pl, 3)[()], 0, nothing,
+                        f"held: at least 8 tasks shown ahead, not held: at least 3 shown behind (partial conjunction of "
+                        f"the tasks' permutation tests); P per task: {ahead or 'none'}",
+                        (detectable_p(min(sizes), min(sizes), alpha) + " on each of 8 tasks, about") if sizes else "-"))
+    if aucs:
+        value, null = np.mean(aucs, 0), np.mean(nulls, 0)
+        pg, pl = p_values(value, null)
+        numbers = f"P = {_f(value)} over {len(aucs)} tasks; permutation p = {_f(pg, 4)}"
+    else:
+        pg, pl = none_p(), none_p()
+        numbers = "no task with runs of every noise"
+    out.append(Decision("PDDPG with its best noise beats DDPG with its best noise, across tasks (probability of "
+                        "improvement, best noises cross-fitted)", "all", True, pg, pl, 0, nothing | (not aucs), numbers,
+                        "-"))
     return out
 
 
-def best_vs_best(by_group: dict, task: str, reps: int) -> tuple[str, str]:
-    """PDDPG under its best noise vs DDPG under its best noise, on the test seeds."""
-    pn, dn = best_noise(by_group, task, "PDDPG"), best_noise(by_group, task, "DDPG")
-    if pn is None or dn is None:
-        return "unclear", "no runs with noise"
-    x = final(split_seeds(by_group[(task, "PDDPG", pn)])[1])
-    y = final(split_seeds(by_group[(task, "DDPG", dn)])[1])
-    word, numbers = compare(x, y, reps)
-    return word, f"PDDPG+{pn} vs DDPG+{dn}: {numbers}"
+def claims(by_group: dict, bounds: dict, perms: int = PERMS, seed: int = 0) -> list[Claim]:
+    """The paper's claims, each with its verdict and numbers (by_group: finished runs only)."""
+    decisions = claim_decisions(scores_of(by_group, bounds), np.random.default_rng(seed), perms)
+    words, held, not_ = decide(decisions)
+    out, j = [], 0
+    for d, w in zip(decisions, words):
+        p = ""
+        if d.directional:
+            p = f"{_f(held[j], 4)} / {_f(not_[j], 4)}"
+            j += 1
+        out.append(Claim(d.claim + (" *" if d.directional else ""), d.task, WORDS[int(w)], d.numbers, p, d.detectable))
+    return out
 
 
 def claims_table(rows: list[Claim]) -> list[str]:
-    return ["| claim | task | verdict | numbers |", "|---|---|---|---|",
-            *(f"| {c.claim} | {c.task} | {c.verdict} | {c.numbers} |" for c in rows)]
+    return ["| claim | task | verdict | numbers | Holm p held / not held | detectable (80% power) |",
+            "|---|---|---|---|---|---|",
+            *(f"| {c.claim} | {c.task} | {c.verdict} | {c.numbers} | {c.p or '-'} | {c.detectable} |" for c in rows)]
 
 
 # --- aggregates across tasks -----------------------------------------------------------------------
@@ -246,34 +453,67 @@ def aggregate(by_group: dict, bounds: dict, reps: int = stats.REPS) -> tuple[dic
             for a, n in variants}, tasks
 
 
-def improvement(by_group: dict, reps: int = stats.REPS) -> tuple[dict, list[str]]:
+def improvement(by_group: dict, bounds: dict) -> tuple[dict, list[str]]:
     """Across tasks, P(PDDPG > DDPG) of final reward history: per noise (same noise on both sides,
-    every finished seed), and best noise vs best noise (test seeds), each averaged over the tasks
-    that have both sides."""
+    every finished seed), and best noise vs best noise (cross-fitted: every seed under the noise its
+    other half chose), each averaged over the tasks that have both sides."""
     out, tasks_used = {}, set()
     for noise in NOISES:
         tasks = common_tasks(by_group, [("PDDPG", noise), ("DDPG", noise)])
         if tasks:
             out[f"PDDPG vs DDPG, {noise}"] = stats.probability_of_improvement(
-                [final(by_group[(t, "PDDPG", noise)]) for t in tasks], [final(by_group[(t, "DDPG", noise)]) for t in tasks],
-                reps=reps)
+                [final(by_group[(t, "PDDPG", noise)]) for t in tasks], [final(by_group[(t, "DDPG", noise)]) for t in tasks])
             tasks_used.update(tasks)
+    scores = scores_of(by_group, bounds, curve_tasks=())
     pairs = []
-    for t in TASKS:
-        pn, dn = best_noise(by_group, t, "PDDPG"), best_noise(by_group, t, "DDPG")
-        if pn and dn:
-            x, y = final(split_seeds(by_group[(t, "PDDPG", pn)])[1]), final(split_seeds(by_group[(t, "DDPG", dn)])[1])
-            if enough(x, y):
-                pairs.append((x, y))
+    for t in scores.final:
+        stack, seeds = complete(scores.final[t][[row(a, n) for a in ("PDDPG", "DDPG") for n in ACTION_NOISES]],
+                                scores.seeds[t])
+        even = seeds % 2 == 0
+        if even.sum() >= 2 and (~even).sum() >= 2:
+            pairs.append((crossfit(stack[:3], even)[0], crossfit(stack[3:], even)[0]))
     if pairs:
-        out["PDDPG best noise vs DDPG best noise (test seeds)"] = stats.probability_of_improvement(
-            [x for x, _ in pairs], [y for _, y in pairs], reps=reps)
+        out["PDDPG best noise vs DDPG best noise (cross-fitted)"] = stats.probability_of_improvement(
+            [x for x, _ in pairs], [y for _, y in pairs])
     return out, [t for t in TASKS if t in tasks_used]
 
 
-def report(paths: list[str], bounds: dict, out: str | None, reps: int = stats.REPS) -> list[str]:
-    """The markdown report, and (with `out`) its two figures there."""
-    runs, missing = finished_and_missing(find_runs(paths))
+def refused(runs: list) -> str | None:
+    """One line naming the runs that must not be pooled, or None: a (task, algo, noise, seed) found
+    twice (a rerun beside the first), or one task's runs of different train.total_steps."""
+    seen: dict = {}
+    for r in runs:
+        seen.setdefault((r.env, r.algo, r.noise, r.seed), []).append(r.path)
+    twice = [f"{' and '.join(paths)} (both {env} {algo} {noise} seed {seed})"
+             for (env, algo, noise, seed), paths in seen.items() if len(paths) > 1]
+    if twice:
+        return "the same run twice: " + "; ".join(twice) + "; keep one of each"
+    lengths: dict = {}
+    for r in runs:
+        lengths.setdefault(r.env, {}).setdefault(r.total_steps, []).append(r.path)
+    mixed = [f"{env}: " + ", ".join(f"train.total_steps={t:,} ({', '.join(p)})" for t, p in sorted(by.items()))
+             for env, by in lengths.items() if len(by) > 1]
+    if mixed:
+        return "runs of different lengths in one task: " + "; ".join(mixed)
+    return None
+
+
+PAIRING = ("Seeds are paired across variants: experiments/paper.py gives seed k the same key in all 8 variants "
+           "(the same initial networks and first env states), so a seed's variants differ only by algorithm and "
+           "noise. The permutation tests of the cross-fitted claims use it (they shuffle variants within a seed); "
+           "the Mann-Whitney tests and t intervals treat the two sides as independent, which the pairing makes "
+           "conservative where seeds correlate across variants.")
+
+
+def report(paths: list[str], bounds: dict, out: str | None, reps: int = stats.REPS, perms: int = PERMS) -> list[str]:
+    """The markdown report, and (with `out`) its two figures there. Raises RefusedRuns for runs
+    that must not be pooled."""
+    unreadable: list = []
+    found = find_runs(paths, unreadable)
+    why = refused(found)
+    if why:
+        raise RefusedRuns(why)
+    runs, missing = finished_and_missing(found)
     others = sorted({r.env for r in runs + missing} - set(TASKS))
     runs = [r for r in runs if r.env in TASKS]
     by_group = groups(runs)
@@ -281,14 +521,15 @@ def report(paths: list[str], bounds: dict, out: str | None, reps: int = stats.RE
     lines = [f"# The paper's claims on MJX ({len(done)} of 10 tasks with finished runs: {', '.join(done) or 'none'})", ""]
     if others:
         lines += [f"Not among the paper's ten tasks, left out: {', '.join(others)}.", ""]
+    lines += [PAIRING, ""]
     scores, tasks = aggregate(by_group, bounds, reps)
     lines += ["## Aggregate across tasks", "",
               f"IQM of normalised final reward history ((score - random) / (reference - random), fixed bounds), "
               f"over the runs of the tasks where every variant has finished runs: {', '.join(tasks) or 'none'}.", "",
               "| variant | IQM [95% CI] |", "|---|---|", *(f"| {v} | {e.fmt()} |" for v, e in scores.items())]
-    chances, chance_tasks = improvement(by_group, reps)
-    lines += ["", "Probability of improvement across tasks (final reward history; 0.5: no difference): "
-                  f"{', '.join(chance_tasks) or 'none'}.", "",
+    chances, chance_tasks = improvement(by_group, bounds)
+    lines += ["", "Probability of improvement across tasks (final reward history; 0.5: no difference; score "
+                  f"intervals): {', '.join(chance_tasks) or 'none'}.", "",
               "| comparison | P [95% CI] |", "|---|---|", *(f"| {k} | {e.fmt()} |" for k, e in chances.items())]
     if out:
         os.makedirs(out, exist_ok=True)
@@ -297,9 +538,25 @@ def report(paths: list[str], bounds: dict, out: str | None, reps: int = stats.RE
                             f"{len(tasks)} tasks, 95% stratified-bootstrap intervals")
         if chances:
             interval_figure(os.path.join(out, "probability_of_improvement.png"), chances, "P(PDDPG > DDPG)",
-                            "across tasks, 95% stratified-bootstrap intervals", reference=0.5)
-    return lines + ["", "## The claims, one by one", "", *claims_table(claims(by_group, bounds, reps)), "",
-                    *missing_lines(missing)]
+                            "across tasks, 95% score intervals", reference=0.5)
+    rows = claims(by_group, bounds, perms) if by_group else []
+    return lines + ["", "## The claims, one by one", "", FAMILY, "", *claims_table(rows), "",
+                    *missing_lines(missing), *unreadable_lines(unreadable)]
+
+
+FAMILY = (f"Claims marked * are directional and decided as one family of 9: each has a one-sided p-value that it "
+          f"holds and one that it does not, both adjusted by Holm's method over the family, held where the first is "
+          f"below {ALPHA:g}, not held where the second is; so on grids with no effect the chance that any of them is "
+          f"held is below {ALPHA:g}. \"Detectable\" is the effect the claim's test finds 80% of the time at the runs "
+          f"it had (simulated; at Holm's first step, alpha / 9): an unclear verdict says the effect is below about "
+          f"that, or absent.")
+
+
+def unreadable_lines(unreadable: list) -> list[str]:
+    if not unreadable:
+        return []
+    return ["", f"Unreadable runs: {len(unreadable)}, left out of every figure and number:", "",
+            "| run directory | why |", "|---|---|", *(f"| {path} | {why} |" for path, why in unreadable)]
 
 
 def main(argv=None) -> int:
@@ -315,6 +572,9 @@ def main(argv=None) -> int:
         lines = report([args.results], load_bounds(args.bounds), args.out or args.results)
     except (MissingBounds, FileNotFoundError) as e:
         print(f"error: {e} (bounds: {args.bounds})", file=sys.stderr)
+        return 2
+    except RefusedRuns as e:
+        print(f"error: {e}", file=sys.stderr)
         return 2
     print("\n".join(lines))
     return 0

@@ -82,8 +82,12 @@ class Run(NamedTuple):
         return self.last_step >= self.total_steps
 
 
-def find_runs(paths: list[str]) -> list[Run]:
-    """Every run directory (holding config.yaml) at or below `paths`, finished or not."""
+def find_runs(paths: list[str], unreadable: list | None = None) -> list[Run]:
+    """Every run directory (holding config.yaml) at or below `paths`, finished or not. With a list
+    `unreadable`, a run whose metrics.jsonl does not parse (a line torn by a kill mid-write) is put
+    there as (run directory, why) instead of stopping the read."""
+    import json
+
     from pddpg_jax.cli_config import split
     from pddpg_jax.rundir import saved_config
 
@@ -92,7 +96,13 @@ def find_runs(paths: list[str]) -> list[Run]:
         for here, _, files in sorted(os.walk(path)):
             if "config.yaml" in files:
                 cfg = split(saved_config(here))[0]
-                rows = read_jsonl(os.path.join(here, "metrics.jsonl"))
+                try:
+                    rows = read_jsonl(os.path.join(here, "metrics.jsonl"))
+                except json.JSONDecodeError as e:
+                    if unreadable is None:
+                        raise
+                    unreadable.append((here, f"metrics.jsonl does not parse ({e.msg})"))
+                    continue
                 e = cfg.train.epoch_steps
                 runs.append(Run(str(cfg.env.name), "PDDPG" if cfg.replay.prioritized else "DDPG", cfg.noise.kind,
                                 int(cfg.seed), [{**r, "epoch": r.get("epoch", r["env_steps"] / e)} for r in rows],

@@ -179,8 +179,11 @@ def score_interval(value, variance: np.ndarray, level: float = LEVEL) -> tuple[n
     estimate's variance at each of THETAS; value's leading axes broadcast (many draws at once)."""
     from scipy import stats as st
     z = st.norm.ppf(0.5 + level / 2)
-    inside = (np.asarray(value)[..., None] - THETAS) ** 2 <= z * z * variance
-    return np.where(inside, THETAS, np.inf).min(-1)[()], np.where(inside, THETAS, -np.inf).max(-1)[()]
+    value = np.asarray(value, np.float64)
+    distinct, where = np.unique(value, return_inverse=True)  # U / (n m) takes few values: solve each once
+    inside = (distinct[:, None] - THETAS) ** 2 <= z * z * variance
+    low, high = np.where(inside, THETAS, np.inf).min(-1), np.where(inside, THETAS, -np.inf).max(-1)
+    return low[where].reshape(value.shape)[()], high[where].reshape(value.shape)[()]
 
 
 # --- tests ------------------------------------------------------------------------------------------
