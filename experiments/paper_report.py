@@ -42,6 +42,7 @@ from __future__ import annotations
 import pddpg_jax.commands.guard  # noqa: F401  first: a bad environment (MUJOCO_GL) is one line, not a traceback
 
 import argparse
+import functools
 import os
 import sys
 from typing import NamedTuple
@@ -279,6 +280,48 @@ def detectable_p(n: int, m: int, alpha: float) -> str:
     return f"P(X > Y) >= {p:.2f} ({n} v {m} runs)" if np.isfinite(p) else f"nothing ({n} v {m} runs)"
 
 
+SHIFTS = np.linspace(0.0, 3.0, 16)  # in sds of a run: where the simulated power is looked at
+
+
+@functools.lru_cache(maxsize=None)
+def detectable_crossfit(kind: str, seeds: int, tasks: int, alpha: float, grids: int = 200, perms: int = 200) -> float:
+    """The P(X > Y) that a cross-fitted permutation test at alpha finds 80% of the time, by simulating
+    it (normal runs; `kind` "noise": every noise shifted above none; "best": every PDDPG noise above
+    every DDPG noise). Over `tasks` > 1 tasks (the statistic averaged over them), each task's
+    simulated statistic, null and shifted, is carried across tasks as a normal mean. The smallest of
+    SHIFTS that gets there, by bisection (the same draws at every shift); NaN when 3 sds are not enough."""
+    from scipy.stats import norm
+    rng = np.random.default_rng(2024)
+    even = np.arange(seeds) % 2 == 0
+    rows, statistic = ((4, noise_gain_auc) if kind == "noise" else (6, best_vs_best_auc))
+    shifted = np.arange(rows) >= 1 if kind == "noise" else np.arange(rows) < 3
+    base = rng.normal(size=(grids, rows, seeds))
+    null = statistic(permuted(base, rng, perms), even)  # (grids, perms): no shift
+
+    def found(d: float) -> bool:
+        value = statistic(base + d * shifted[:, None], even)
+        if tasks == 1:
+            return np.mean(p_values(value, null)[0] < alpha) >= 0.8
+        bar = null.mean() + norm.isf(alpha) * null.std() / np.sqrt(tasks)
+        return norm.sf((bar - value.mean()) / (value.std() / np.sqrt(tasks))) >= 0.8
+
+    if not found(SHIFTS[-1]):
+        return float("nan")
+    low, high = 0, len(SHIFTS) - 1  # found(SHIFTS[high]) holds
+    while high - low > 1:
+        mid = (low + high) // 2
+        low, high = (low, mid) if found(SHIFTS[mid]) else (mid, high)
+    return float(norm.cdf((SHIFTS[high] if not found(SHIFTS[low]) else SHIFTS[low]) / np.sqrt(2)))
+
+
+def detectable_by_simulation(kind: str, seeds: int, tasks: int, alpha: float) -> str:
+    p = detectable_crossfit(kind, seeds, tasks, alpha)
+    what = "each noise over none" if kind == "noise" else "PDDPG's noises over DDPG's" + (
+        f" on each of {tasks} tasks" if tasks > 1 else "")
+    return (f"P(X > Y) >= {p:.2f}, {what} ({seeds} seeds; simulated)" if np.isfinite(p)
+            else f"nothing up to 3 sd ({seeds} seeds)")
+
+
 def claim_decisions(scores: Scores, rng=None, perms: int = PERMS, alpha: float = ALPHA) -> list[Decision]:
     """The paper's claims as Decisions, from a grid's (or many grids') normalised scores."""
     rng = np.random.default_rng(0) if rng is None else rng
@@ -313,7 +356,7 @@ def claim_decisions(scores: Scores, rng=None, perms: int = PERMS, alpha: float =
     ant, ant_seeds = (scores.curves.get("ant"), scores.seeds.get("ant"))
     for algo, should in (("DDPG", "falls"), ("PDDPG", "holds")):
         what = f"ant: {algo}'s curve {should} (falls: drop from peak > {MARGIN:g} of the span)"
-        if ant is None or ant.shape[-1] < 2:
+        if ant is None or ant.shape[-1] < 2 or ant_seeds is None:
             out.append(Decision(what, "ant", should == "falls", none_p(), none_p(), 0, nothing | True, "no reward history", "-"))
             continue
         c, seeds = complete(ant[..., row(algo, "none"), :, :], ant_seeds, seed_axis=-2)
@@ -370,7 +413,7 @@ def claim_decisions(scores: Scores, rng=None, perms: int = PERMS, alpha: float =
             p = stats.probability_of_improvement(x, y) if np.ndim(value) == 0 else None
             out.append(Decision(f"{what} (cross-fitted)", task, True, pg, pl, 0, nothing,
                                 f"P = {_fe(p) if p else '-'}; permutation p = {_f(pg, 4)}; {chosen} ({n} v {n} runs)",
-                                detectable_p(n, n, strict) + ", about"))
+                                detectable_by_simulation("noise", n, 1, strict)))
         else:
             d = stats.t_interval(x.mean(-1) - y.mean(-1), [(x, 1.0), (y, -1.0)])
             out.append(Decision(f"{what} (gain < {MARGIN:g} of the span; cross-fitted)", task, False, none_p(), none_p(),
@@ -397,7 +440,8 @@ def claim_decisions(scores: Scores, rng=None, perms: int = PERMS, alpha: float =
                         "cross-fitted)", "all", True, stats.at_least(pg, 8)[()], stats.at_least(pl, 3)[()], 0, nothing,
                         f"held: at least 8 tasks shown ahead, not held: at least 3 shown behind (partial conjunction of "
                         f"the tasks' permutation tests); P per task: {ahead or 'none'}",
-                        (detectable_p(min(sizes), min(sizes), alpha) + " on each of 8 tasks, about") if sizes else "-"))
+                        (detectable_by_simulation("best", min(sizes), 1, alpha) + " on at least 8 tasks, about") if sizes
+                        else "-"))
     if aucs:
         value, null = np.mean(aucs, 0), np.mean(nulls, 0)
         pg, pl = p_values(value, null)
@@ -407,7 +451,7 @@ def claim_decisions(scores: Scores, rng=None, perms: int = PERMS, alpha: float =
         numbers = "no task with runs of every noise"
     out.append(Decision("PDDPG with its best noise beats DDPG with its best noise, across tasks (probability of "
                         "improvement, best noises cross-fitted)", "all", True, pg, pl, 0, nothing | (not aucs), numbers,
-                        "-"))
+                        detectable_by_simulation("best", min(sizes), len(aucs), strict) if aucs else "-"))
     return out
 
 
