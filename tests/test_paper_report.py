@@ -234,9 +234,9 @@ def simulated(rng, grids, seeds=10, epochs=EPOCHS, sd=0.3, rho=0.3, wobble=None,
                                {"ant": np.arange(1.0, epochs + 1)})
 
 
-def decided(scores, seed=0):
+def decided(scores, seed=0, perms=PERMS):
     """{(claim, task): (held, not held, raw p_held)} over the grids."""
-    decisions = paper_report.claim_decisions(scores, np.random.default_rng(seed), perms=PERMS)
+    decisions = paper_report.claim_decisions(scores, np.random.default_rng(seed), perms=perms)
     words, _, _ = paper_report.decide(decisions)
     return {(d.claim.split(" (")[0], d.task): (w == 1, w == -1, np.asarray(d.p_held)) for d, w in zip(decisions, words)}
 
@@ -271,14 +271,15 @@ def only(tasks, scores):
 
 
 def test_the_cross_fitted_tests_keep_their_level():
-    """Selection and test on every seed (cross-fitted), 3,000 null grids of one task: the permutation
-    tests' one-sided p is below 0.05 on at most 5% (+ 3 Monte-Carlo sds). An exact Mann-Whitney test of
-    the cross-fitted runs against the others (a planted bug: it takes them as independent draws, but each
-    half's choice leans on the other half's runs) rejects on 6.2% (noise) and 7.4% (best v best)."""
-    grids, rejected = 3000, {"noise": [], "best": []}
+    """Selection and test on every seed (cross-fitted), 10,000 null grids of one task: the permutation
+    tests' one-sided p is below 0.05 on at most 5% (+ 3 Monte-Carlo sds: 0.65 points); here 4%. An exact
+    Mann-Whitney test of the cross-fitted runs against the others (a planted bug: it takes them as
+    independent draws, but each half's choice leans on the other half's runs) rejects on 6.2% (noise)
+    and 7.4% (best v best) of 20,000. 99 permutations: p <= 0.05 has chance 5 / 100 exactly."""
+    grids, rejected = 10000, {"noise": [], "best": []}
     rng = np.random.default_rng(1)
-    for _ in range(grids // 500):
-        words = decided(only(["walker2d"], simulated(rng, 500, rho=0.0)), seed=int(rng.integers(1 << 30)))
+    for _ in range(grids // 1000):
+        words = decided(only(["walker2d"], simulated(rng, 1000, rho=0.0)), seed=int(rng.integers(1 << 30)), perms=99)
         rejected["noise"].append(words[("noise helps PDDPG", "walker2d")][2] < 0.05)
         rejected["best"].append(words[("PDDPG with its best noise beats DDPG with its best noise, across tasks",
                                        "all")][2] < 0.05)
@@ -289,13 +290,15 @@ def test_the_cross_fitted_tests_keep_their_level():
 def test_known_effects_are_found_at_the_stated_power():
     """Each claim's table entry says what it finds 80% of the time; grids with exactly that effect
     (and none elsewhere, so Holm's first step applies) find it on at least 80% (- 3 Monte-Carlo sds).
-    Selecting on even seeds and testing on odd (a planted bug: half the runs tested) finds less."""
+    Selecting on even seeds and testing on odd (a planted bug: half the runs tested) finds nothing up to
+    3 sd at Holm's first step for "noise helps" (5 v 5 runs after choosing among 3 noises)."""
     grids = 300
     for task, claim, effect in (
             ("halfcheetah", "PDDPG learns faster than DDPG", lambda p: lambda t, a, n: p * (t == "halfcheetah" and a == "PDDPG")),
             ("walker2d", "noise helps PDDPG", lambda p: lambda t, a, n: p * (t == "walker2d" and a == "PDDPG" and n != "none"))):
         stated = next(d for d in paper_report.claim_decisions(simulated(np.random.default_rng(2), 2), perms=PERMS)
                       if d.claim.startswith(claim) and d.task == task).detectable
+        assert "nothing" not in stated, (claim, stated)  # a claim whose test can find no effect up to 3 sd
         p = float(stated.split(">= ")[1].split()[0].rstrip(","))
         shift = 0.3 * np.sqrt(2) * norm.ppf(p)  # in the span's units: sd 0.3
         held = decided(simulated(np.random.default_rng(3), grids, rho=0.0, effect=effect(shift)))[(claim, task)][0]
