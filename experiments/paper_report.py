@@ -3,8 +3,7 @@
     python experiments/paper_report.py experiments/results/paper [--bounds FILE] [--out DIR] > claims.md
 
 Reads every run directory below the given directory (experiments/paper.py's per-task experiments).
-Only finished runs count (last logged env step at the config's train.total_steps); the others are
-listed as missing. Only the paper's ten tasks count (plot.PAPER_TASKS); any other env (the toy
+Only the paper's ten tasks count (plot.PAPER_TASKS); any other env (the toy
 `fast`) is named and left out.
 
 Scores. A run's score is its final reward history (baselines' mean return of its last 100 training
@@ -14,28 +13,50 @@ from --bounds (default experiments/results/paper/bounds.yaml: a uniform-random p
 measured by experiments/random_returns.py, and a fixed reference return with its source), never
 from the runs; a task without bounds is an error. MARGIN (0.1) is a tenth of that span.
 
-Seeds. A claim that picks something (a best noise, a peak epoch) picks it on the selection seeds
-(even seeds) and tests it on the test seeds (odd seeds): plot.split_seeds. Claims that pick nothing
-use every finished seed.
+Seeds. Seed k of every variant is the same start (experiments/paper.py gives it one key in all 8:
+the same initial networks and first env states). A claim that picks something (a best noise among
+gaussian, ou and adaptive; the ant's peak epoch) is cross-fitted: it picks on the even seeds and is
+tested on the odd ones, picks on the odd seeds and is tested on the even ones, and the two halves are
+tested together, so every seed is tested and none under a choice it made. Claims that pick nothing
+use every finished seed; the noise claims compare with every seed of "none".
 
-Verdicts, all from 95% stratified-bootstrap intervals (pddpg_jax.stats; expanded percentiles):
-- "X beats Y" (learns faster, noise helps, ahead): held when the interval of P(X > Y), the
-  probability that a run of X scores higher than a run of Y, lies above 0.5; not held when it lies
-  below 0.5; unclear otherwise.
-- "no clear difference" (marginal gain): an equivalence test on the mean difference of normalised
-  final scores: held when its interval lies inside (-MARGIN, MARGIN), not held when it lies wholly
-  outside, unclear otherwise. Absence of evidence is never evidence of absence.
-- "noise does not help": held when the interval of the gain (best noise minus none, normalised) lies
-  below +MARGIN, not held when it lies above it, unclear otherwise.
-- ant "curve falls / holds": per test run, the drop from the peak epoch (the epoch where the
-  selection runs' mean reward history is highest) to the final epoch, normalised; it falls when the
-  interval of the mean drop lies above MARGIN, holds when it lies below, unclear otherwise (a
-  difference of returns over a positive span: negative returns work as well as positive ones).
-- "8 of 10": per task, PDDPG with its best noise vs DDPG with its best noise (each chosen among
-  gaussian, ou and adaptive on its own selection seeds, compared on the test seeds): like with like.
-  Held when >= 8 tasks are held, not held when fewer than 8 could still be, unclear otherwise; a task
-  with too few runs is unclear.
-Too few runs (fewer than 2 on a side) give no interval: unclear.
+Verdicts: held / not held / unclear; "unclear" is never "held", absence of evidence never evidence
+of absence. Directional claims (marked * in the table) have one-sided p-values that the claim holds
+and that it does not, adjusted by Holm's method over the family of 9 of them: held where the first is
+below ALPHA (0.05), not held where the second is, so on grids without any effect the chance that any
+directional claim is held is below 5% (tests/test_paper_report.py measures 1-3%).
+- "PDDPG learns faster" (per task): exact one-sided Mann-Whitney tests of speed, PDDPG v DDPG without
+  noise, every seed.
+- "noise helps PDDPG": P(X > Y) of the cross-fitted best noise's runs over "none"'s, tested by
+  permutation (PERMS shuffles of a seed's 4 variants, the whole cross-fitting redone each time: under
+  "no variant differs" a seed's variants are exchangeable). Testing the cross-fitted runs as if they
+  were independent draws would not keep the level (6-7% at a nominal 5%): each half's choice leans on
+  the other half's runs.
+- ant "DDPG's curve falls": per run, the drop from the peak epoch (chosen on the other half's mean
+  curve) to the final epoch, normalised; one-sided t tests of its mean against MARGIN. When either
+  half's chosen peak is the final epoch, that half's drops are 0 by construction: unclear.
+- "ahead on 8 of 10": per task, P(PDDPG with its cross-fitted best noise > DDPG with its), tested by
+  permutation of a seed's 6 noisy variants. Held when at least 8 tasks are shown ahead, not held when
+  at least 3 are shown behind, by partial-conjunction tests (Fisher's combination of the 3 (8) largest
+  tasks' p-values, Benjamini & Heller 2008) that keep their level whichever tasks are ahead. (Ahead on
+  2 tasks and level on 8 stays unclear: no test tells "level" from "slightly ahead".)
+- "best noise beats best noise, across tasks": the tasks' mean of that P(X > Y), tested by the same
+  permutations: it pools the tasks, and has power where each task alone has little.
+The others are equivalence claims, from 95% t intervals (Welch for differences):
+- "no clear difference" (marginal gain): held when the interval of the normalised mean difference lies
+  inside (-MARGIN, MARGIN), not held when it lies wholly outside, unclear otherwise.
+- "noise does not help": held when the interval of the gain (cross-fitted best noise minus none,
+  normalised) lies below +MARGIN, not held when it lies above it.
+- ant "PDDPG's curve holds": held when the interval of the mean cross-fitted drop lies below MARGIN,
+  not held when above; a peak at the final epoch is unclear.
+Too few runs give no test and no interval: unclear. Each claim's row says the effect its test finds
+80% of the time at the runs it had (simulated on normal draws, at Holm's first step, alpha / 9), so
+an "unclear" reads as "below about that, or none".
+
+Runs. Only finished runs count (the others are listed as missing); a run whose metrics.jsonl does not
+parse (a line torn by a kill) is listed as unreadable. Runs that must not be pooled are refused in one
+line naming them, exit 2: one (task, algo, noise, seed) found twice, or one task's runs of different
+train.total_steps.
 """
 from __future__ import annotations
 

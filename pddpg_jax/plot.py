@@ -295,7 +295,7 @@ def summary(by_group: dict, missing: list[Run]) -> list[str]:
                      [f"{scores[0]:.1f}" if len(scores) else "-", "-"]
         lines.append(f"| {env} | {algo} | {noise} | {len(runs)} | " + " | ".join(cells) + " |")
     lines += ["", "Probability that a PDDPG run's final reward history beats a DDPG run's, same env and noise "
-              "(0.5: no difference), with its 95% stratified-bootstrap interval (all finished seeds):", "",
+              "(0.5: no difference), with its 95% score interval (all finished seeds):", "",
               "| env | noise | P(PDDPG > DDPG) [95% CI] |", "|---|---|---|"]
     for env, algo, noise in sorted(by_group):
         if algo == "PDDPG" and (env, "DDPG", noise) in by_group:
