@@ -158,7 +158,7 @@ def scores_of(by_group: dict, bounds: dict, curve_tasks=("ant",)) -> Scores:
             continue
         col = {s: i for i, s in enumerate(seeds)}
         lo, hi = normalise(np.array([0.0, 1.0]), task, bounds)  # raises for a task without bounds
-        final_[task], speed_[task] = np.full((len(VARIANTS), len(seeds)), np.nan), np.full((len(VARIANTS), len(seeds)), np.nan)
+        final_[task], speed_[task] = (np.full((len(VARIANTS), len(seeds)), np.nan) for _ in range(2))
         for v, runs in enumerate(groups_):
             cols = [col[r.seed] for r in runs]
             final_[task][v, cols] = normalise(final(runs), task, bounds)
@@ -371,14 +371,16 @@ def claim_decisions(scores: Scores, rng=None, perms: int = PERMS, alpha: float =
         p = stats.probability_of_improvement(x, y) if np.ndim(pg) == 0 and n else None
         out.append(Decision("PDDPG learns faster than DDPG (no noise; mean reward history over epochs)", task, True,
                             pg, pl, 0, nothing | (n < 2), (f"P = {p.fmt()}; means {_f(x.mean())} vs {_f(y.mean())} of "
-                            f"the span; exact Mann-Whitney p = {_f(pg, 4)} ({n} v {n} runs)") if p else f"{n} runs a side",
+                            f"the span; exact Mann-Whitney p = {_f(pg, 4)} ({n} v {n} runs)")
+                            if p else f"{n} runs a side",
                             detectable_p(n, n, strict) if n >= 2 else "-"))
 
     ant, ant_seeds = (scores.curves.get("ant"), scores.seeds.get("ant"))
     for algo, should in (("DDPG", "falls"), ("PDDPG", "holds")):
         what = f"ant: {algo}'s curve {should} (falls: drop from peak > {MARGIN:g} of the span)"
         if ant is None or ant.shape[-1] < 2 or ant_seeds is None:
-            out.append(Decision(what, "ant", should == "falls", none_p(), none_p(), 0, nothing | True, "no reward history", "-"))
+            out.append(Decision(what, "ant", should == "falls", none_p(), none_p(), 0, nothing | True,
+                                "no reward history", "-"))
             continue
         c, seeds = complete(ant[..., row(algo, "none"), :, :], ant_seeds, seed_axis=-2)
         even = seeds % 2 == 0
@@ -403,14 +405,15 @@ def claim_decisions(scores: Scores, rng=None, perms: int = PERMS, alpha: float =
                                 f"a mean drop of {MARGIN:g} + {k:.2f} sd ({n} runs)"))
         else:
             out.append(Decision(what, "ant", False, none_p(), none_p(), below_margin(e), blind, numbers,
-                                f"equivalence: held needs the interval's half-width below the margin"))
+                                "equivalence: held needs the interval's half-width below the margin"))
 
     for task in ("reacher", "inverted_double_pendulum", "walker2d"):
         stack, seeds = rows(scores.final, task, [("PDDPG", "none"), ("DDPG", "none")])
         x, y = stack[..., 0, :], stack[..., 1, :]
         d = stats.t_interval(x.mean(-1) - y.mean(-1), [(x, 1.0), (y, -1.0)]) if len(seeds) else None
-        out.append(Decision(f"PDDPG's gain over DDPG is marginal (no noise; |difference| < {MARGIN:g} of the span)", task,
-                            False, none_p(), none_p(), 0 if d is None else within_margin(d), nothing | (len(seeds) < 2),
+        out.append(Decision(f"PDDPG's gain over DDPG is marginal (no noise; |difference| < {MARGIN:g} of the span)",
+                            task, False, none_p(), none_p(), 0 if d is None else within_margin(d),
+                            nothing | (len(seeds) < 2),
                             f"difference {_fe(d)} of the span ({len(seeds)} v {len(seeds)} runs)" if d else "no runs",
                             "equivalence (Welch t interval inside the margin)"))
 
@@ -421,7 +424,8 @@ def claim_decisions(scores: Scores, rng=None, perms: int = PERMS, alpha: float =
         stack, seeds = rows(scores.final, task, pddpg_noises)
         even = seeds % 2 == 0
         if even.sum() < 2 or (~even).sum() < 2:
-            out.append(Decision(what, task, helps, none_p(), none_p(), 0, nothing | True, f"too few runs ({len(seeds)})", "-"))
+            out.append(Decision(what, task, helps, none_p(), none_p(), 0, nothing | True,
+                                f"too few runs ({len(seeds)})", "-"))
             continue
         x, on_even, on_odd = crossfit(stack[..., 1:, :], even)
         y = stack[..., 0, :]
@@ -437,8 +441,9 @@ def claim_decisions(scores: Scores, rng=None, perms: int = PERMS, alpha: float =
                                 detectable_by_simulation("noise", n, 1, strict)))
         else:
             d = stats.t_interval(x.mean(-1) - y.mean(-1), [(x, 1.0), (y, -1.0)])
-            out.append(Decision(f"{what} (gain < {MARGIN:g} of the span; cross-fitted)", task, False, none_p(), none_p(),
-                                below_margin(d), nothing, f"gain {_fe(d)} of the span; {chosen} ({n} v {n} runs)",
+            out.append(Decision(f"{what} (gain < {MARGIN:g} of the span; cross-fitted)", task, False, none_p(),
+                                none_p(), below_margin(d), nothing,
+                                f"gain {_fe(d)} of the span; {chosen} ({n} v {n} runs)",
                                 "equivalence (Welch t interval below the margin)"))
 
     bvb = [("PDDPG", n) for n in ACTION_NOISES] + [("DDPG", n) for n in ACTION_NOISES]
@@ -459,10 +464,10 @@ def claim_decisions(scores: Scores, rng=None, perms: int = PERMS, alpha: float =
     ahead = ", ".join(f"{t} {_f(v[2])} (p {_f(v[0], 3)})" for t, v in per_task.items() if v[2] is not None)
     out.append(Decision("PDDPG with its best noise is ahead of DDPG with its best noise on 8 of 10 tasks (best noises "
                         "cross-fitted)", "all", True, stats.at_least(pg, 8)[()], stats.at_least(pl, 3)[()], 0, nothing,
-                        f"held: at least 8 tasks shown ahead, not held: at least 3 shown behind (partial conjunction of "
-                        f"the tasks' permutation tests); P per task: {ahead or 'none'}",
-                        (detectable_by_simulation("best", min(sizes), 1, alpha) + " on at least 8 tasks, about") if sizes
-                        else "-"))
+                        f"held: at least 8 tasks shown ahead, not held: at least 3 shown behind (partial "
+                        f"conjunction of the tasks' permutation tests); P per task: {ahead or 'none'}",
+                        (detectable_by_simulation("best", min(sizes), 1, alpha) + " on at least 8 tasks, about")
+                        if sizes else "-"))
     if aucs:
         value, null = np.mean(aucs, 0), np.mean(nulls, 0)
         pg, pl = p_values(value, null)
@@ -527,7 +532,8 @@ def improvement(by_group: dict, bounds: dict) -> tuple[dict, list[str]]:
         tasks = common_tasks(by_group, [("PDDPG", noise), ("DDPG", noise)])
         if tasks:
             out[f"PDDPG vs DDPG, {noise}"] = stats.probability_of_improvement(
-                [final(by_group[(t, "PDDPG", noise)]) for t in tasks], [final(by_group[(t, "DDPG", noise)]) for t in tasks])
+                [final(by_group[(t, "PDDPG", noise)]) for t in tasks],
+                [final(by_group[(t, "DDPG", noise)]) for t in tasks])
             tasks_used.update(tasks)
     scores = scores_of(by_group, bounds, curve_tasks=())
     pairs = []

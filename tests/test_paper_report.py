@@ -294,8 +294,10 @@ def test_known_effects_are_found_at_the_stated_power():
     3 sd at Holm's first step for "noise helps" (5 v 5 runs after choosing among 3 noises)."""
     grids = 300
     for task, claim, effect in (
-            ("halfcheetah", "PDDPG learns faster than DDPG", lambda p: lambda t, a, n: p * (t == "halfcheetah" and a == "PDDPG")),
-            ("walker2d", "noise helps PDDPG", lambda p: lambda t, a, n: p * (t == "walker2d" and a == "PDDPG" and n != "none"))):
+            ("halfcheetah", "PDDPG learns faster than DDPG",
+             lambda p: lambda t, a, n: p * (t == "halfcheetah" and a == "PDDPG")),
+            ("walker2d", "noise helps PDDPG",
+             lambda p: lambda t, a, n: p * (t == "walker2d" and a == "PDDPG" and n != "none"))):
         stated = next(d for d in paper_report.claim_decisions(simulated(np.random.default_rng(2), 2), perms=PERMS)
                       if d.claim.startswith(claim) and d.task == task).detectable
         assert "nothing" not in stated, (claim, stated)  # a claim whose test can find no effect up to 3 sd
