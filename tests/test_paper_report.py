@@ -338,3 +338,22 @@ def test_the_ant_rule_at_the_margin_and_without_information():
     words = decided(scores._replace(curves={"ant": curves[0]}, final={t: v[0] for t, v in scores.final.items()},
                                     speed={t: v[0] for t, v in scores.speed.items()}))
     assert not words[("ant: PDDPG's curve holds", "ant")][0] and not words[("ant: PDDPG's curve holds", "ant")][1]
+
+
+def test_equivalence_claims_at_the_margin_are_held_at_most_5_percent():
+    """True differences of exactly the margin (PDDPG 0.1 of the span above DDPG on reacher,
+    inverted_double_pendulum and walker2d; every noise 0.1 above none on inverted_pendulum and
+    inverted_double_pendulum; spread 0.1): "marginal" and "noise does not help" are false by a hair and
+    held on at most 5% of 800 grids (2.5% for an exact 95% interval; on 2,000 grids 1.7% and, cross-fitted,
+    2.8-3.5%). Judged by the point estimate alone (a planted bug), they are held on about half."""
+    margin, grids = paper_report.MARGIN, 800
+
+    def effect(t, a, n):
+        return margin * (a == "PDDPG") * ((t in ("reacher", "inverted_double_pendulum", "walker2d"))
+                                          + (n != "none" and t in ("inverted_pendulum", "inverted_double_pendulum")))
+    tasks = ["reacher", "inverted_double_pendulum", "walker2d", "inverted_pendulum"]
+    words = decided(only(tasks, simulated(np.random.default_rng(8), grids, sd=0.1, rho=0.0, effect=effect)))
+    for task in ("reacher", "inverted_double_pendulum", "walker2d"):
+        assert words[("PDDPG's gain over DDPG is marginal", task)][0].mean() <= 0.05, task
+    for task in ("inverted_pendulum", "inverted_double_pendulum"):
+        assert words[("noise does not help PDDPG", task)][0].mean() <= 0.05, task
