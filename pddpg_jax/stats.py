@@ -128,9 +128,10 @@ def t_interval(value, parts, level: float = LEVEL) -> Estimate:
     axis holds the runs, leading axes broadcast), with its t interval: the standard error from each
     sample's variance, Welch-Satterthwaite's degrees of freedom. Not a bootstrap: a bootstrap's
     spread is sqrt((n-1)/n) of the sampling spread and its percentiles ignore that the spread is
-    estimated, so at 5-10 seeds it covers too rarely (84-87% for skewed returns); the t interval
-    covers 95% on normal draws at any n (tests/test_stats.py measures skewed ones too). A sample of
-    fewer than 2 runs, or no spread at all, gives no interval (unclear)."""
+    estimated. The t interval covers 95% on normal draws at any n, and 93% at 5-10 seeds on returns of
+    which 20% fail (N(0, 1) among N(3, 1): tests/test_stats.py), where the expanded bootstrap covered
+    91-93% and scipy's BCa 84-92%; with failures far from the rest (sd 0.5) none reaches 95% from 5-10
+    runs (t 82% / 89%). A sample of fewer than 2 runs, or no spread at all, gives no interval (unclear)."""
     from scipy import stats as st
     value = np.asarray(value, np.float64)
     if any(np.shape(x)[-1] < 2 for x, _ in parts):

@@ -36,9 +36,9 @@ def test_the_mean_interval_covers_the_truth_on_normal_draws(n):
 
 def test_the_mean_interval_covers_the_truth_on_skewed_draws():
     """Returns of which 20% fail (N(0, 1) instead of N(3, 1)), 10 seeds: 93.6% here; the old
-    expanded-percentile bootstrap covered 84-87% on such draws. (At 5 seeds the t interval covers
-    93.3% on these, and 91.9% on lognormal(0, 0.5) draws: no interval built from 5 runs can see a
-    failure none of them had.)"""
+    expanded-percentile bootstrap covers 93.0% on such draws and scipy's BCa 91.7% (400 draws each).
+    (At 5 seeds the t interval covers 93.3% on these, the old bootstrap 91.2%, and t 91.9% on
+    lognormal(0, 0.5) draws: no interval built from 5 runs can see a failure none of them had.)"""
     draw, truth = FAILING
     x = draw(np.random.default_rng(7), (20000, 10))
     assert abs(t_coverage(x, truth) - 0.95) <= 0.02
