@@ -162,8 +162,9 @@ def probability_of_improvement(x, y, level: float = LEVEL) -> Estimate:
     """P(a run of X scores higher than a run of Y) (+ half the ties), averaged over tasks (0.5: no
     difference), with a score interval: the truths theta whose own variance puts the estimate within
     z standard errors (Newcombe 2006, method 5; tasks' variances add). Never zero-width: at 5 v 5 with
-    every X above every Y it reads [0.65, 1.00], where a bootstrap reads [1.00, 1.00] (and covers 41%
-    at a truth of 0.96). tests/test_stats.py checks its coverage."""
+    every X above every Y it reads [0.65, 1.00], where the old expanded bootstrap read [1.00, 1.00]
+    (zero-wide on 56% of draws at a truth of 0.96, covering 44%; 80% at 0.86). tests/test_stats.py
+    checks this one's coverage: 94-96%."""
     xs, ys = _two_sample(x, y)
     if not all(len(a) for a in xs + ys):
         return Estimate(float("nan"), -np.inf, np.inf)

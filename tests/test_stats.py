@@ -56,8 +56,8 @@ def test_the_mean_difference_interval_covers_the_truth():
 @pytest.mark.parametrize("n,m", [(5, 5), (10, 10), (5, 10)])
 def test_the_probability_of_improvement_interval_covers_the_truth_and_is_never_zero_wide(n, m):
     """X ~ N(d, 1), Y ~ N(0, 1): P(X > Y) = Phi(d / sqrt(2)), at truths from 0.5 to 0.96 (rank-based,
-    so any monotone skew of both sides gives the same coverage). Here 94-96.3%; a bootstrap covered
-    82% at 0.86 and 41% at 0.96 (printing [1.00, 1.00]); Hanley-McNeil's variance unscaled (a planted
+    so any monotone skew of both sides gives the same coverage). Here 94-96.3%; the old bootstrap
+    covered 80% at 0.86 and 44% at 0.96 (printing [1.00, 1.00] on 56% of those draws); Hanley-McNeil's variance unscaled (a planted
     bug) covers 90.7% at 0.5 at 5 v 5."""
     rng = np.random.default_rng(n * 100 + m)
     variance = stats._hanley_mcneil(stats.THETAS, n, m)
