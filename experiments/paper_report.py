@@ -343,6 +343,25 @@ def detectable_by_simulation(kind: str, seeds: int, tasks: int, alpha: float) ->
             else f"nothing up to 3 sd ({seeds} seeds)")
 
 
+@functools.lru_cache(maxsize=None)
+def equivalence_spread(n: int, two_sample: bool, two_sided: bool, draws: int = 20000) -> str:
+    """The spread of runs (sd, in the span's units) below which an equivalence claim is held 80% of
+    the time when the truth is no difference at all, at n runs a side, by simulation (normal runs).
+    Held needs the 95% t interval's far end within MARGIN: |estimate| + half-width (two-sided), or
+    estimate + half-width (one-sided), times the sd. That sum, drawn at sd 1, sets the answer: MARGIN
+    over its 80th percentile."""
+    if n < 2:
+        return "-"
+    rng = np.random.default_rng(7)
+    x = rng.normal(size=(draws, n))
+    parts = [(x, 1.0), (rng.normal(size=(draws, n)), -1.0)] if two_sample else [(x, 1.0)]
+    value = sum(w * a.mean(-1) for a, w in parts)
+    e = stats.t_interval(value, parts)
+    far = (np.abs(value) if two_sided else value) + (e.high - value)
+    return (f"held 80% of the time with no difference if runs spread <= {MARGIN / np.quantile(far, 0.8):.3f} of "
+            f"the span (simulated; {n} runs)")
+
+
 def claim_decisions(scores: Scores, rng=None, perms: int = PERMS, alpha: float = ALPHA) -> list[Decision]:
     """The paper's claims as Decisions, from a grid's (or many grids') normalised scores."""
     rng = np.random.default_rng(0) if rng is None else rng
@@ -405,7 +424,7 @@ def claim_decisions(scores: Scores, rng=None, perms: int = PERMS, alpha: float =
                                 f"a mean drop of {MARGIN:g} + {k:.2f} sd ({n} runs)"))
         else:
             out.append(Decision(what, "ant", False, none_p(), none_p(), below_margin(e), blind, numbers,
-                                "equivalence: held needs the interval's half-width below the margin"))
+                                equivalence_spread(n, two_sample=False, two_sided=False)))
 
     for task in ("reacher", "inverted_double_pendulum", "walker2d"):
         stack, seeds = rows(scores.final, task, [("PDDPG", "none"), ("DDPG", "none")])
@@ -415,7 +434,7 @@ def claim_decisions(scores: Scores, rng=None, perms: int = PERMS, alpha: float =
                             task, False, none_p(), none_p(), 0 if d is None else within_margin(d),
                             nothing | (len(seeds) < 2),
                             f"difference {_fe(d)} of the span ({len(seeds)} v {len(seeds)} runs)" if d else "no runs",
-                            "equivalence (Welch t interval inside the margin)"))
+                            equivalence_spread(len(seeds), two_sample=True, two_sided=True)))
 
     pddpg_noises = [("PDDPG", n) for n in NOISES]  # none first
     for task, helps in (("humanoidstandup", True), ("walker2d", True), ("inverted_pendulum", False),
@@ -444,7 +463,7 @@ def claim_decisions(scores: Scores, rng=None, perms: int = PERMS, alpha: float =
             out.append(Decision(f"{what} (gain < {MARGIN:g} of the span; cross-fitted)", task, False, none_p(),
                                 none_p(), below_margin(d), nothing,
                                 f"gain {_fe(d)} of the span; {chosen} ({n} v {n} runs)",
-                                "equivalence (Welch t interval below the margin)"))
+                                equivalence_spread(n, two_sample=True, two_sided=False)))
 
     bvb = [("PDDPG", n) for n in ACTION_NOISES] + [("DDPG", n) for n in ACTION_NOISES]
     per_task, aucs, nulls, sizes = {}, [], [], []

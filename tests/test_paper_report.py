@@ -289,7 +289,8 @@ def test_the_cross_fitted_tests_keep_their_level():
 
 def test_known_effects_are_found_at_the_stated_power():
     """Each claim's table entry says what it finds 80% of the time; grids with exactly that effect
-    (and none elsewhere, so Holm's first step applies) find it on at least 80% (- 3 Monte-Carlo sds).
+    (and none elsewhere, so Holm's first step applies) find it on at least 80% (- 3 Monte-Carlo sds);
+    likewise an equivalence claim at the spread of runs it states, with no difference.
     Selecting on even seeds and testing on odd (a planted bug: half the runs tested) finds nothing up to
     3 sd at Holm's first step for "noise helps" (5 v 5 runs after choosing among 3 noises)."""
     grids = 300
@@ -305,6 +306,13 @@ def test_known_effects_are_found_at_the_stated_power():
         shift = 0.3 * np.sqrt(2) * norm.ppf(p)  # in the span's units: sd 0.3
         held = decided(simulated(np.random.default_rng(3), grids, rho=0.0, effect=effect(shift)))[(claim, task)][0]
         assert held.mean() >= 0.8 - allowance(0.8, grids), (claim, stated, held.mean())
+    # The equivalence claims state the spread of runs at which they are held 80% of the time with no difference.
+    stated = next(d for d in paper_report.claim_decisions(simulated(np.random.default_rng(2), 2), perms=PERMS)
+                  if d.claim.startswith("PDDPG's gain over DDPG is marginal") and d.task == "reacher").detectable
+    sd = float(stated.split("<= ")[1].split()[0])
+    held = decided(only(["reacher"], simulated(np.random.default_rng(4), grids, sd=sd, rho=0.0)))[
+        ("PDDPG's gain over DDPG is marginal", "reacher")][0]
+    assert held.mean() >= 0.8 - allowance(0.8, grids), (stated, held.mean())
 
 
 def test_ahead_on_8_of_10_can_be_held_and_not_held():
