@@ -49,9 +49,10 @@ The others are equivalence claims, from 95% t intervals (Welch for differences):
   normalised) lies below +MARGIN, not held when it lies above it.
 - ant "PDDPG's curve holds": held when the interval of the mean cross-fitted drop lies below MARGIN,
   not held when above; a peak at the final epoch is unclear.
-Too few runs give no test and no interval: unclear. Each claim's row says the effect its test finds
-80% of the time at the runs it had (simulated on normal draws, at Holm's first step, alpha / 9), so
-an "unclear" reads as "below about that, or none".
+Too few runs give no test and no interval: unclear. Each directional claim's row says the effect its
+test finds 80% of the time at the runs it had (simulated on normal draws, at Holm's first step,
+alpha / 9), so an "unclear" reads as "below about that, or none"; each equivalence claim's, the
+spread of runs at which it is held 80% of the time when there is no difference at all.
 
 Runs. Only finished runs count (the others are listed as missing); a run whose metrics.jsonl does not
 parse (a line torn by a kill) is listed as unreadable. Runs that must not be pooled are refused in one
@@ -639,7 +640,8 @@ FAMILY = (f"Claims marked * are directional and decided as one family of 9: each
           f"below {ALPHA:g}, not held where the second is; so on grids with no effect the chance that any of them is "
           f"held is below {ALPHA:g}. \"Detectable\" is the effect the claim's test finds 80% of the time at the runs "
           f"it had (simulated; at Holm's first step, alpha / 9): an unclear verdict says the effect is below about "
-          f"that, or absent.")
+          f"that, or absent. For the equivalence claims it is the spread of runs at which they are held 80% of the "
+          f"time with no difference at all.")
 
 
 def unreadable_lines(unreadable: list) -> list[str]:
