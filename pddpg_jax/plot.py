@@ -82,8 +82,12 @@ class Run(NamedTuple):
         return self.last_step >= self.total_steps
 
 
-def find_runs(paths: list[str]) -> list[Run]:
-    """Every run directory (holding config.yaml) at or below `paths`, finished or not."""
+def find_runs(paths: list[str], unreadable: list | None = None) -> list[Run]:
+    """Every run directory (holding config.yaml) at or below `paths`, finished or not. With a list
+    `unreadable`, a run whose metrics.jsonl does not parse (a line torn by a kill mid-write) is put
+    there as (run directory, why) instead of stopping the read."""
+    import json
+
     from pddpg_jax.cli_config import split
     from pddpg_jax.rundir import saved_config
 
@@ -92,7 +96,13 @@ def find_runs(paths: list[str]) -> list[Run]:
         for here, _, files in sorted(os.walk(path)):
             if "config.yaml" in files:
                 cfg = split(saved_config(here))[0]
-                rows = read_jsonl(os.path.join(here, "metrics.jsonl"))
+                try:
+                    rows = read_jsonl(os.path.join(here, "metrics.jsonl"))
+                except json.JSONDecodeError as e:
+                    if unreadable is None:
+                        raise
+                    unreadable.append((here, f"metrics.jsonl does not parse ({e.msg})"))
+                    continue
                 e = cfg.train.epoch_steps
                 runs.append(Run(str(cfg.env.name), "PDDPG" if cfg.replay.prioritized else "DDPG", cfg.noise.kind,
                                 int(cfg.seed), [{**r, "epoch": r.get("epoch", r["env_steps"] / e)} for r in rows],
@@ -285,7 +295,7 @@ def summary(by_group: dict, missing: list[Run]) -> list[str]:
                      [f"{scores[0]:.1f}" if len(scores) else "-", "-"]
         lines.append(f"| {env} | {algo} | {noise} | {len(runs)} | " + " | ".join(cells) + " |")
     lines += ["", "Probability that a PDDPG run's final reward history beats a DDPG run's, same env and noise "
-              "(0.5: no difference), with its 95% stratified-bootstrap interval (all finished seeds):", "",
+              "(0.5: no difference), with its 95% score interval (all finished seeds):", "",
               "| env | noise | P(PDDPG > DDPG) [95% CI] |", "|---|---|---|"]
     for env, algo, noise in sorted(by_group):
         if algo == "PDDPG" and (env, "DDPG", noise) in by_group:
