@@ -137,7 +137,7 @@ part() {
     learn) local dir=/tmp/ant_run; rm -rf "$dir"
            # stopped by the time limit (124: SIGTERM, the run saves a checkpoint) or finished (0)
            run_part learn "${LEARN_SECONDS:-480}" --ok "0 124" python3 -m pddpg_jax.run env=ant noise=adaptive run.quiet=true run.dir="$dir" ${LEARN_ARGS:-}
-           python3 -c "from pddpg_jax import plot; plot.learning_curve('$dir', 'ant PDDPG noise=adaptive')" >> "$OUT/learn.log" 2>&1
+           python3 -c "from pddpg_jax import plotting; plotting.learning_curve('$dir', 'ant PDDPG noise=adaptive')" >> "$OUT/learn.log" 2>&1
            cp "$dir"/metrics.jsonl "$dir"/config.yaml "$dir"/learning_curve.png "$OUT"/ 2>/dev/null ;;
     defaults) local lanes=(${DEFAULTS_LANES:?"env:seconds,env:seconds ... (one word per lane)"}) lane r
            for lane in "${lanes[@]}"; do

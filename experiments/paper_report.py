@@ -73,8 +73,8 @@ import numpy as np
 import yaml
 
 from pddpg_jax import stats
-from pddpg_jax.plot import (ACTION_NOISES, NOISES, PAPER_TASKS, curve, final, find_runs, finished_and_missing, groups,
-                            interval_figure, missing_lines)
+from pddpg_jax.plotting import (ACTION_NOISES, NOISES, PAPER_TASKS, curve, final, find_runs, finished_and_missing, groups,
+                            interval_figure, missing_lines, unreadable_lines)
 
 BOUNDS = os.path.join(os.path.dirname(os.path.abspath(__file__)), "results", "paper", "bounds.yaml")
 MARGIN = 0.1  # a tenth of a task's random-to-reference span: what "marginal" and "falls" are measured against
@@ -642,13 +642,6 @@ FAMILY = (f"Claims marked * are directional and decided as one family of 9: each
           f"it had (simulated; at Holm's first step, alpha / 9): an unclear verdict says the effect is below about "
           f"that, or absent. For the equivalence claims it is the spread of runs at which they are held 80% of the "
           f"time with no difference at all.")
-
-
-def unreadable_lines(unreadable: list) -> list[str]:
-    if not unreadable:
-        return []
-    return ["", f"Unreadable runs: {len(unreadable)}, left out of every figure and number:", "",
-            "| run directory | why |", "|---|---|", *(f"| {path} | {why} |" for path, why in unreadable)]
 
 
 def main(argv=None) -> int:

@@ -85,7 +85,7 @@ def test_a_command_given_a_missing_run_directory_says_so_in_one_line(tmp_path):
 
 
 def test_the_library_never_imports_a_command():
-    shims = {"run", "render", "evaluate"}  # thin `python -m` entry points: each imports its command
+    shims = {"run", "render", "evaluate", "plot"}  # thin `python -m` entry points: each imports its command
     library = sorted(f"pddpg_jax.{p.stem}" for p in (ROOT / "pddpg_jax").glob("*.py") if p.stem not in shims)
     code = ("import importlib, json, sys\n"
             f"for name in {library!r}:\n"

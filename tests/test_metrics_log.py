@@ -3,7 +3,7 @@ import math
 
 import numpy as np
 
-from pddpg_jax import plot
+from pddpg_jax import plotting as plot
 from pddpg_jax.metrics_log import MetricsLog, read_jsonl
 
 

@@ -16,7 +16,7 @@ import pytest
 import yaml
 from scipy.stats import norm
 
-from pddpg_jax.plot import NOISES, PAPER_TASKS, Run, groups
+from pddpg_jax.plotting import NOISES, PAPER_TASKS, Run, groups
 
 ROOT = pathlib.Path(__file__).parents[1]
 sys.path.insert(0, str(ROOT / "experiments"))
@@ -94,7 +94,7 @@ def test_the_best_noise_is_chosen_on_other_seeds_than_it_is_tested_on():
         even = seed % 2 == 0
         return {"none": 0.0, "gaussian": 100.0 if even else -300.0, "ou": 0.0 if even else 200.0}.get(noise, -400.0)
     by_group = grid(np.random.default_rng(3), sd=10, effect=effect)
-    from pddpg_jax.plot import best_noise
+    from pddpg_jax.plotting import best_noise
     assert best_noise(by_group, "walker2d") == "gaussian"  # on the even seeds
     claim = next(c for c in paper_report.claims(by_group, BOUNDS, perms=PERMS)
                  if c.claim.startswith("noise helps") and c.task == "walker2d")
@@ -200,6 +200,18 @@ def test_a_torn_metrics_line_is_listed_as_unreadable(tmp_path):
     report = "\n".join(paper_report.report([str(tmp_path)], BOUNDS, out=None, reps=REPS, perms=PERMS))
     assert "Unreadable runs: 1" in report and "hopper/pddpg-none/seed1 | metrics.jsonl does not parse" in report
     assert "1 of 10 tasks with finished runs: hopper" in report
+
+
+def test_the_plot_command_lists_a_torn_run_as_unreadable_too(tmp_path, capsys):
+    from pddpg_jax.commands import plot
+    fake_run_dir(tmp_path / "hopper/pddpg-none/seed0", "hopper", "pddpg", "none", 0, [10, 20, 30], 6000)
+    fake_run_dir(tmp_path / "hopper/pddpg-none/seed1", "hopper", "pddpg", "none", 1, [10, 20, 30], 6000)
+    with open(tmp_path / "hopper/pddpg-none/seed1/metrics.jsonl", "a") as f:
+        f.write('{"env_steps": 8000, "rew')
+    assert plot.main([str(tmp_path), "--out", str(tmp_path / "figures")]) == 0
+    summary = (tmp_path / "figures/summary.md").read_text()
+    assert "Unreadable runs: 1" in summary and "hopper/pddpg-none/seed1 | metrics.jsonl does not parse" in summary
+    assert "1 finished runs in 1 groups" in capsys.readouterr().out
 
 
 def test_the_committed_bounds_cover_the_ten_tasks():

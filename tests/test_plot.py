@@ -1,7 +1,7 @@
-"""pddpg_jax.plot's figures: one panel per env in one figure per paper figure, labelled as the runs
+"""pddpg_jax.plotting's figures: one panel per env in one figure per paper figure, labelled as the runs
 were configured; Fig. 3 draws its chosen noise on the seeds that did not choose it."""
-from pddpg_jax import plot
-from pddpg_jax.plot import Run
+from pddpg_jax import plotting as plot
+from pddpg_jax.plotting import Run
 
 
 def run(env, algo, noise, seed, level, epoch_steps=2000, epochs=4):

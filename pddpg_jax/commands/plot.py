@@ -1,5 +1,5 @@
 """`python -m pddpg_jax.plot RUN_DIR_OR_EXPERIMENT_DIR [...] [--out DIR]`: the paper's figures and
-summary.md for any set of runs (pddpg_jax/plot.py draws them)."""
+summary.md for any set of runs (pddpg_jax/plotting.py draws them)."""
 from __future__ import annotations
 
 from pddpg_jax.commands import guard  # first: a bad environment (MUJOCO_GL) is one line, not a traceback
@@ -8,12 +8,12 @@ import argparse
 import os
 import sys
 
-from pddpg_jax import plot
-from pddpg_jax.plot import find_runs, finished_and_missing, groups, paper_figures, summary
+from pddpg_jax import plotting
+from pddpg_jax.plotting import find_runs, finished_and_missing, groups, paper_figures, summary, unreadable_lines
 
 
 def main(argv=None) -> int:
-    p = guard.ArgumentParser(prog="python -m pddpg_jax.plot", description=plot.__doc__,
+    p = guard.ArgumentParser(prog="python -m pddpg_jax.plot", description=plotting.__doc__,
                              formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("paths", nargs="+", help="run directories, or directories holding them (an experiment)")
     p.add_argument("--out", default=None, help="where the figures and summary.md go (default: the first path)")
@@ -22,7 +22,8 @@ def main(argv=None) -> int:
     if missing_paths:
         print(f"error: {missing_paths[0]!r} is not a directory", file=sys.stderr)
         return 2
-    runs, missing = finished_and_missing(find_runs(args.paths))
+    unreadable: list = []  # runs whose metrics.jsonl does not parse (a line torn by a kill): listed, not fatal
+    runs, missing = finished_and_missing(find_runs(args.paths, unreadable))
     if not runs:
         print(f"error: no finished run (config.yaml, and metrics.jsonl up to train.total_steps) under "
               f"{', '.join(args.paths)}" + (f"; {len(missing)} unfinished" if missing else ""), file=sys.stderr)
@@ -31,7 +32,7 @@ def main(argv=None) -> int:
     os.makedirs(out, exist_ok=True)
     by_group = groups(runs)
     written = paper_figures(by_group, out)
-    lines = summary(by_group, missing)
+    lines = summary(by_group, missing) + unreadable_lines(unreadable)
     with open(os.path.join(out, "summary.md"), "w") as f:
         f.write("\n".join(lines) + "\n")
     print("\n".join(lines))

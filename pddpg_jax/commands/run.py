@@ -269,12 +269,12 @@ class Session:
 
     def plot(self):
         """learning_curve.png from the logged rows (a plot must never cost the run)."""
-        from pddpg_jax import plot
+        from pddpg_jax import plotting
 
         cfg = self.cfg
         if self.opts.plot:
             with contextlib.suppress(Exception):
-                plot.learning_curve(self.dir, f"{cfg.env.name} {'PDDPG' if cfg.replay.prioritized else 'DDPG'} "
+                plotting.learning_curve(self.dir, f"{cfg.env.name} {'PDDPG' if cfg.replay.prioritized else 'DDPG'} "
                                               f"noise={cfg.noise.kind}")
 
     def finish(self, state):

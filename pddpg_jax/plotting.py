@@ -1,0 +1,313 @@
+"""Learning curves: one run's PNG, and for any set of runs the paper's figures and a table.
+
+    python -m pddpg_jax.plot RUN_DIR_OR_EXPERIMENT_DIR [...] [--out DIR]
+
+Every run directory below the paths given (one holding config.yaml, as `python -m pddpg_jax.run` and
+experiments/paper.py write them) is read and grouped by env, algorithm (PDDPG or DDPG) and noise;
+seeds of a group are its runs. A run counts only once it has finished: its last logged env step has
+reached its config's train.total_steps. Unfinished runs are left out of every figure and number and
+listed as missing. In DIR (default: the first path), for each curve (reward_history: baselines'
+mean return of the last 100 training episodes; overall_reward: of all so far; eval_return: the
+deterministic actor's), one figure with one panel per env, as the paper's:
+  fig1_<curve>.png  PDDPG vs DDPG without noise        (the paper's Fig. 1)
+  fig2_<curve>.png  PDDPG under each noise             (Fig. 2)
+  fig3_<curve>.png  PDDPG with its best noise vs DDPG with that noise and without   (Fig. 3)
+return against the epoch (of train.epoch_steps env steps, as configured), the mean over seeds and its
+95% bootstrap band. Fig. 3's best noise is chosen on the selection seeds and drawn on the test seeds
+(`split_seeds`), so a lucky noise is not shown at its luckiest. summary.md holds per group the final
+reward history and eval return as mean and IQM with 95% intervals, per env and noise the
+probability that PDDPG improves on DDPG (pddpg_jax.stats), and the missing runs.
+"""
+from __future__ import annotations
+
+import os
+from typing import NamedTuple
+
+import numpy as np
+
+from pddpg_jax.metrics_log import read_jsonl
+
+CURVES = {"reward_history": "reward history (mean return of the last 100 training episodes)",
+          "overall_reward": "overall reward (mean return of all training episodes)",
+          "eval_return": "eval return (deterministic actor)"}
+NOISES = ("none", "gaussian", "ou", "adaptive")
+ACTION_NOISES = NOISES[1:]  # the noises a "best noise" is chosen from
+# The paper's ten tasks, in its order: eight it names, humanoid and swimmer from the usual MuJoCo suite.
+# Any other env (the toy `fast` among them) is drawn if given but never counted among them.
+PAPER_TASKS = ("halfcheetah", "hopper", "walker2d", "ant", "reacher", "inverted_pendulum", "inverted_double_pendulum",
+               "humanoidstandup", "humanoid", "swimmer")
+
+
+def learning_curve(run_dir: str, title: str = "") -> str:
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    rows = read_jsonl(os.path.join(run_dir, "metrics.jsonl"))
+    fig, (ax_steps, ax_time) = plt.subplots(1, 2, figsize=(11, 4))
+    for key, label in (("eval_return", "eval return (deterministic actor)"), ("train_return", "train episode return"),
+                       ("overall_reward", "overall reward (mean of all training episodes)"),
+                       ("reward_history", "reward history (mean of the last 100)")):
+        pts = [(r["env_steps"], r.get("wall_time"), r[key]) for r in rows if r.get(key) is not None]
+        if pts:
+            ax_steps.plot([p[0] for p in pts], [p[2] for p in pts], label=label, marker="o" if key == "eval_return" else None)
+            if key == "eval_return" and all(p[1] is not None for p in pts):
+                ax_time.plot([p[1] / 60 for p in pts], [p[2] for p in pts], marker="o")
+    ax_steps.set(xlabel="env steps", ylabel="return", title=title)
+    ax_time.set(xlabel="wall-clock minutes", ylabel="eval return", title="eval return over time")
+    ax_steps.legend(fontsize=7)
+    fig.tight_layout()
+    path = os.path.join(run_dir, "learning_curve.png")
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+    return path
+
+
+class Run(NamedTuple):
+    env: str
+    algo: str     # PDDPG | DDPG
+    noise: str
+    seed: int
+    rows: list
+    path: str
+    epoch_steps: int   # the config's train.epoch_steps: the x axis's unit
+    total_steps: int   # the config's train.total_steps: a run has finished when it logged this many
+
+    @property
+    def last_step(self) -> int:
+        return int(self.rows[-1]["env_steps"]) if self.rows else 0
+
+    @property
+    def finished(self) -> bool:
+        return self.last_step >= self.total_steps
+
+
+def find_runs(paths: list[str], unreadable: list | None = None) -> list[Run]:
+    """Every run directory (holding config.yaml) at or below `paths`, finished or not. With a list
+    `unreadable`, a run whose metrics.jsonl does not parse (a line torn by a kill mid-write) is put
+    there as (run directory, why) instead of stopping the read."""
+    import json
+
+    from pddpg_jax.cli_config import split
+    from pddpg_jax.rundir import saved_config
+
+    runs = []
+    for path in paths:
+        for here, _, files in sorted(os.walk(path)):
+            if "config.yaml" in files:
+                cfg = split(saved_config(here))[0]
+                try:
+                    rows = read_jsonl(os.path.join(here, "metrics.jsonl"))
+                except json.JSONDecodeError as e:
+                    if unreadable is None:
+                        raise
+                    unreadable.append((here, f"metrics.jsonl does not parse ({e.msg})"))
+                    continue
+                e = cfg.train.epoch_steps
+                runs.append(Run(str(cfg.env.name), "PDDPG" if cfg.replay.prioritized else "DDPG", cfg.noise.kind,
+                                int(cfg.seed), [{**r, "epoch": r.get("epoch", r["env_steps"] / e)} for r in rows],
+                                here, e, cfg.train.total_steps))
+    return runs
+
+
+def finished_and_missing(runs: list[Run]) -> tuple[list[Run], list[Run]]:
+    """(finished runs, unfinished ones): an unfinished run's last row is not its final score."""
+    return [r for r in runs if r.finished], [r for r in runs if not r.finished]
+
+
+def missing_lines(missing: list[Run]) -> list[str]:
+    """Markdown: the unfinished runs, left out of every figure and number."""
+    if not missing:
+        return ["Missing runs: none (every run found has finished)."]
+    lines = [f"Missing runs: {len(missing)} unfinished, left out of every figure and number:", "",
+             "| env | algorithm | noise | seed | env steps logged | of | run directory |", "|---|---|---|---|---|---|---|"]
+    for r in sorted(missing, key=lambda r: (r.env, r.algo, r.noise, r.seed)):
+        lines.append(f"| {r.env} | {r.algo} | {r.noise} | {r.seed} | {r.last_step:,} | {r.total_steps:,} | {r.path} |")
+    return lines
+
+
+def unreadable_lines(unreadable: list) -> list[str]:
+    """Markdown: the runs find_runs could not read, (run directory, why) each."""
+    if not unreadable:
+        return []
+    return ["", f"Unreadable runs: {len(unreadable)}, left out of every figure and number:", "",
+            "| run directory | why |", "|---|---|", *(f"| {path} | {why} |" for path, why in unreadable)]
+
+
+def groups(runs: list[Run]) -> dict[tuple, list[Run]]:
+    out: dict[tuple, list[Run]] = {}
+    for run in sorted(runs, key=lambda r: r.seed):
+        out.setdefault((run.env, run.algo, run.noise), []).append(run)
+    return out
+
+
+def split_seeds(runs: list[Run]) -> tuple[list[Run], list[Run]]:
+    """(selection runs, test runs): even seeds choose (a best noise, a peak epoch), odd seeds test
+    the choice. Fixed by the seed alone, so a missing run moves no other run between the halves."""
+    return [r for r in runs if r.seed % 2 == 0], [r for r in runs if r.seed % 2 == 1]
+
+
+def ordered_envs(envs) -> list[str]:
+    """The paper's tasks in its order, then any other env."""
+    envs = set(envs)
+    return [t for t in PAPER_TASKS if t in envs] + sorted(envs - set(PAPER_TASKS))
+
+
+def curve(runs: list[Run], key: str) -> tuple[np.ndarray, np.ndarray]:
+    """(epochs, values (runs, epochs)) at the epochs every run logged `key` at."""
+    per_run = [{r["epoch"]: r[key] for r in run.rows if r.get(key) is not None} for run in runs]
+    epochs = sorted(set.intersection(*(set(p) for p in per_run))) if per_run else []
+    return np.asarray(epochs), np.asarray([[p[e] for e in epochs] for p in per_run], np.float64)
+
+
+def final(runs: list[Run], key: str = "reward_history") -> np.ndarray:
+    """Each run's last logged `key` (NaN if it logged none)."""
+    return np.asarray([next((r[key] for r in reversed(run.rows) if r.get(key) is not None), np.nan) for run in runs])
+
+
+def label(algo: str, noise: str) -> str:
+    return f"{algo}" + ("" if noise == "none" else f" + {noise}")
+
+
+def epoch_label(runs: list[Run]) -> str:
+    """The x axis: 'epoch (2,000 env steps)', from the runs' own configs."""
+    sizes = sorted({r.epoch_steps for r in runs})
+    return "epoch (" + " / ".join(f"{s:,}" for s in sizes) + " env steps)" + (" MIXED" if len(sizes) > 1 else "")
+
+
+def best_noise(by_group: dict, env: str, algo: str = "PDDPG") -> str | None:
+    """The action noise under which `algo`'s final reward history, averaged over its selection
+    seeds (split_seeds), is highest; None when no noise has a selection run."""
+    scores = {}
+    for noise in ACTION_NOISES:
+        selection, _ = split_seeds(by_group.get((env, algo, noise), []))
+        x = final(selection)
+        if np.isfinite(x).any():
+            scores[noise] = float(np.nanmean(x))
+    return max(scores, key=scores.get) if scores else None
+
+
+def panel_labels(env: str, members: dict[str, list[Run]]) -> dict[str, str]:
+    """A panel's title and axis labels: the env, the epoch as its runs configured it, "return"."""
+    return {"title": env, "xlabel": epoch_label([r for runs in members.values() for r in runs]), "ylabel": "return"}
+
+
+def curves_figure(path: str, panels: dict[str, dict[str, list[Run]]], key: str, title: str) -> None:
+    """One figure, one panel per env: each group's mean curve of `key` over its runs, with its 95% band."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from pddpg_jax import stats
+
+    cols = min(5, len(panels))
+    rows = -(-len(panels) // cols)
+    fig, axes = plt.subplots(rows, cols, figsize=(3.6 * cols, 3.0 * rows + 0.6), squeeze=False)
+    for ax, (env, members) in zip(axes.flat, panels.items()):
+        for i, (name, runs) in enumerate(members.items()):  # colour by place: Fig. 3's roles keep theirs
+            epochs, values = curve(runs, key)
+            if not len(epochs):
+                continue
+            colour = f"C{i}"
+            mean, low, high = stats.band(values)
+            ax.plot(epochs, mean, label=f"{name} ({len(runs)})", color=colour)
+            ax.fill_between(epochs, low, high, color=colour, alpha=0.2)
+        ax.set(**panel_labels(env, members))
+        if ax.get_legend_handles_labels()[0]:
+            ax.legend(fontsize=6)
+    for ax in list(axes.flat)[len(panels):]:
+        ax.set_visible(False)
+    fig.suptitle(f"{title}; {CURVES.get(key, key)}; mean over seeds (seeds in brackets), 95% band", fontsize=9)
+    fig.tight_layout()
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+
+
+def paper_panels(by_group: dict) -> dict[str, dict[str, dict[str, list[Run]]]]:
+    """{figure: {env: {group label: runs}}} for the paper's Fig. 1-3; an env appears in a figure
+    when it has at least two of that figure's groups."""
+    figures = {"fig1": {}, "fig2": {}, "fig3": {}}
+    for env in ordered_envs(g[0] for g in by_group):
+        def members(pairs, test_only=False):
+            chosen = {label(a, n): by_group[(env, a, n)] for a, n in pairs if (env, a, n) in by_group}
+            if test_only:
+                chosen = {k: split_seeds(v)[1] for k, v in chosen.items()}
+            return {k: v for k, v in chosen.items() if v}
+        plans = {"fig1": members([("PDDPG", "none"), ("DDPG", "none")]),
+                 "fig2": members([("PDDPG", n) for n in NOISES])}
+        noise = best_noise(by_group, env)
+        if noise:
+            plans["fig3"] = members([("PDDPG", noise), ("DDPG", noise), ("DDPG", "none")], test_only=True)
+        for name, chosen in plans.items():
+            if len(chosen) >= 2:
+                figures[name][env] = chosen
+    return figures
+
+
+FIGURE_TITLES = {"fig1": "Fig. 1: PDDPG vs DDPG, no noise", "fig2": "Fig. 2: PDDPG under each noise",
+                 "fig3": "Fig. 3: PDDPG with its best noise (chosen on even seeds) vs DDPG; odd (test) seeds"}
+
+
+def paper_figures(by_group: dict, out: str) -> list[str]:
+    """Writes fig1/2/3_<curve>.png into `out` (finished runs only in by_group); the paths written."""
+    written = []
+    for name, panels in paper_panels(by_group).items():
+        if not panels:
+            continue
+        for key in CURVES:
+            with_key = {env: {k: v for k, v in m.items() if len(curve(v, key)[0])} for env, m in panels.items()}
+            with_key = {env: m for env, m in with_key.items() if m}
+            if with_key:
+                path = os.path.join(out, f"{name}_{key}.png")
+                curves_figure(path, with_key, key, FIGURE_TITLES[name])
+                written.append(path)
+    return written
+
+
+def interval_figure(path: str, estimates: dict, xlabel: str, title: str, reference: float | None = None) -> None:
+    """Each estimate (a stats.Estimate) as a point with its 95% interval, one row each, as rliable's
+    plot_interval_estimates draws them; `reference` draws a vertical line (0.5: no improvement)."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    names = list(estimates)
+    fig, ax = plt.subplots(figsize=(7, 0.45 * len(names) + 1.3))
+    for i, name in enumerate(names):
+        e = estimates[name]
+        low, high = (e.low, e.high) if np.isfinite([e.low, e.high]).all() else (e.value, e.value)
+        ax.plot([low, high], [i, i], color=f"C{i % 10}", linewidth=6, alpha=0.5, solid_capstyle="butt")
+        ax.plot([e.value], [i], "|", color="k", markersize=14)
+    if reference is not None:
+        ax.axvline(reference, color="gray", linestyle="--", linewidth=1)
+    ax.set_yticks(range(len(names)), names)
+    ax.invert_yaxis()
+    ax.set(xlabel=xlabel, title=title)
+    fig.tight_layout()
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+
+
+def summary(by_group: dict, missing: list[Run]) -> list[str]:
+    """Markdown: per group the final scores with intervals, per env and noise PDDPG's improvement
+    on DDPG, and the missing runs (by_group holds finished runs only)."""
+    from pddpg_jax import stats
+
+    lines = ["| env | algorithm | noise | seeds | final reward history: mean [95% CI] | IQM [95% CI] | "
+             "final eval return: mean [95% CI] | IQM [95% CI] |", "|---|---|---|---|---|---|---|---|"]
+    for (env, algo, noise), runs in sorted(by_group.items()):
+        cells = []
+        for key in ("reward_history", "eval_return"):
+            scores = final(runs, key)
+            scores = scores[np.isfinite(scores)]
+            cells += [str(stats.mean(scores)), str(stats.iqm(scores))] if len(scores) > 1 else \
+                     [f"{scores[0]:.1f}" if len(scores) else "-", "-"]
+        lines.append(f"| {env} | {algo} | {noise} | {len(runs)} | " + " | ".join(cells) + " |")
+    lines += ["", "Probability that a PDDPG run's final reward history beats a DDPG run's, same env and noise "
+              "(0.5: no difference), with its 95% score interval (all finished seeds):", "",
+              "| env | noise | P(PDDPG > DDPG) [95% CI] |", "|---|---|---|"]
+    for env, algo, noise in sorted(by_group):
+        if algo == "PDDPG" and (env, "DDPG", noise) in by_group:
+            p = stats.probability_of_improvement(final(by_group[(env, "PDDPG", noise)]),
+                                                 final(by_group[(env, "DDPG", noise)]))
+            lines.append(f"| {env} | {noise} | {p.fmt()} |")
+    return lines + [""] + missing_lines(missing)
