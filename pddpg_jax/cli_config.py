@@ -62,7 +62,9 @@ def base_config() -> dict:
 
 
 def group_options(group: str) -> list[str]:
-    return sorted(p.stem for p in (CONF_DIR / group).glob("*.yaml"))
+    """The group's options: its YAML files, those in a subfolder named folder/file (env=dmc/cheetah_run)."""
+    root = CONF_DIR / group
+    return sorted(p.relative_to(root).with_suffix("").as_posix() for p in root.rglob("*.yaml"))
 
 
 def _store(name: str, node: dict) -> None:
@@ -182,7 +184,9 @@ def _option_lines(section: str, cls) -> list[str]:
 
 def help_text() -> str:
     lines = ["usage: python -m pddpg_jax.run [key=value ...] [--print-config] [--help]", "",
-             "Train Prioritized DDPG (or DDPG) on a Brax/MJX environment.", "", "Config groups:"]
+             "Train Prioritized DDPG (or DDPG) on a Brax/MJX environment, a DM Control Suite task (env=dmc/<task>: MuJoCo "
+             "Playground on MJX, pip install -e '.[dmc]') or a gymnax task (env=gymnax/<id>: pip install -e "
+             "'.[gymnax]').", "", "Config groups:"]
     for g in GROUPS:
         lines.append(f"  {g}={'|'.join(group_options(g))}")
     lines += ["", "Options (section.field=value, with the library's defaults; a group may change some):",
@@ -193,6 +197,7 @@ def help_text() -> str:
     lines += ["", "Examples:",
               "  python -m pddpg_jax.run env=ant noise=adaptive",
               "  python -m pddpg_jax.run env=hopper algo=ddpg noise=ou seed=3 train.total_steps=2e6",
+              "  python -m pddpg_jax.run env=dmc/cheetah_run noise=adaptive",
               "  python -m pddpg_jax.run env=ant --print-config",
               "  python -m pddpg_jax.run resume=runs/ant-pddpg-adaptive-20260101-120000"]
     return "\n".join(lines)

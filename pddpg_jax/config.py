@@ -21,10 +21,17 @@ from typing import Any, Mapping
 import jax.numpy as jnp
 from flax import struct
 
-from pddpg_jax import noise
+from pddpg_jax import noise, sources
 
 ENV_NAMES = ("ant", "halfcheetah", "hopper", "humanoid", "humanoidstandup", "inverted_pendulum",
              "inverted_double_pendulum", "pusher", "reacher", "swimmer", "walker2d", "fast")
+
+
+def all_env_names() -> tuple[str, ...]:
+    """Every env name: Brax's, then the sources' (dmc/<task>, gymnax/<id>: pddpg_jax.sources)."""
+    return ENV_NAMES + sources.SOURCE_ENV_NAMES
+
+
 NOISE_KINDS = tuple(noise.KINDS)  # none, gaussian, ou, adaptive
 RESET_MODES = ("fresh", "first")  # envs.AutoReset: a new random initial state per episode, or the first one
 ACTIVATIONS = ("relu", "tanh", "elu", "gelu", "swish")
@@ -349,16 +356,19 @@ def validate(cfg: Config) -> None:
     """Raises ConfigError naming the first out-of-range field and its allowed range."""
     e, n, r, a, t = cfg.env, cfg.noise, cfg.replay, cfg.agent, cfg.train
     if isinstance(e.name, str):
-        _check(e.name in ENV_NAMES, f"env={e.name!r} is not a known environment; valid: {', '.join(ENV_NAMES)}")
+        _check(e.name in all_env_names(),
+               f"env={e.name!r} is not a known environment; valid: {', '.join(all_env_names())}")
+        missing = sources.missing_extra(e.name)
+        _check(missing is None, missing)
     _check(e.episode_length > 0, f"env.episode_length={e.episode_length} must be > 0")
     _check(e.action_repeat > 0, f"env.action_repeat={e.action_repeat} must be > 0")
     _one_of("env.reset", e.reset, RESET_MODES)
     _check(e.solver_iterations >= 0, f"env.solver_iterations={e.solver_iterations} must be >= 0 (0: the env's own)")
     _check(e.ls_iterations >= 0, f"env.ls_iterations={e.ls_iterations} must be >= 0 (0: the env's own)")
     if e.solver_iterations or e.ls_iterations:
-        _check(e.backend == "mjx" and e.name != "fast",
+        _check(e.backend == "mjx" and e.name != "fast" and e.name not in sources.SOURCE_ENV_NAMES,
                f"env.solver_iterations / env.ls_iterations set the MJX solver; env={e.name!r} with "
-               f"backend={e.backend!r} has none (valid: an MJX env other than fast)")
+               f"backend={e.backend!r} has none (valid: a Brax MJX env other than fast)")
     _check(n.kind in NOISE_KINDS, f"noise={n.kind!r} is not a noise kind; valid: {', '.join(NOISE_KINDS)}")
     _check(n.sigma >= 0, f"noise.sigma={n.sigma} must be >= 0")
     _check(n.ou_theta >= 0, f"noise.ou_theta={n.ou_theta} must be >= 0")

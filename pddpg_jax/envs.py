@@ -28,7 +28,8 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from pddpg_jax.config import ENV_NAMES, RESET_MODES  # noqa: F401 (re-exported)
+from pddpg_jax import sources
+from pddpg_jax.config import ENV_NAMES, RESET_MODES, all_env_names  # noqa: F401 (re-exported)
 
 # MJX prints "Failed to import warp" when its optional Warp backend is absent; it is not used here.
 with warnings.catch_warnings(), contextlib.redirect_stdout(io.StringIO()):
@@ -39,12 +40,16 @@ with warnings.catch_warnings(), contextlib.redirect_stdout(io.StringIO()):
 
 
 def make_env(name_or_env: Any, backend: str = "mjx", solver_iterations: int = 0, ls_iterations: int = 0) -> Env:
-    """A single (unbatched) Brax env by name, or the user's own object with the Env interface.
-    solver_iterations / ls_iterations > 0 replace the env's MJX constraint-solver settings."""
+    """A single (unbatched) env by name (Brax's, or a source's: dmc/<task>, gymnax/<id>), or the user's
+    own object with the Env interface. solver_iterations / ls_iterations > 0 replace the env's MJX
+    constraint-solver settings (Brax envs only). A source whose extra is not installed raises
+    sources.MissingExtra, one line naming the pip command."""
     if not isinstance(name_or_env, str):
         return with_solver(name_or_env, solver_iterations, ls_iterations)
+    if name_or_env in sources.SOURCE_ENV_NAMES:
+        return with_solver(sources.make(name_or_env), solver_iterations, ls_iterations)
     if name_or_env not in ENV_NAMES:
-        raise ValueError(f"env={name_or_env!r} is not a known environment; valid: {', '.join(ENV_NAMES)}")
+        raise ValueError(f"env={name_or_env!r} is not a known environment; valid: {', '.join(all_env_names())}")
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")  # brax warns that its own pipelines are unmaintained
         if name_or_env == "fast":  # a toy env without physics, for tests
@@ -192,7 +197,11 @@ def observation_size(env: Env) -> int:
 
 
 def action_bounds(env: Env) -> tuple[np.ndarray, np.ndarray]:
-    """Per-dimension (low, high) of the env's controls; [-1, 1] where the model sets no limit."""
+    """Per-dimension (low, high) of the env's controls: a source adapter's own (`control_bounds`), else the
+    MuJoCo model's control range, [-1, 1] where the model sets no limit."""
+    own = getattr(env, "control_bounds", None)
+    if own is not None:
+        return own
     size = env.action_size
     low, high = -np.ones(size, np.float32), np.ones(size, np.float32)
     model = getattr(getattr(env, "sys", None), "mj_model", None)

@@ -40,7 +40,8 @@ class RunDirError(Exception):
 
 def default_path(cfg: Config, now: str) -> str:
     algo = "pddpg" if cfg.replay.prioritized else "ddpg"
-    return os.path.join("runs", f"{cfg.env.name}-{algo}-{cfg.noise.kind}-{now}")
+    env = str(cfg.env.name).replace("/", "-")  # dmc/cheetah_run: one directory, not two
+    return os.path.join("runs", f"{env}-{algo}-{cfg.noise.kind}-{now}")
 
 
 def refuse_if_used(path: str) -> None:
