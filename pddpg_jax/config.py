@@ -58,7 +58,8 @@ def knob(default, doc: str, traced: bool = False, kinds: tuple[str, ...] | None 
 
 @dataclasses.dataclass(frozen=True)
 class EnvConfig:
-    name: Any = knob("ant", "a Brax env name (see env= groups) or, in the library, an Env object")
+    name: Any = knob("ant", "an env name (Brax's, dmc/<task>, gymnax/<id>: see env= groups) or, in the library, an "
+                            "Env object")
     episode_length: int = knob(1000, "time limit; reaching it truncates (bootstraps), never terminates")
     action_repeat: int = knob(1, "physics steps per action")
     backend: str = knob("mjx", "Brax physics backend; mjx is MuJoCo XLA")

@@ -124,6 +124,10 @@ def test_evaluate_a_saved_run(full_run):
      "noise.delta is an option of noise=adaptive, not of noise=gaussian; noise=gaussian takes noise.sigma"),
     (["noise=none", "noise.sigma=0.1"], "noise.sigma is an option of noise=gaussian|ou|adaptive, not of noise=none"),
     (["preset=fast"], "preset='fast' is not valid; valid: mjx, paper"),
+    (["env=dmc/cheetah_rn"], "env='dmc/cheetah_rn' is not valid; valid: ant, dmc/acrobot_swingup, "),
+    (["env=gymnax/Pendulum-v0"], "env='gymnax/Pendulum-v0' is not valid; valid: ant, dmc/acrobot_swingup, "),
+    (["env=dmc/cheetah_run", "env.ls_iterations=4"], "env.solver_iterations / env.ls_iterations set the MJX solver; "
+                                                     "env='dmc/cheetah_run' with backend='mjx' has none"),
     (["run.save_buffer=some"], "run.save_buffer='some' is not valid; valid: all, last, none"),
     (["env.reset=last"], "env.reset='last' is not valid; valid: fresh, first"),
     (["noise.env_scale_min=1.5"], "noise.env_scale_min=1.5 must be in [0, 1]"),

@@ -187,6 +187,9 @@ def main(argv=None, *, rerun_with_fallback: bool = False) -> int:
     if not isinstance(cfg.env.name, str) or cfg.env.name == "fast":
         print(f"error: env {cfg.env.name!r} has no MuJoCo model to render", file=sys.stderr)
         return 2
+    if "/" in cfg.env.name:  # dmc/..., gymnax/...: their states are not Brax pipeline states
+        print(f"error: env {cfg.env.name!r}: render draws Brax's envs only", file=sys.stderr)
+        return 2
     env = make_env(cfg)
     mj_model = env.sys.mj_model
     max_w, max_h = mj_model.vis.global_.offwidth, mj_model.vis.global_.offheight

@@ -1,0 +1,39 @@
+"""End to end on a source env: PDDPG with gymnax/Pendulum-v1's own env-group defaults (64-64 nets,
+8 envs, U = 4, batch 128, adaptive parameter noise, gamma 0.99, tau 0.05) swings the pendulum up
+within 8,000 env steps per seed; two seeds in one vmapped program.
+
+An untrained or random policy scores about -1,200 over a 200-step episode (the sweep's untrained
+policies: -1,044 to -1,243), a learned one about -150. The statistic is the best of the two seeds'
+mean eval return over the last two evaluations (6k and 8k env steps), against THRESHOLD.
+Measured on this project's 2-core CPU: see the numbers in the report of the commit that adds it.
+"""
+from __future__ import annotations
+
+import jax
+import numpy as np
+import pytest
+
+import pddpg_jax as pj
+from pddpg_jax import cli_config
+
+pytest.importorskip("gymnax")
+
+SEEDS = 2
+STEPS = 8000
+THRESHOLD = -400.0  # of about -150 (learned) and -1,200 (untrained)
+
+
+def pendulum_config(*overrides: str) -> pj.Config:
+    return cli_config.parse(["env=gymnax/Pendulum-v1", f"train.total_steps={STEPS}", *overrides])[0]
+
+
+def final_scores(cfg: pj.Config, seed: int = 0) -> np.ndarray:
+    keys = jax.random.split(jax.random.PRNGKey(seed), SEEDS)
+    _, metrics = jax.jit(jax.vmap(pj.make_train(cfg)))(keys)
+    evals = np.asarray(metrics["eval_return"])
+    return evals[:, -2:].mean(axis=1)
+
+
+def test_pddpg_swings_up_gymnax_pendulum_with_its_group_defaults():
+    scores = final_scores(pendulum_config())
+    assert scores.max() >= THRESHOLD, f"seeds' mean eval return over the last two evaluations {scores.round(0)}"
