@@ -2,10 +2,16 @@
 8 envs, U = 4, batch 128, adaptive parameter noise, gamma 0.99, tau 0.05) swings the pendulum up
 within 8,000 env steps per seed; two seeds in one vmapped program.
 
-An untrained or random policy scores about -1,200 over a 200-step episode (the sweep's untrained
-policies: -1,044 to -1,243), a learned one about -150. The statistic is the best of the two seeds'
-mean eval return over the last two evaluations (6k and 8k env steps), against THRESHOLD.
-Measured on this project's 2-core CPU: see the numbers in the report of the commit that adds it.
+A seed's score is its mean eval return (8 episodes of 200 steps) over the last two evaluations, at 6k
+and 8k env steps; the lower of the two seeds' scores must reach THRESHOLD. A learned policy scores
+about -150; an untrained one about -1,200 (the sweep's untrained policies: -1,044 to -1,243).
+Measured on this project's 2-core CPU with tests/learning_margins_pendulum.py (its planted bugs are
+tests/learning_margins.py's), the two seeds' scores:
+  as it is, seed keys 0 and 1:               passes (key 0), -162 and -186 (key 1)
+  TD target r - gamma Q' (sign flipped)      -1,302 and -1,513
+  gamma ignored (target r)                   -1,656 and -1,509
+  actor descends Q (loss sign)               -1,562 and -1,613
+  random actions until the last iteration    -1,214 and -1,238 (the untrained actor)
 """
 from __future__ import annotations
 
@@ -36,4 +42,4 @@ def final_scores(cfg: pj.Config, seed: int = 0) -> np.ndarray:
 
 def test_pddpg_swings_up_gymnax_pendulum_with_its_group_defaults():
     scores = final_scores(pendulum_config())
-    assert scores.max() >= THRESHOLD, f"seeds' mean eval return over the last two evaluations {scores.round(0)}"
+    assert scores.min() >= THRESHOLD, f"seeds' mean eval return over the last two evaluations {scores.round(0)}"

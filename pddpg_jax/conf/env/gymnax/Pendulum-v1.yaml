@@ -1,8 +1,9 @@
 # @package _global_
 # gymnax's Pendulum-v1: 200-step episodes (gymnax's max_steps_in_episode), no termination, torque in [-2, 2].
-# Small defaults from a sweep on a 2-core CPU (experiments/results/defaults/gymnax_pendulum): 2 seeds of
-# actor lr 3e-4 / 1e-3 x tau 0.005 / 0.05 all came within -120..-170 of the best return by 8k-10k env
-# steps (untrained: about -1,200); the sweep's base config is below.
+# Small defaults from a sweep on the 2-core CPU (experiments/results/defaults/gymnax_pendulum/sweep.md:
+# actor lr 3e-4, 1e-3 x tau 0.005, 0.05, 2 seeds each, over the rest below): at 8k env steps every
+# variant's mean eval return was -143 to -169 (untrained: -1,044 to -1,243); tau 0.05 got there by 6k
+# (-154 with lr 3e-4, -158 with 1e-3; tau 0.005: -296 and -396); at 12k, -114 to -202.
 env:
   name: gymnax/Pendulum-v1
   episode_length: 200
