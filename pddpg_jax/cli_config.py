@@ -184,9 +184,9 @@ def _option_lines(section: str, cls) -> list[str]:
 
 def help_text() -> str:
     lines = ["usage: python -m pddpg_jax.run [key=value ...] [--print-config] [--help]", "",
-             "Train Prioritized DDPG (or DDPG) on a Brax/MJX environment, a DM Control Suite task (env=dmc/<task>: MuJoCo "
-             "Playground on MJX, pip install -e '.[dmc]') or a gymnax task (env=gymnax/<id>: pip install -e "
-             "'.[gymnax]').", "", "Config groups:"]
+             "Train Prioritized DDPG (or DDPG) on a Brax/MJX environment, a DM Control Suite task (env=dmc/<task>: "
+             "MuJoCo Playground on MJX, pip install -e '.[dmc]') or a gymnax task (env=gymnax/<id>: pip install "
+             "-e '.[gymnax]').", "", "Config groups:"]
     for g in GROUPS:
         lines.append(f"  {g}={'|'.join(group_options(g))}")
     lines += ["", "Options (section.field=value, with the library's defaults; a group may change some):",

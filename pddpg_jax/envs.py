@@ -1,5 +1,8 @@
 """Brax/MJX environments, vectorised, with auto-reset that keeps the true final observation.
 
+`make_env` also makes the other sources' envs by name (dmc/<task>, gymnax/<id>: pddpg_jax.sources),
+whose adapters have the Brax Env interface, so everything below runs on them unchanged.
+
 `vectorize` batches an env with Brax's EpisodeWrapper (time limit, step counter) and, unless
 auto_reset=False, wraps it in `AutoReset`: an env whose episode ends (termination or time limit) is
 reset inside the same step. The real last observation is kept in `state.info["final_obs"]`, and

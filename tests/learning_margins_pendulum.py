@@ -25,7 +25,8 @@ def main(bug: str, seed: int) -> None:
         plant(bug)
     t0 = time.time()
     scores = final_scores(pendulum_config(*overrides), seed=seed)
-    print(json.dumps({"bug": bug, "seed": seed, "scores": scores.round(1).tolist(), "seconds": round(time.time() - t0)}))
+    print(json.dumps({"bug": bug, "seed": seed, "scores": scores.round(1).tolist(),
+                      "seconds": round(time.time() - t0)}))
 
 
 if __name__ == "__main__":

@@ -7,7 +7,7 @@ and 8k env steps; the lower of the two seeds' scores must reach THRESHOLD. A lea
 about -150; an untrained one about -1,200 (the sweep's untrained policies: -1,044 to -1,243).
 Measured on this project's 2-core CPU with tests/learning_margins_pendulum.py (its planted bugs are
 tests/learning_margins.py's), the two seeds' scores:
-  as it is, seed keys 0 and 1:               passes (key 0), -162 and -186 (key 1)
+  as it is, seed keys 0 and 1                -156 and -147 (key 0, the test), -162 and -186 (key 1)
   TD target r - gamma Q' (sign flipped)      -1,302 and -1,513
   gamma ignored (target r)                   -1,656 and -1,509
   actor descends Q (loss sign)               -1,562 and -1,613

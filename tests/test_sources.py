@@ -4,7 +4,6 @@ and env-group defaults are the sources' own; names and a missing extra are one l
 import contextlib
 import importlib.util
 import io
-import pathlib
 
 import jax
 import jax.numpy as jnp
@@ -38,7 +37,7 @@ def _check_fresh_start(first_obs, obs, done):
     assert np.abs(np.asarray(obs)[ended] - np.asarray(first_obs)[ended]).max(-1).min() > 1e-4
 
 
-def _gymnax_policy(env_id, obs, t, key):
+def _gymnax_policy(env_id, obs, key):
     if env_id == "MountainCarContinuous-v0":  # push along the velocity: reaches the flag, so it terminates
         return jnp.where(obs[:, 1:2] >= 0, 1.0, -1.0)
     return jax.random.uniform(key, (NUM_ENVS, 1), minval=-2.5, maxval=2.5)  # beyond the bounds: gymnax clips
@@ -57,7 +56,7 @@ def test_gymnax_rollouts_are_gymnax_own_across_episode_ends(env_id, steps, ends)
     np.testing.assert_array_equal(state.obs, ref_obs)  # the same keys give the same first states
     first_obs, kinds = state.obs, set()
     for t in range(steps):
-        action = _gymnax_policy(env_id, state.obs, t, jax.random.fold_in(key, t))
+        action = _gymnax_policy(env_id, state.obs, jax.random.fold_in(key, t))
         state = step(state, action)
         ref_obs, ref_next, ref_reward, ref_terminated, ref_truncated, info = ref_step(
             jax.random.split(jax.random.fold_in(key, 10_000 + t), NUM_ENVS), ref_state, action, params)
