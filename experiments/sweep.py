@@ -40,7 +40,7 @@ from pddpg_jax.config import TRACED_FIELDS, ConfigError
 
 
 # Training metrics of the last chunk, kept beside each evaluation to explain a curve.
-DIAGNOSTICS = ("train_return", "q", "critic_loss", "param_noise_sigma")
+DIAGNOSTICS = ("train_return", "q", "critic_loss", "param_noise_sigma")  # those the run has (sigma: adaptive only)
 
 
 def parse_grid(items: list[str]) -> dict[str, list[float]]:
@@ -116,7 +116,7 @@ def main(argv=None) -> int:
     def record(state, metrics, keys, steps):
         returns = np.asarray(evaluate(state, keys)["eval_return"])
         wall = time.perf_counter() - t0 if steps else 0.0
-        diagnostics = {k: np.asarray(metrics[k]) for k in DIAGNOSTICS} if metrics else {}  # none before training
+        diagnostics = {k: np.asarray(metrics[k]) for k in DIAGNOSTICS if k in metrics} if metrics else {}  # none before training
         rows.extend({"variant": label, "seed": i % args.seeds, "env_steps": steps, "wall_time": round(wall, 1),
                      "eval_return": float(r), **{k: float(v[i]) for k, v in diagnostics.items()}}
                     for i, (label, r) in enumerate(zip(labels, returns)))

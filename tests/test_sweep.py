@@ -78,6 +78,15 @@ def test_a_tiny_sweep_writes_one_row_per_run_and_evaluation(tmp_path):
     assert (tmp_path / "sweep.png").stat().st_size > 0
 
 
+def test_a_sweep_with_action_noise_logs_no_sigma_and_does_not_stop(tmp_path):
+    base = ["env=fast", "env.episode_length=12", "train.num_envs=4", "train.batch_size=16", "train.learning_starts=16",
+            "train.iterations_per_chunk=4", "train.total_steps=32", "train.eval_every_chunks=2", "train.num_eval_envs=2",
+            "replay.capacity=256", "agent.actor_hidden=[16]", "agent.critic_hidden=[16]", "noise=gaussian"]
+    assert sweep.main(base + ["--grid", "agent.actor_lr=1e-3", "--seeds", "1", "--out", str(tmp_path)]) == 0
+    rows = list(csv.DictReader(open(tmp_path / "sweep.csv")))
+    assert len(rows) == 2 and np.isfinite(float(rows[1]["q"])) and "param_noise_sigma" not in rows[1]
+
+
 def test_the_summary_reports_each_mark_from_the_last_evaluation_at_or_before_it():
     rows = [{"variant": "a", "seed": seed, "env_steps": int(t) * 10, "wall_time": t, "eval_return": value + seed}
             for t, value in ((30.0, 10.0), (90.0, 20.0), (200.0, 40.0)) for seed in (0, 1, 2)]
