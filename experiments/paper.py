@@ -21,7 +21,7 @@ from the last checkpoint. Bad arguments: one line, exit 2.
 """
 from __future__ import annotations
 
-import pddpg_jax.commands.guard  # noqa: F401  first: a bad environment (MUJOCO_GL) is one line, not a traceback
+from pddpg_jax.commands import guard  # first: a bad environment (MUJOCO_GL) is one line, not a traceback
 
 import argparse
 import os
@@ -38,10 +38,10 @@ import pddpg_jax as pj
 from pddpg_jax import checkpoint, rundir
 from pddpg_jax import variants as variants_lib
 from pddpg_jax.cli_config import UsageError, parse
+from pddpg_jax.commands.run import rounding_note, wait_for
 from pddpg_jax.config import TRACED_FIELDS
 from pddpg_jax.metrics_log import MetricsLog
 from pddpg_jax.progress import Progress
-from pddpg_jax.run import wait_for
 from pddpg_jax.train import run_keys
 
 VARIANTS = variants_lib.VARIANTS
@@ -196,7 +196,7 @@ class Experiment:
 
 
 def main(argv=None) -> int:
-    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p = guard.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("overrides", nargs="*", help="base config, as for python -m pddpg_jax.run (env=... etc.)")
     p.add_argument("--seeds", type=int, default=10)
     p.add_argument("--first-seed", type=int, default=0,
@@ -212,7 +212,7 @@ def main(argv=None) -> int:
     args = p.parse_args(argv)
     try:
         configs = variant_configs(args.overrides, args.variants, args.seeds)
-        one_program(configs)
+        program = one_program(configs)
         if args.checkpoint_every < 1:
             raise UsageError(f"--checkpoint-every={args.checkpoint_every} must be >= 1")
         if args.first_seed < 0:
@@ -230,6 +230,9 @@ def main(argv=None) -> int:
     except UsageError as e:
         print(f"error: {e}", file=sys.stderr)
         return EXIT_USAGE
+    note = rounding_note(program)  # as `python -m pddpg_jax.run` says it: a run ends at a whole chunk
+    if note:
+        print(note, flush=True)
     os.makedirs(args.out, exist_ok=True)
     with open(saved, "w") as f:
         yaml.safe_dump(what, f, sort_keys=False)

@@ -19,7 +19,7 @@ Wall-clock counts from before the trainer is built, so it includes every compila
 """
 from __future__ import annotations
 
-import pddpg_jax.commands.guard  # noqa: F401  first: a bad environment (MUJOCO_GL) is one line, not a traceback
+from pddpg_jax.commands import guard  # first: a bad environment (MUJOCO_GL) is one line, not a traceback
 
 import argparse
 import csv
@@ -35,11 +35,12 @@ import numpy as np
 import pddpg_jax as pj
 import report
 from pddpg_jax.cli_config import UsageError, parse
+from pddpg_jax.commands.run import rounding_note
 from pddpg_jax.config import TRACED_FIELDS, ConfigError
 
 
 # Training metrics of the last chunk, kept beside each evaluation to explain a curve.
-DIAGNOSTICS = ("train_return", "q", "critic_loss", "param_noise_sigma")
+DIAGNOSTICS = ("train_return", "q", "critic_loss", "param_noise_sigma")  # those the run has (sigma: adaptive only)
 
 
 def parse_grid(items: list[str]) -> dict[str, list[float]]:
@@ -73,7 +74,7 @@ def variants(cfg: pj.Config, grid: dict[str, list[float]]) -> list[tuple[str, pj
 
 
 def main(argv=None) -> int:
-    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p = guard.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("overrides", nargs="*", help="base config, as for python -m pddpg_jax.run")
     p.add_argument("--grid", nargs="*", default=[], help="section.field=v1,v2,... of a traced hyperparameter")
     p.add_argument("--seeds", type=int, default=1)
@@ -93,6 +94,9 @@ def main(argv=None) -> int:
     except UsageError as e:
         print(f"error: {e}", file=sys.stderr)
         return 2
+    note = rounding_note(cfg)  # as `python -m pddpg_jax.run` says it: a run ends at a whole chunk
+    if note:
+        print(note, flush=True)
     os.makedirs(args.out, exist_ok=True)
 
     labels = [label for label, _ in runs for _ in range(args.seeds)]
@@ -112,7 +116,7 @@ def main(argv=None) -> int:
     def record(state, metrics, keys, steps):
         returns = np.asarray(evaluate(state, keys)["eval_return"])
         wall = time.perf_counter() - t0 if steps else 0.0
-        diagnostics = {k: np.asarray(metrics[k]) for k in DIAGNOSTICS} if metrics else {}  # none before training
+        diagnostics = {k: np.asarray(metrics[k]) for k in DIAGNOSTICS if k in metrics} if metrics else {}  # none before training
         rows.extend({"variant": label, "seed": i % args.seeds, "env_steps": steps, "wall_time": round(wall, 1),
                      "eval_return": float(r), **{k: float(v[i]) for k, v in diagnostics.items()}}
                     for i, (label, r) in enumerate(zip(labels, returns)))

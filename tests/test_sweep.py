@@ -36,6 +36,21 @@ def test_out_of_range_values_are_refused_before_anything_runs():
         sweep.variants(pj.Config(env="fast"), sweep.parse_grid(["replay.alpha=0.5,2"]))
 
 
+class Built(Exception):
+    """Raised in place of building the trainer: the sweep got that far."""
+
+
+def test_a_sweep_of_part_of_a_chunk_says_first_how_it_is_rounded_as_run_does(tmp_path, monkeypatch, capsys):
+    def build(cfg):
+        raise Built
+    monkeypatch.setattr(pj, "make_trainer", build)
+    with pytest.raises(Built):
+        sweep.main(["env=fast", "train.num_envs=4", "train.iterations_per_chunk=4", "train.learning_starts=0",
+                    "train.total_steps=20", "--out", str(tmp_path)])
+    assert capsys.readouterr().out.splitlines()[0] == ("train.total_steps=20 is rounded up to 32 env steps = 2 chunks "
+                                                       "of 16 (train.num_envs x train.iterations_per_chunk)")
+
+
 def test_a_tiny_sweep_writes_one_row_per_run_and_evaluation(tmp_path):
     base = ["env=fast", "env.episode_length=12", "train.num_envs=4", "train.batch_size=16", "train.learning_starts=16",
             "train.iterations_per_chunk=4", "train.total_steps=64", "train.eval_every_chunks=2", "train.num_eval_envs=2",
@@ -61,6 +76,15 @@ def test_a_tiny_sweep_writes_one_row_per_run_and_evaluation(tmp_path):
     assert "| agent.actor_lr=0.001 |" in table and "| agent.actor_lr=0.0001 |" in table
     assert "| final, env.episode_length=3 |" in table
     assert (tmp_path / "sweep.png").stat().st_size > 0
+
+
+def test_a_sweep_with_action_noise_logs_no_sigma_and_does_not_stop(tmp_path):
+    base = ["env=fast", "env.episode_length=12", "train.num_envs=4", "train.batch_size=16", "train.learning_starts=16",
+            "train.iterations_per_chunk=4", "train.total_steps=32", "train.eval_every_chunks=2", "train.num_eval_envs=2",
+            "replay.capacity=256", "agent.actor_hidden=[16]", "agent.critic_hidden=[16]", "noise=gaussian"]
+    assert sweep.main(base + ["--grid", "agent.actor_lr=1e-3", "--seeds", "1", "--out", str(tmp_path)]) == 0
+    rows = list(csv.DictReader(open(tmp_path / "sweep.csv")))
+    assert len(rows) == 2 and np.isfinite(float(rows[1]["q"])) and "param_noise_sigma" not in rows[1]
 
 
 def test_the_summary_reports_each_mark_from_the_last_evaluation_at_or_before_it():
