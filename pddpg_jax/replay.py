@@ -78,7 +78,7 @@ sums are ``jnp.sum`` of the leaves, cumsum's the end of their prefix sums, the
 same numbers added in another order, so the two put an edge a rounding error or
 two apart and such a draw goes to the neighbouring block instead (at the same
 fraction of that block's mass). Measured on CPU at 2**16 slots, partly filled
-and wrapped: about 5e-6 of draws (tests/test_replay.py).
+and wrapped: 1e-6 to 7e-6 of draws (tests/test_replay.py).
 ``method="tree"`` keeps a sum tree and a min tree (:mod:`pddpg_jax.sum_tree`):
 O(log capacity) work per item, but one small kernel per tree level (~22 levels
 at 4M slots) for every add, sample and update; its block sums are the tree's

@@ -18,7 +18,7 @@ import replay_accuracy  # noqa: E402  (the float64 reference of the large-capaci
 
 METHODS = ["tree", "cumsum", "blocks"]
 # The two large statistical tests run the tree and cumsum samplers: blocks draws cumsum's slots but for about
-# one draw in 10^5 (test_blocks_draws_cumsum_slots_but_where_rounding_moves_a_block_edge), and each costs a minute.
+# a few draws in 10^6 (test_blocks_draws_cumsum_slots_but_where_rounding_moves_a_block_edge), and each costs a minute.
 STATISTICAL_METHODS = ["tree", "cumsum"]
 # Test inputs are NumPy arrays: each eager jnp op would compile a small program
 # of its own, which is most of the time a CPU test spends.
@@ -657,8 +657,9 @@ def test_blocks_draws_cumsum_slots_but_where_rounding_moves_a_block_edge():
     # The blocks sampler keeps each block's sum as jnp.sum of its leaves; cumsum takes it as the end of the
     # block's prefix sums: the same number summed in another order, so the two blocks' float32 edges differ by
     # a rounding error or two, and a stratified target that falls between them goes to the neighbouring block
-    # (at the same fraction of that block's mass). Measured on this CPU at 2**16 slots: 5.7e-6 and 3.8e-6 of
-    # 2**20 and 2**21 draws of batch 64. Everything else is the same code on the same numbers.
+    # (at the same fraction of that block's mass). Measured on a CPU at 2**16 slots, batch 64: 6 of 2**20 draws
+    # moved on a full buffer of exponential |TD|; on these two buffers 2 of 2**21 (partly filled) and 15 of 2**21
+    # (wrapped) with other keys, 1 of these 2**20. Everything else is the same code on the same numbers.
     capacity, batch_size, steps, calls = 2**16, 64, 8, 1024  # 256 blocks of 256; 2**19 draws per buffer
     buf = replay.prioritized(capacity, alpha=replay_accuracy.ALPHA, method="blocks")
     block = sum_tree.block_size(capacity)
@@ -683,7 +684,7 @@ def test_blocks_draws_cumsum_slots_but_where_rounding_moves_a_block_edge():
     moved = b != c
     # Only at a block edge: a draw either takes cumsum's slot or one in the next block up or down.
     assert np.all(np.abs(b[moved] // block - c[moved] // block) == 1), list(zip(b[moved], c[moved]))[:10]
-    assert moved.sum() / draws < 1e-4, moved.sum()  # measured 4e-6 to 6e-6; a plain sum's error is ~1e-7 of a block
+    assert moved.sum() / draws < 1e-4, moved.sum()  # measured 1e-6 to 7e-6 (above)
     np.testing.assert_allclose(wb[~moved], wc[~moved], rtol=1e-6)  # the same slot, the same weight
     # The same distribution: each buffer's draws per block against the blocks' float64 share of the mass.
     # (Stratified over blocks, the counts vary less than multinomial ones: the test errs toward passing, and

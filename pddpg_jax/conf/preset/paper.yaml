@@ -45,7 +45,7 @@ replay:
   alpha: 0.6                  # deepq prioritized_replay_alpha
   beta0: 0.4                  # deepq prioritized_replay_beta0, annealed to 1 (here: at the last update)
   eps: 1.0e-06                # deepq prioritized_replay_eps
-  method: blocks              # cumsum's draws (but ~5e-6 moved a block by rounding: tests/test_replay.py), without a pass over the buffer per update
+  method: blocks              # cumsum's draws (but a few in 10^6 moved a block by rounding: tests/test_replay.py), without a pass over the buffer per update
 train:
   total_steps: 2000000        # the paper's 1,000 epochs
   epoch_steps: 2000           # main.py --nb-epoch-cycles 20 x --nb-rollout-steps 100
