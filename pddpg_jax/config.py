@@ -97,6 +97,11 @@ class ReplayConfig:
     eps: float = knob(1e-6, "priority = |td| + eps")
     method: str = knob("cumsum", "cumsum (prefix sums over the buffer, faster on an H100 at large batches) | tree "
                                  "(sum tree) | blocks (per-block sums kept: for small batches and many vmapped runs)")
+    final_obs_every: int = knob(10, "each obs is stored once (next_obs is read from the env's next transition); the "
+                                    "true final obs of ended episodes are kept apart in capacity / this + num_envs "
+                                    "rows: enough while the stored episodes average at least this many steps "
+                                    "(metric replay_lost_final_obs counts those overwritten; 1: never); n-step "
+                                    "transitions store next_obs in every slot")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -374,6 +379,8 @@ def validate(cfg: Config) -> None:
     _check(0 <= r.beta0 <= 1, f"replay.beta0={r.beta0} must be in [0, 1]")
     _check(r.eps > 0, f"replay.eps={r.eps} must be > 0")
     _one_of("replay.method", r.method, REPLAY_METHODS)
+    _check(1 <= r.final_obs_every <= r.capacity,
+           f"replay.final_obs_every={r.final_obs_every} must be in [1, replay.capacity={r.capacity}]")
     _one_of("agent.activation", a.activation, ACTIVATIONS)
     _check(len(a.actor_hidden) > 0 and min(a.actor_hidden) > 0, f"agent.actor_hidden={list(a.actor_hidden)} needs positive sizes")
     _check(len(a.critic_hidden) > 0 and min(a.critic_hidden) > 0, f"agent.critic_hidden={list(a.critic_hidden)} needs positive sizes")

@@ -94,11 +94,13 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from pddpg_jax import sum_tree
+from pddpg_jax import obs_once, sum_tree
 
 # Slot and tree-node indices are int32; a tree over 2**30 leaves has 2**31 nodes.
 MAX_CAPACITY = 2**30
 METHODS = ("tree", "cumsum", "blocks")
+# With a stride, one kept-apart next_obs per this many slots (obs_once.rows_for) unless told otherwise.
+DEFAULT_FINAL_OBS_EVERY = 10
 
 PyTree = Any
 
@@ -119,6 +121,7 @@ class UniformState:
     storage: PyTree  # arrays with leading axis capacity
     size: jax.Array  # int32 (), number of stored items
     insert_pos: jax.Array  # int32 (), next slot to write (the oldest once full)
+    next_obs: Any = None  # obs_once.NextObs with a stride (storage then holds no "next_obs")
 
 
 @flax.struct.dataclass
@@ -128,11 +131,17 @@ class PrioritizedState:
     insert_pos: jax.Array  # int32 (), next slot to write (the oldest once full)
     priorities: Any  # sum_tree.SumMinTree ("tree") or (capacity,) leaves ("cumsum")
     max_priority: jax.Array  # float32 (), largest leaf (p ** alpha) ever written
+    next_obs: Any = None  # obs_once.NextObs with a stride (storage then holds no "next_obs")
 
 
 def stored_count(state: UniformState | PrioritizedState) -> jax.Array:
     """Number of items in the buffer (int32 array); same as ``state.size``."""
     return state.size
+
+
+def lost_final_obs(state: UniformState | PrioritizedState) -> jax.Array:
+    """Stored transitions whose kept-apart next_obs was overwritten (obs_once; 0 without a stride)."""
+    return jnp.zeros((), jnp.int32) if state.next_obs is None else state.next_obs.lost
 
 
 # ----------------------------------------------------------------------------
@@ -177,6 +186,20 @@ def _check_eps(eps) -> None:
 def _check_method(method) -> None:
     if method not in METHODS:
         raise ValueError(f"method must be one of {METHODS}, got {method!r}")
+
+
+def _check_layout(capacity: int, stride, final_rows) -> None:
+    """stride None: every slot holds its transition whole (next_obs included). An int in
+    [1, capacity]: each add's transitions continue the streams of those ``stride`` slots earlier
+    (the trainer's num_envs envs), and next_obs is read from there (obs_once); final_rows (>= 1,
+    default ``obs_once.rows_for(capacity, stride, DEFAULT_FINAL_OBS_EVERY)``) next_obs are kept
+    apart, where a stream's next obs is not its next transition's obs (episode ends)."""
+    for name, value, low, high in (("stride", stride, 1, capacity), ("final_rows", final_rows, 1, MAX_CAPACITY)):
+        if value is not None and (isinstance(value, bool) or not isinstance(value, (int, np.integer))
+                                  or not low <= value <= high):
+            raise ValueError(f"{name} must be None or an int in [{low}, {high}], got {value!r}")
+    if final_rows is not None and stride is None:
+        raise ValueError(f"final_rows={final_rows!r} needs a stride (without one, every slot holds its next_obs)")
 
 
 def _check_batch_size(batch_size, capacity: int) -> None:
@@ -248,7 +271,10 @@ def _check_update_args(indices: jax.Array, td_errors: jax.Array) -> None:
 # Ring storage, shared by both buffers.
 
 
-def _init_storage(example_transition: PyTree, capacity: int) -> PyTree:
+def _init_storage(example_transition: PyTree, capacity: int, stride: int | None = None,
+                  final_rows: int | None = None) -> tuple[PyTree, obs_once.NextObs | None]:
+    """(storage, next-obs state): without a stride every slot holds its transition whole; with one,
+    "next_obs" is left out of the storage and kept by obs_once."""
     if not jax.tree.leaves(example_transition):
         raise ValueError("example_transition must contain at least one array")
 
@@ -256,13 +282,32 @@ def _init_storage(example_transition: PyTree, capacity: int) -> PyTree:
         shape, dtype = _shape_and_dtype(leaf)
         return jnp.zeros((capacity, *shape), dtype)
 
-    return jax.tree.map(empty, example_transition)
+    if stride is None:
+        return jax.tree.map(empty, example_transition), None
+    if not (isinstance(example_transition, dict) and {"obs", "next_obs"} <= example_transition.keys()
+            and _shape_and_dtype(example_transition["obs"]) == _shape_and_dtype(example_transition["next_obs"])):
+        raise ValueError("with a stride, example_transition must be a dict with 'obs' and 'next_obs' of one "
+                         "shape and dtype")
+    others = {k: v for k, v in example_transition.items() if k != "next_obs"}
+    rows = obs_once.rows_for(capacity, stride, DEFAULT_FINAL_OBS_EVERY) if final_rows is None else final_rows
+    return jax.tree.map(empty, others), obs_once.init(example_transition["obs"], capacity, stride, rows)
+
+
+def _whole(state) -> PyTree:
+    """The storage's structure with "next_obs" (what add takes and sample gives back)."""
+    if state.next_obs is None:
+        return state.storage
+    return {**state.storage, "next_obs": state.next_obs.finals}
 
 
 def _ring_write(state, transitions: PyTree, capacity: int):
-    """Write transitions at the next slots; return (storage, positions, pos, size)."""
-    count = _check_transitions(state.storage, transitions, capacity)
+    """Write transitions at the next slots; return (storage, next_obs, positions, pos, size)."""
+    count = _check_transitions(_whole(state), transitions, capacity)
     positions = (state.insert_pos + jnp.arange(count, dtype=jnp.int32)) % capacity
+    next_obs = state.next_obs
+    if next_obs is not None:
+        next_obs = obs_once.write(next_obs, state.size, positions, transitions["obs"], transitions["next_obs"])
+        transitions = {k: v for k, v in transitions.items() if k != "next_obs"}
     # count <= capacity, so the positions are distinct: say so to XLA.
     storage = jax.tree.map(
         lambda slots, new: slots.at[positions].set(new, unique_indices=True),
@@ -271,11 +316,14 @@ def _ring_write(state, transitions: PyTree, capacity: int):
     )
     insert_pos = (state.insert_pos + count) % capacity
     size = jnp.minimum(state.size + count, capacity)
-    return storage, positions, insert_pos, size
+    return storage, next_obs, positions, insert_pos, size
 
 
-def _gather(storage: PyTree, indices: jax.Array) -> PyTree:
-    return jax.tree.map(lambda slots: slots[indices], storage)
+def _gather(state, indices: jax.Array) -> PyTree:
+    batch = jax.tree.map(lambda slots: slots[indices], state.storage)
+    if state.next_obs is None:
+        return batch
+    return {**batch, "next_obs": obs_once.read(state.next_obs, state.storage["obs"], state.insert_pos, indices)}
 
 
 def _stored_mask(size: jax.Array, capacity: int) -> jax.Array:
@@ -499,7 +547,8 @@ def uniform_slots(state: UniformState | PrioritizedState, key: jax.Array, batch_
 
 
 def prioritized(
-    capacity: int, alpha=0.6, eps=1e-6, method: str = "cumsum"
+    capacity: int, alpha=0.6, eps=1e-6, method: str = "cumsum", stride: int | None = None,
+    final_rows: int | None = None,
 ) -> ReplayBuffer:
     """Proportional prioritized replay (see the module docstring).
 
@@ -511,28 +560,33 @@ def prioritized(
         "blocks" (per-block sums kept beside the leaves: for small batches and many
         vmapped runs), all in two levels (blocks, then a slot within the block; module
         docstring).
+      stride, final_rows: the storage's layout (``_check_layout``; module docstring).
     """
     capacity = _check_capacity(capacity)
+    _check_layout(capacity, stride, final_rows)
     _check_unit_interval("alpha", alpha)
     _check_eps(eps)
     _check_method(method)
     index = _INDEXES[method](capacity)
 
     def init(example_transition: PyTree) -> PrioritizedState:
+        storage, next_obs = _init_storage(example_transition, capacity, stride, final_rows)
         return PrioritizedState(
-            storage=_init_storage(example_transition, capacity),
+            storage=storage,
             size=jnp.zeros((), jnp.int32),
             insert_pos=jnp.zeros((), jnp.int32),
             priorities=index.init(),
             # 1 ** alpha == 1 for every alpha, so this is "priority 1" in p space too.
             max_priority=jnp.ones((), jnp.float32),
+            next_obs=next_obs,
         )
 
     def add(state: PrioritizedState, transitions: PyTree) -> PrioritizedState:
-        storage, positions, insert_pos, size = _ring_write(state, transitions, capacity)
+        storage, next_obs, positions, insert_pos, size = _ring_write(state, transitions, capacity)
         new_leaves = jnp.broadcast_to(state.max_priority, positions.shape)
         return state.replace(
             storage=storage,
+            next_obs=next_obs,
             size=size,
             insert_pos=insert_pos,
             priorities=index.write(state.priorities, positions, new_leaves),
@@ -540,7 +594,7 @@ def prioritized(
 
     def sample(state: PrioritizedState, key: jax.Array, batch_size: int, beta):
         slots, weights = _proportional_draw(index, capacity, state, key, batch_size, beta)
-        return _gather(state.storage, slots), slots, weights
+        return _gather(state, slots), slots, weights
 
     def update(state: PrioritizedState, indices: jax.Array, td_errors: jax.Array):
         _check_update_args(indices, td_errors)
@@ -561,26 +615,29 @@ def prioritized(
     return ReplayBuffer(init, add, sample, update, probabilities, capacity)
 
 
-def uniform(capacity: int) -> ReplayBuffer:
+def uniform(capacity: int, stride: int | None = None, final_rows: int | None = None) -> ReplayBuffer:
     """Uniform replay with the prioritized interface (unit weights, no-op update)."""
     capacity = _check_capacity(capacity)
+    _check_layout(capacity, stride, final_rows)
 
     def init(example_transition: PyTree) -> UniformState:
+        storage, next_obs = _init_storage(example_transition, capacity, stride, final_rows)
         return UniformState(
-            storage=_init_storage(example_transition, capacity),
+            storage=storage,
             size=jnp.zeros((), jnp.int32),
             insert_pos=jnp.zeros((), jnp.int32),
+            next_obs=next_obs,
         )
 
     def add(state: UniformState, transitions: PyTree) -> UniformState:
-        storage, _, insert_pos, size = _ring_write(state, transitions, capacity)
-        return state.replace(storage=storage, size=size, insert_pos=insert_pos)
+        storage, next_obs, _, insert_pos, size = _ring_write(state, transitions, capacity)
+        return state.replace(storage=storage, next_obs=next_obs, size=size, insert_pos=insert_pos)
 
     def sample(state: UniformState, key: jax.Array, batch_size: int, beta=1.0):
         _check_batch_size(batch_size, capacity)
         _check_unit_interval("beta", beta)
         slots = _uniform_slots(state.size, key, batch_size)
-        return _gather(state.storage, slots), slots, jnp.ones((batch_size,), jnp.float32)
+        return _gather(state, slots), slots, jnp.ones((batch_size,), jnp.float32)
 
     def update(state: UniformState, indices: jax.Array, td_errors: jax.Array):
         _check_update_args(indices, td_errors)
@@ -594,7 +651,8 @@ def uniform(capacity: int) -> ReplayBuffer:
 
 
 def either(
-    capacity: int, is_prioritized, alpha=0.6, eps=1e-6, method: str = "cumsum"
+    capacity: int, is_prioritized, alpha=0.6, eps=1e-6, method: str = "cumsum", stride: int | None = None,
+    final_rows: int | None = None,
 ) -> ReplayBuffer:
     """Proportional prioritized or i.i.d. uniform replay, chosen per run by
     ``is_prioritized`` (a bool that may be traced), so that one vmapped program
@@ -606,7 +664,7 @@ def either(
     (i.i.d. uniform slots, weights 1): both draws are made and one is kept. Its
     priorities are still written, and never read.
     """
-    per = prioritized(capacity, alpha, eps, method)
+    per = prioritized(capacity, alpha, eps, method, stride, final_rows)
     index = _INDEXES[method](capacity)
     use_priorities = jnp.asarray(is_prioritized, bool)
 
@@ -614,7 +672,7 @@ def either(
         per_slots, per_weights = _proportional_draw(index, capacity, state, key, batch_size, beta)
         slots = jnp.where(use_priorities, per_slots, _uniform_slots(state.size, key, batch_size))
         weights = jnp.where(use_priorities, per_weights, 1.0)
-        return _gather(state.storage, slots), slots, weights
+        return _gather(state, slots), slots, weights
 
     def probabilities(state: PrioritizedState) -> jax.Array:
         stored = _stored_mask(state.size, capacity)

@@ -23,7 +23,7 @@ import jax.numpy as jnp
 from flax import struct
 
 from pddpg_jax import agent as agent_lib
-from pddpg_jax import curves, envs, noise, normalization, nstep, replay
+from pddpg_jax import curves, envs, noise, normalization, nstep, obs_once, replay
 from pddpg_jax.config import Config, Hyperparams, hyperparams
 from pddpg_jax.evaluate import make_evaluate
 from pddpg_jax.networks import Networks, Policy, make_networks, make_policy
@@ -70,14 +70,23 @@ class Parts(NamedTuple):
 LEARNER_METRICS = ("critic_loss", "actor_loss", "td_abs", "q", "beta")
 
 
+def buffer_layout(cfg: Config) -> dict:
+    """The replay's storage layout: each obs once, env j's next transition num_envs slots on (obs_once);
+    n-step transitions (next_obs n steps on) keep next_obs in every slot."""
+    if cfg.agent.n_step > 1:
+        return {}
+    r, num_envs = cfg.replay, cfg.train.num_envs
+    return dict(stride=num_envs, final_rows=obs_once.rows_for(r.capacity, num_envs, r.final_obs_every))
+
+
 def make_buffer(cfg: Config, hp: Hyperparams) -> replay.ReplayBuffer:
-    r = cfg.replay
+    r, layout = cfg.replay, buffer_layout(cfg)
     if cfg.train.variants_as_data:  # PER or i.i.d. uniform per run, by hp.prioritized
         return replay.either(capacity=r.capacity, is_prioritized=hp.prioritized, alpha=hp.alpha, eps=r.eps,
-                             method=r.method)
+                             method=r.method, **layout)
     if not r.prioritized:
-        return replay.uniform(capacity=r.capacity)
-    return replay.prioritized(capacity=r.capacity, alpha=hp.alpha, eps=r.eps, method=r.method)
+        return replay.uniform(capacity=r.capacity, **layout)
+    return replay.prioritized(capacity=r.capacity, alpha=hp.alpha, eps=r.eps, method=r.method, **layout)
 
 
 def init(parts: Parts, key, hparams: Hyperparams | None = None) -> TrainState:
@@ -202,6 +211,7 @@ def run_chunk(parts: Parts, state: TrainState):
         overall_reward=curves.overall_reward(state.episodes),
         reward_history=curves.reward_history(state.episodes),
         finite=jnp.all(jnp.stack([jnp.all(jnp.isfinite(x)) for x in jax.tree.leaves(state.agent)])),
+        replay_lost_final_obs=replay.lost_final_obs(state.replay),
         **parts.exploration.metrics(state.noise))
     return state, metrics
 
