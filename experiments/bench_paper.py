@@ -35,9 +35,12 @@ def paper_config(env: str, extra=()) -> pj.Config:
     return split(compose([f"env={env}", "preset=paper", *extra]))[0]
 
 
+def tree_bytes(tree) -> int:
+    return sum(int(np.prod(x.shape)) * x.dtype.itemsize for x in jax.tree.leaves(tree))
+
+
 def state_bytes(trainer, keys, hp) -> int:
-    shapes = jax.eval_shape(jax.vmap(trainer.init), keys, hp)
-    return sum(int(np.prod(x.shape)) * x.dtype.itemsize for x in jax.tree.leaves(shapes))
+    return tree_bytes(jax.eval_shape(jax.vmap(trainer.init), keys, hp))
 
 
 def device_bytes() -> int | None:
@@ -80,18 +83,26 @@ def seconds_per_chunk(init, run_chunk, keys, hp, repeats: int) -> float:
 
 
 def memory_table(args, cards: list[float]) -> None:
-    """Per env: the grid's training state per run (replay buffers, networks, env states...) and how
-    many seeds of each of the 8 variants fit 90% of each card (nothing is compiled or run)."""
+    """Per env: the grid's training state per run (replay buffers, networks, env states...), the part
+    of it that keeps the true final obs of ended episodes apart (pddpg_jax.obs_once), and how many
+    seeds of each of the 8 variants fit 90% of each card (nothing is compiled or run)."""
     lines = [*report.header("bench_paper --memory", "preset=paper; the training state of one run of the grid program "
-                            "(eval_shape: nothing allocated)"),
-             "| env | state per run, GB | " + " | ".join(f"seeds per variant in {c:.0f} GB" for c in cards) + " |",
-             "|---|---|" + "---|" * len(cards)]
+                            "(eval_shape: nothing allocated; shapes, computed on the CPU). The replay stores each obs "
+                            "once; 'final obs' is what that takes besides the ring: the rows that keep ended episodes' "
+                            "last obs (replay.final_obs_every), each slot's row index and the newest num_envs "
+                            "next obs, included in the state"),
+             "| env | obs size | state per run, GB | final obs, GB | "
+             + " | ".join(f"seeds per variant in {c:.0f} GB" for c in cards) + " |",
+             "|---|---|---|---|" + "---|" * len(cards)]
     for item in args.envs:
         env = item.partition(":")[0]
         trainer, keys, hp = program(paper_config(env, args.set), args.variants, 1, args.single)
-        per_run = state_bytes(trainer, keys, hp) / len(keys)
+        shapes = jax.eval_shape(jax.vmap(trainer.init), keys, hp)
+        per_run = tree_bytes(shapes) / len(keys)
+        finals = tree_bytes(shapes.replay.next_obs) / len(keys)
         fits = [int(0.9 * c * 1e9 // (per_run * len(args.variants))) for c in cards]
-        lines.append(f"| {env} | {per_run / 1e9:.2f} | " + " | ".join(map(str, fits)) + " |")
+        lines.append(f"| {env} | {shapes.replay.storage['obs'].shape[-1]} | {per_run / 1e9:.2f} | {finals / 1e9:.2f} | "
+                     + " | ".join(map(str, fits)) + " |")
         print(lines[-1], flush=True)
     report.write(args.out, lines)
 

@@ -22,7 +22,14 @@ buffer). Every function also vmaps over a leading axis of independent states.
 Storage is a ring: slots fill in order, then the oldest item is overwritten.
 ``state.storage`` is the pytree of arrays with leading axis ``capacity`` and
 ``state.size`` (int32) the number of stored items, which are always the slots
-``[0, size)``.
+``[0, size)``. Without a ``stride`` every slot holds its transition whole. With
+``stride=S`` (the trainer's: ``num_envs``) each add continues the streams of
+the transitions S slots earlier, so a transition's next_obs is the obs of the
+one S slots later: ``state.storage`` then has no "next_obs", and
+``state.next_obs`` (:mod:`pddpg_jax.obs_once`) keeps the few that differ (the
+true final obs where an episode ended) and the newest S. ``add`` takes and
+``sample`` gives transitions with "next_obs" either way, the same bits; slots,
+priorities and weights do not depend on the layout.
 
 Prioritized replay (Schaul et al., 2016, proportional variant):
 

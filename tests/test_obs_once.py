@@ -40,7 +40,7 @@ def env_steps(steps, seed=0, time_limit=4):
     for t in range(steps):
         final = rng.standard_normal((NUM_ENVS, OBS)).astype(np.float32)
         age += 1
-        terminated = rng.random(NUM_ENVS) < 0.3
+        terminated = (rng.random(NUM_ENVS) < 0.3) | (t == 5) * (np.arange(NUM_ENVS) == 1)
         done = terminated | (age >= time_limit)
         reset = rng.standard_normal((NUM_ENVS, OBS)).astype(np.float32)
         if t == 5:  # the final obs and the next episode's first differ only in the sign of a zero
@@ -71,7 +71,10 @@ def assert_same(a, b, what):
     """Equal pytrees, bit for bit."""
     assert jax.tree.structure(a) == jax.tree.structure(b), what
     for (path, x), y in zip(jax.tree_util.tree_flatten_with_path(a)[0], jax.tree.leaves(b)):
-        np.testing.assert_array_equal(np.asarray(x), np.asarray(y), err_msg=f"{what}{jax.tree_util.keystr(path)}")
+        x, y = np.asarray(x), np.asarray(y)
+        if x.dtype.kind == "f":  # the bits: -0.0 is not 0.0, a NaN equals itself
+            x, y = x.view(f"u{x.dtype.itemsize}"), y.view(f"u{y.dtype.itemsize}")
+        np.testing.assert_array_equal(x, y, err_msg=f"{what}{jax.tree_util.keystr(path)}")
 
 
 read_all = jax.jit(lambda state: replay._gather(state, np.arange(CAPACITY)))
@@ -94,15 +97,31 @@ def test_batches_equal_the_twice_storing_buffers(kind, tmp_path):
         key, beta = jax.random.PRNGKey(t), np.float32(0.4 + 0.01 * t)
         (b1, i1, w1), (b2, i2, w2) = twice.sample(s_twice, key, 8, beta), once.sample(s_once, key, 8, beta)
         assert_same(b1, b2, f"step {t} batch: ")
-        np.testing.assert_array_equal(i1, i2)
-        np.testing.assert_array_equal(w1, w2)
+        assert_same((i1, w1), (i2, w2), f"step {t} slots, weights: ")
         td = rng.standard_normal(8).astype(np.float32)
         s_twice, s_once = twice.update(s_twice, i1, td), once.update(s_once, i2, td)
         if kind != "uniform":
             assert_same(s_twice.priorities, s_once.priorities, f"step {t} priorities: ")
-            np.testing.assert_array_equal(s_twice.max_priority, s_once.max_priority)
+            assert_same(s_twice.max_priority, s_once.max_priority, f"step {t} max priority: ")
     assert int(s_once.next_obs.lost) == 0
     assert int(np.sum(np.asarray(s_once.next_obs.final_of) >= 0)) > 3  # episode ends were kept apart
+
+
+def test_adds_of_any_size_read_back_exactly():
+    # The env steps' transitions in write order, added 1 to 19 at a time: fewer than the stride, more
+    # (a transition and its successor in one add) and nearly the capacity (an add that overwrites the
+    # slots whose successors it writes).
+    flat = [jax.tree.map(lambda x: x[j], step) for step in env_steps(40) for j in range(NUM_ENVS)]
+    twice, once = jitted("uniform"), jitted("uniform", stride=NUM_ENVS, final_rows=12)
+    s_twice, s_once = twice.init(EXAMPLE), once.init(EXAMPLE)
+    start = 0
+    for count in [1, 4, 7, 2, 19, 5, 3, 19, 1, 6, 2, 8, 19, 5, 3, 7, 8]:
+        chunk = jax.tree.map(lambda *x: np.stack(x), *flat[start:start + count])
+        start += count
+        s_twice, s_once = twice.add(s_twice, chunk), once.add(s_once, chunk)
+        stored = lambda state: jax.tree.map(lambda x: x[: int(s_twice.size)], read_all(state))
+        assert_same(stored(s_twice), stored(s_once), f"after {start} transitions: ")
+    assert start == len(flat) - 1 and int(s_once.next_obs.lost) == 0
 
 
 def test_overwritten_final_obs_are_counted_and_the_rest_still_exact():
@@ -116,8 +135,8 @@ def test_overwritten_final_obs_are_counted_and_the_rest_still_exact():
     # slots 0..4 each needed a row, 2 exist: the 3 oldest were overwritten while stored
     assert int(replay.lost_final_obs(s_once)) == 3
     a, b = replay._gather(s_twice, np.arange(6)), replay._gather(s_once, np.arange(6))
-    np.testing.assert_array_equal(a["next_obs"][3:], b["next_obs"][3:])  # 2 rows + the pending one
-    np.testing.assert_array_equal(a["obs"], b["obs"])
+    assert_same(a["next_obs"][3:], b["next_obs"][3:], "kept rows and the pending one")
+    assert_same(a["obs"], b["obs"], "obs")
 
 
 def test_trainer_runs_bitwise_as_with_next_obs_in_every_slot(monkeypatch):
@@ -134,7 +153,7 @@ def test_trainer_runs_bitwise_as_with_next_obs_in_every_slot(monkeypatch):
     assert int(state.updates) > 0
     assert_same(ref_state.agent, state.agent, "agent")
     assert_same(ref_state.replay.priorities, state.replay.priorities, "priorities")
-    np.testing.assert_array_equal(ref_metrics["critic_loss"], metrics["critic_loss"])
+    assert_same(ref_metrics["critic_loss"], metrics["critic_loss"], "critic_loss")
 
 
 @pytest.mark.parametrize("make, match", [
