@@ -379,8 +379,7 @@ def validate(cfg: Config) -> None:
     _check(0 <= r.beta0 <= 1, f"replay.beta0={r.beta0} must be in [0, 1]")
     _check(r.eps > 0, f"replay.eps={r.eps} must be > 0")
     _one_of("replay.method", r.method, REPLAY_METHODS)
-    _check(1 <= r.final_obs_every <= r.capacity,
-           f"replay.final_obs_every={r.final_obs_every} must be in [1, replay.capacity={r.capacity}]")
+    _check(r.final_obs_every >= 1, f"replay.final_obs_every={r.final_obs_every} must be >= 1")
     _one_of("agent.activation", a.activation, ACTIVATIONS)
     _check(len(a.actor_hidden) > 0 and min(a.actor_hidden) > 0, f"agent.actor_hidden={list(a.actor_hidden)} needs positive sizes")
     _check(len(a.critic_hidden) > 0 and min(a.critic_hidden) > 0, f"agent.critic_hidden={list(a.critic_hidden)} needs positive sizes")

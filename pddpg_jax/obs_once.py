@@ -12,7 +12,7 @@ was added, whatever the caller stores, while `finals` does not overflow: it hold
 per episode end among the stored transitions (at most one per env per episode), e.g. capacity / 10
 + num_envs while the stored episodes average at least 10 steps. When more are needed the oldest
 row is overwritten and `lost` counts the stored transitions whose next_obs that took (they then
-read another transition's final obs). n-step transitions (next_obs n steps on) match nothing:
+read another transition's final obs, or their successor's obs). n-step transitions (next_obs n steps on) match nothing:
 store those with next_obs in every slot (replay's layout without a stride).
 
 The newest `stride` transitions' successors are not written yet: their next_obs are `pending`.

@@ -333,6 +333,11 @@ def _gather(state, indices: jax.Array) -> PyTree:
     return {**batch, "next_obs": obs_once.read(state.next_obs, state.storage["obs"], state.insert_pos, indices)}
 
 
+def transitions(state: UniformState | PrioritizedState, slots: jax.Array) -> PyTree:
+    """The transitions stored at ``slots``, as ``sample`` gives them ("next_obs" included), whatever the layout."""
+    return _gather(state, slots)
+
+
 def _stored_mask(size: jax.Array, capacity: int) -> jax.Array:
     return jnp.arange(capacity, dtype=jnp.int32) < size
 

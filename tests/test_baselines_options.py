@@ -6,7 +6,7 @@ import numpy as np
 import pddpg_jax as pj
 from helpers import small_config
 from pddpg_jax import networks, noise, normalization, replay
-from pddpg_jax.train import adaptation_states, make_parts
+from pddpg_jax.train import adaptation_states, buffer_layout, make_parts
 
 
 def test_time_limit_ends_are_stored_as_terminal_only_when_asked():
@@ -63,10 +63,10 @@ def test_sigma_is_adapted_on_a_uniform_batch_whatever_the_priorities():
     cfg = small_config("adaptive").replace(noise={"adapt_batch": "uniform"}, agent={"normalize_observations": False})
     parts = make_parts(cfg)
     state = jax.jit(lambda k: pj.make_trainer(cfg).init(k))(jax.random.PRNGKey(0))
-    buffer = replay.prioritized(cfg.replay.capacity, alpha=1.0)
+    buffer = replay.prioritized(cfg.replay.capacity, alpha=1.0, **buffer_layout(cfg))
     obs = jnp.arange(512, dtype=jnp.float32)[:, None] * jnp.ones((1, parts.obs_size))
     stored = buffer.add(state.replay, {**jax.tree.map(lambda x: jnp.zeros((512,) + x.shape[1:], x.dtype),
-                                                      state.replay.storage), "obs": obs})
+                                                      state.replay.storage), "obs": obs, "next_obs": obs})
     stored = buffer.update(stored, jnp.arange(512), jnp.where(jnp.arange(512) == 0, 1e6, 0.0))  # slot 0 holds all
     state = state.replace(replay=stored)
     batch_obs = jnp.zeros((16, parts.obs_size))

@@ -41,7 +41,7 @@ import pddpg_jax as pj
 from helpers import small_config
 from pddpg_jax import agent as agent_lib
 from pddpg_jax import noise as noise_lib
-from pddpg_jax import sum_tree
+from pddpg_jax import replay, sum_tree
 from pddpg_jax import train as train_lib
 
 DELTA = 0.2           # noise.delta: the adaptive run's target distance
@@ -112,7 +112,8 @@ def stored_leaves(trainer, state) -> np.ndarray:
 
 def td_abs(trainer, state) -> np.ndarray:
     """|TD error| of every stored item under the final networks (as the update computes it)."""
-    s, hp, a, nets = state.replay.storage, state.hparams, state.agent, trainer.networks
+    s = replay.transitions(state.replay, jnp.arange(trainer.config.replay.capacity))
+    hp, a, nets = state.hparams, state.agent, trainer.networks
     obs = trainer.policy.normalize(state.normalizer, s["obs"])
     next_obs = trainer.policy.normalize(state.normalizer, s["next_obs"])
     y = agent_lib.td_target(nets, a.target_actor, a.target_critic, hp.reward_scale * s["reward"], next_obs,

@@ -77,7 +77,7 @@ def assert_same(a, b, what):
         np.testing.assert_array_equal(x, y, err_msg=f"{what}{jax.tree_util.keystr(path)}")
 
 
-read_all = jax.jit(lambda state: replay._gather(state, np.arange(CAPACITY)))
+read_all = jax.jit(lambda state: replay.transitions(state, np.arange(CAPACITY)))
 
 
 @pytest.mark.parametrize("kind", KINDS)
@@ -134,7 +134,7 @@ def test_overwritten_final_obs_are_counted_and_the_rest_still_exact():
         s_twice, s_once = twice.add(s_twice, step), once.add(s_once, step)
     # slots 0..4 each needed a row, 2 exist: the 3 oldest were overwritten while stored
     assert int(replay.lost_final_obs(s_once)) == 3
-    a, b = replay._gather(s_twice, np.arange(6)), replay._gather(s_once, np.arange(6))
+    a, b = replay.transitions(s_twice, np.arange(6)), replay.transitions(s_once, np.arange(6))
     assert_same(a["next_obs"][3:], b["next_obs"][3:], "kept rows and the pending one")
     assert_same(a["obs"], b["obs"], "obs")
 
