@@ -36,6 +36,9 @@ REPLAY_METHODS = ("tree", "cumsum", "blocks")
 INITIALIZERS = ("flax", "tf")  # agent.initializers (networks.py)
 ADAPT_BATCHES = ("train", "uniform")  # noise.adapt_batch
 UPDATE_IMPLS = ("auto", "xla", "fused")
+# agent.update_impl=fused pads hidden layers to a power of two (fused.padded); a padded 512 stages weight
+# slices of 256 KB, more than a Hopper block's 227 KB of shared memory (issue 31).
+FUSED_MAX_WIDTH = 256
 INT32_MAX = 2**31 - 1  # counters (env steps, updates) are int32 on the device
 
 
@@ -396,11 +399,16 @@ def validate(cfg: Config) -> None:
     if a.update_impl == "fused":
         unsupported = {"agent.clipped_double_q": a.clipped_double_q, "agent.n_step": a.n_step != 1,
                        "agent.max_grad_norm": a.max_grad_norm > 0, "agent.flat_optimizer": a.flat_optimizer,
-                       "agent.update_precision": a.update_precision not in ("default", "float32"),
                        "agent.activation": a.activation != "relu"}
         for path, used in unsupported.items():
             value = getattr(a, path.split(".")[1])
             _check(not used, f"agent.update_impl=fused does not support {path}={value!r} (use agent.update_impl=xla)")
+        for path, sizes in (("agent.actor_hidden", a.actor_hidden), ("agent.critic_hidden", a.critic_hidden)):
+            wide = max(_fused_padded(n) for n in sizes)
+            _check(wide <= FUSED_MAX_WIDTH,
+                   f"agent.update_impl=fused does not support {path}={list(sizes)}: it pads to {wide} features, whose "
+                   f"kernels need more shared memory than a GPU block has (227 KB); at most {FUSED_MAX_WIDTH} after "
+                   "padding (use agent.update_impl=xla)")
     _check(t.total_steps > 0, f"train.total_steps={t.total_steps} must be > 0")
     _check(t.num_envs > 0, f"train.num_envs={t.num_envs} must be > 0")
     _check(t.updates_per_iteration >= 0, f"train.updates_per_iteration={t.updates_per_iteration} must be >= 0")
@@ -422,6 +430,11 @@ def validate(cfg: Config) -> None:
     _check(cfg.total_updates <= INT32_MAX, f"train.updates_per_iteration={t.updates_per_iteration} makes "
                                            f"{cfg.total_updates:,} updates; at most {INT32_MAX:,}")
     _check(0 <= cfg.seed <= INT32_MAX, f"seed={cfg.seed} must be in [0, {INT32_MAX:,}]")
+
+
+def _fused_padded(n: int) -> int:
+    """fused.padded without importing Pallas here: a power of two, at least 16."""
+    return max(16, 1 << (n - 1).bit_length())
 
 
 def hyperparams(cfg: Config) -> Hyperparams:

@@ -28,7 +28,7 @@ do not implement (clipped double Q, n-step, gradient clipping, ...) are refused 
 """
 from __future__ import annotations
 
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 import jax
 import jax.numpy as jnp
@@ -41,8 +41,11 @@ ADAM_B1, ADAM_B2, ADAM_EPS = 0.9, 0.999, 1e-8  # optax.adam's defaults
 LAYER_NORM_EPS = 1e-6                           # flax.linen.LayerNorm's default
 MIN_DIM = 16                                    # Triton's smallest matrix-product side
 ROWS_PER_PROGRAM = 64                           # batch rows per program of a gradient kernel
-MATMUL_CHUNK = 64                               # weight rows (or columns) per matrix product
 NUM_WARPS = 4                                   # Triton's default
+# agent.update_precision -> the kernels' dot precision (Pallas' Triton lowering: None and HIGH are TF32,
+# HIGHEST is IEEE float32, the BF16 preset casts both operands to bfloat16 and accumulates in float32).
+PRECISIONS = {"default": None, "float32": lax.Precision.HIGHEST, "tensorfloat32": lax.Precision.HIGH,
+              "bfloat16": lax.DotAlgorithmPreset.BF16_BF16_F32}
 ADAM_BLOCK = 1024                               # parameters per program of an Adam kernel
 INT32_MAX = 2**31 - 1
 
@@ -68,56 +71,82 @@ def shapes_of(cfg, obs_size: int, action_size: int) -> Shapes:
                   a.layer_norm)
 
 
+class Tiling(NamedTuple):
+    """How a gradient program walks its rows. Every (rows, width) activation a program keeps for its
+    backward pass lives in registers: at 64 rows x 256 wide that is 128 of a thread's 255 each, so
+    ptxas spills. The rows of one step shrink as the layers widen (experiments/fused_resources.md)."""
+    rows: int       # batch rows per step (the matrix products' height); a program loops over its steps
+    chunk: int      # weight rows (or columns) per matrix product: Triton stages that slice in shared memory
+    num_warps: int
+
+
+def tiling(s: Shapes) -> Tiling:
+    """32 rows a step at 64 wide, 16 from 128 wide, and 8 warps at 256: a (rows, width) activation is
+    then 16 or 32 registers a thread."""
+    width = max(padded(n) for n in s.actor_hidden + s.critic_hidden)
+    rows = max(MIN_DIM, min(ROWS_PER_PROGRAM, 2048 // width))
+    return Tiling(rows=rows, chunk=rows, num_warps=max(NUM_WARPS, width // 32))
+
+
 # ----------------------------------------------------------------------------------------------
 # The networks' math inside the kernels. `p` maps a packed parameter's name (see `pack`) to its ref
-# and `grads` (where given) a parameter's name to the ref its gradient is written to. Weights are
-# read MATMUL_CHUNK rows or columns at a time: Triton stages a product's right operand in shared
+# and `grads` (where given) a parameter's name to the ref its gradient is added to. Weights are
+# read Tiling.chunk rows or columns at a time: Triton stages a product's right operand in shared
 # memory, and a whole 256x256 float32 weight (256 KiB) is more than a Hopper SM has (228 KiB).
 
-def _dot(a, b, precision):        # a @ b
-    return lax.dot_general(a, b, (((1,), (0,)), ((), ())), precision=precision, preferred_element_type=jnp.float32)
+class Products(NamedTuple):
+    """How the kernels multiply: the dot precision (PRECISIONS) and Tiling.chunk."""
+    precision: Any
+    chunk: int
 
 
-def _dot_tn(a, b, precision):     # a.T @ b
-    return lax.dot_general(a, b, (((0,), (0,)), ((), ())), precision=precision, preferred_element_type=jnp.float32)
+def _dot(a, b, products):        # a @ b
+    return lax.dot_general(a, b, (((1,), (0,)), ((), ())),
+                           precision=products.precision, preferred_element_type=jnp.float32)
 
 
-def _dot_nt(a, b, precision):     # a @ b.T
-    return lax.dot_general(a, b, (((1,), (1,)), ((), ())), precision=precision, preferred_element_type=jnp.float32)
+def _dot_tn(a, b, products):     # a.T @ b
+    return lax.dot_general(a, b, (((0,), (0,)), ((), ())),
+                           precision=products.precision, preferred_element_type=jnp.float32)
 
 
-def _column_chunks(x):
-    """x's columns in chunks of MATMUL_CHUNK (equal power-of-two parts: what Triton can split)."""
-    size = min(MATMUL_CHUNK, x.shape[1])
+def _dot_nt(a, b, products):     # a @ b.T
+    return lax.dot_general(a, b, (((1,), (1,)), ((), ())),
+                           precision=products.precision, preferred_element_type=jnp.float32)
+
+
+def _column_chunks(x, chunk: int):
+    """x's columns in chunks of `chunk` (equal power-of-two parts: what Triton can split)."""
+    size = min(chunk, x.shape[1])
     parts = x.shape[1] // size
     return [(0, x)] if parts == 1 else list(enumerate(lax.split(x, [size] * parts, axis=1)))
 
 
-def _matmul(x, w_ref, precision):
+def _matmul(x, w_ref, products):
     """x @ W: the sum over chunks j of x[:, j] @ W[j, :]."""
     out = None
-    for j, part in _column_chunks(x):
+    for j, part in _column_chunks(x, products.chunk):
         size = part.shape[1]
-        y = _dot(part, w_ref[pl.ds(j * size, size), :], precision)
+        y = _dot(part, w_ref[pl.ds(j * size, size), :], products)
         out = y if out is None else out + y
     return out
 
 
-def _matmul_transposed(dz, w_ref, precision):
+def _matmul_transposed(dz, w_ref, products):
     """dz @ W.T, the gradient flowing back through W: the sum over chunks j of dz[:, j] @ W[:, j].T."""
     out = None
-    for j, part in _column_chunks(dz):
+    for j, part in _column_chunks(dz, products.chunk):
         size = part.shape[1]
-        y = _dot_nt(part, w_ref[:, pl.ds(j * size, size)], precision)
+        y = _dot_nt(part, w_ref[:, pl.ds(j * size, size)], products)
         out = y if out is None else out + y
     return out
 
 
-def _store_weight_grad(grad_ref, x, dz, precision):
-    """x.T @ dz, W's gradient, written a chunk of rows at a time."""
-    for j, part in _column_chunks(x):
+def _store_weight_grad(grad_ref, x, dz, products):
+    """x.T @ dz, W's gradient, added (see `_gradient_call`) a chunk of rows at a time."""
+    for j, part in _column_chunks(x, products.chunk):
         size = part.shape[1]
-        grad_ref[pl.ds(j * size, size), :] = _dot_tn(part, dz, precision)
+        grad_ref[pl.ds(j * size, size), :] += _dot_tn(part, dz, products)
 
 
 def _row_sum(x):
@@ -143,11 +172,11 @@ class Cache(NamedTuple):
     rstd: jax.Array | None         # 1 / std, per row
 
 
-def hidden_forward(inputs, p, i: int, size: int, layer_norm: bool, precision):
+def hidden_forward(inputs, p, i: int, size: int, layer_norm: bool, products):
     """relu(LayerNorm(sum_j x_j @ W_j + b)) of hidden layer i, whose real width is `size`."""
     z = None
     for x, w in inputs:
-        z = _matmul(x, p[w], precision) if z is None else z + _matmul(x, p[w], precision)
+        z = _matmul(x, p[w], products) if z is None else z + _matmul(x, p[w], products)
     z = z + p[f"b{i}"][...]
     if not layer_norm:
         return jnp.maximum(z, 0.0), Cache(tuple(inputs), z, None, None)
@@ -161,15 +190,15 @@ def hidden_forward(inputs, p, i: int, size: int, layer_norm: bool, precision):
     return jnp.maximum(y, 0.0), Cache(tuple(inputs), y, normalized, rstd)
 
 
-def hidden_backward(dh, cache: Cache, p, i: int, size: int, layer_norm: bool, precision, grads,
+def hidden_backward(dh, cache: Cache, p, i: int, size: int, layer_norm: bool, products, grads,
                     input_grads: tuple[str, ...]):
-    """Writes hidden layer i's parameter gradients into `grads` (unless None), given the gradient `dh`
+    """Adds hidden layer i's parameter gradients to `grads` (unless None), given the gradient `dh`
     of its output; returns {weight name: gradient of that weight's input x} for `input_grads`."""
     dy = jnp.where(cache.y > 0, dh, 0.0)  # jax.nn.relu's derivative: 0 at 0
     if layer_norm:
         if grads is not None:
-            grads[f"g{i}"][...] = _column_sum(dy * cache.normalized)
-            grads[f"s{i}"][...] = _column_sum(dy)
+            grads[f"g{i}"][...] += _column_sum(dy * cache.normalized)
+            grads[f"s{i}"][...] += _column_sum(dy)
         dn = dy * p[f"g{i}"][...]
         n = cache.normalized
         dz = cache.rstd * (dn - _row_sum(dn) / size - n * (_row_sum(dn * n) / size))
@@ -179,61 +208,61 @@ def hidden_backward(dh, cache: Cache, p, i: int, size: int, layer_norm: bool, pr
     else:
         dz = dy
     if grads is not None:
-        grads[f"b{i}"][...] = _column_sum(dz)
+        grads[f"b{i}"][...] += _column_sum(dz)
         for x, w in cache.inputs:
-            _store_weight_grad(grads[w], x, dz, precision)
-    return {w: _matmul_transposed(dz, p[w], precision) for w in input_grads}
+            _store_weight_grad(grads[w], x, dz, products)
+    return {w: _matmul_transposed(dz, p[w], products) for w in input_grads}
 
 
-def actor_forward(p, obs, s: Shapes, precision):
+def actor_forward(p, obs, s: Shapes, products):
     """mu(s), shape (rows, padded action), and the backward pass's cache."""
     x, caches = obs, []
     for i, size in enumerate(s.actor_hidden):
-        x, cache = hidden_forward([(x, f"w{i}")], p, i, size, s.layer_norm, precision)
+        x, cache = hidden_forward([(x, f"w{i}")], p, i, size, s.layer_norm, products)
         caches.append(cache)
-    action = jnp.tanh(_matmul(x, p["w_out"], precision) + p["b_out"][...])  # padded actions: tanh(0) = 0
+    action = jnp.tanh(_matmul(x, p["w_out"], products) + p["b_out"][...])  # padded actions: tanh(0) = 0
     return action, (x, caches, action)
 
 
-def actor_backward(d_action, cache, p, s: Shapes, precision, grads):
-    """Writes the actor's parameter gradients into `grads`, given d loss / d mu(s)."""
+def actor_backward(d_action, cache, p, s: Shapes, products, grads):
+    """Adds the actor's parameter gradients to `grads`, given d loss / d mu(s)."""
     h, caches, action = cache
     d_pre = d_action * (1.0 - action * action)
-    _store_weight_grad(grads["w_out"], h, d_pre, precision)
-    grads["b_out"][...] = _column_sum(d_pre)
-    dh = _matmul_transposed(d_pre, p["w_out"], precision)
+    _store_weight_grad(grads["w_out"], h, d_pre, products)
+    grads["b_out"][...] += _column_sum(d_pre)
+    dh = _matmul_transposed(d_pre, p["w_out"], products)
     for i in reversed(range(len(s.actor_hidden))):
         w = f"w{i}"
-        dx = hidden_backward(dh, caches[i], p, i, s.actor_hidden[i], s.layer_norm, precision, grads,
+        dx = hidden_backward(dh, caches[i], p, i, s.actor_hidden[i], s.layer_norm, products, grads,
                              input_grads=(w,) if i else ())
         dh = dx.get(w)
 
 
-def critic_forward(p, obs, action, s: Shapes, precision):
+def critic_forward(p, obs, action, s: Shapes, products):
     """Q(s, a), shape (rows, 1), and the backward pass's cache. The critic's Dense(1) is a row
     (1, hidden) and a row sum: a matrix product one wide is below what Triton multiplies."""
     x, caches = obs, []
     for i, size in enumerate(s.critic_hidden):
         inputs = [(x, f"w{i}")] + ([(action, f"wa{i}")] if i == s.action_layer else [])
-        x, cache = hidden_forward(inputs, p, i, size, s.layer_norm, precision)
+        x, cache = hidden_forward(inputs, p, i, size, s.layer_norm, products)
         caches.append(cache)
     q = _row_sum(x * p["w_out"][...]) + p["b_out"][...]
     return q, (x, caches)
 
 
-def critic_backward(dq, cache, p, s: Shapes, precision, grads=None):
-    """Given d loss / dQ (rows, 1): writes the critic's parameter gradients into `grads` (unless
+def critic_backward(dq, cache, p, s: Shapes, products, grads=None):
+    """Given d loss / dQ (rows, 1): adds the critic's parameter gradients to `grads` (unless
     None) and returns d loss / d action (rows, padded action)."""
     h, caches = cache
     if grads is not None:
-        grads["w_out"][...] = _column_sum(dq * h)
-        grads["b_out"][...] = _column_sum(dq)
+        grads["w_out"][...] += _column_sum(dq * h)
+        grads["b_out"][...] += _column_sum(dq)
     dh = dq * p["w_out"][...]
     k = s.action_layer
     for i in reversed(range(len(s.critic_hidden))):
         wanted = (f"w{i}",) if i > 0 and (grads is not None or i > k) else ()
         wanted += (f"wa{i}",) if i == k else ()
-        dx = hidden_backward(dh, caches[i], p, i, s.critic_hidden[i], s.layer_norm, precision, grads, wanted)
+        dx = hidden_backward(dh, caches[i], p, i, s.critic_hidden[i], s.layer_norm, products, grads, wanted)
         if i == k:
             d_action = dx[f"wa{i}"]
             if grads is None:  # the layers below the action's do not depend on it
@@ -321,21 +350,32 @@ def _interpret() -> bool:
     return jax.default_backend() != "gpu"
 
 
-def _pallas_call(kernel, **kwargs):
-    """pl.pallas_call in the interpreter off the GPU; on it, Triton's lowering, named (JAX's
-    default GPU lowering is Mosaic GPU, which these kernels are not written for)."""
+def _pallas_call(kernel, name: str, num_warps: int = NUM_WARPS, **kwargs):
+    """pl.pallas_call in the interpreter off the GPU; on it, Triton's lowering (JAX's default GPU
+    lowering is Mosaic GPU, which these kernels are not written for). `name` names the kernel in a
+    profile and in ptxas' report."""
     if _interpret():
-        return pl.pallas_call(kernel, interpret=True, **kwargs)
-    return pl.pallas_call(kernel, compiler_params=pl_triton.CompilerParams(num_warps=NUM_WARPS), **kwargs)
+        return pl.pallas_call(kernel, interpret=True, name=name, **kwargs)
+    return pl.pallas_call(kernel, compiler_params=pl_triton.CompilerParams(num_warps=num_warps), name=name, **kwargs)
 
 
-def _gradient_call(body, rows: dict, params: dict, grad_shapes: dict, row_outputs: tuple[str, ...], tile: int):
-    """pallas_call of body(inputs, outputs) (dicts of refs) over batch tiles of `tile` rows: rows are
-    cut into tiles, every tile sees all of params, and each tile writes its own partial gradients
-    (summed by the Adam kernel: programs run in parallel, none may add into another's output).
+def _zero(ref, chunk: int):
+    """ref[...] = 0, `chunk` rows at a time (a whole 256x256 block of zeros would be 512 registers a thread)."""
+    rows, cols = ref.shape
+    size = min(chunk, rows)
+    for j in range(rows // size):
+        ref[pl.ds(j * size, size), :] = jnp.zeros((size, cols), jnp.float32)
+
+
+def _gradient_call(body, name: str, rows: dict, params: dict, grad_shapes: dict, row_outputs: tuple[str, ...],
+                   tile: int, tiling: Tiling):
+    """pallas_call of body(rows, params, grads) -> {name: (rows, 1) row output} over batch tiles of `tile`
+    rows: every tile sees all of params and sums its partial gradients in its own output block
+    (summed over tiles by the Adam kernel: programs run in parallel, none may add into another's
+    output). A program walks its tile `tiling.rows` rows at a time, adding each step's gradients.
     Returns ({name: (tiles, *shape) gradient}, {name: (batch,) row output})."""
     batch = next(iter(rows.values())).shape[0]
-    tiles = batch // tile
+    tiles, step_rows = batch // tile, min(tiling.rows, tile)
     names_in = list(rows) + list(params)
     arrays = [rows[n] for n in rows] + [params[n] for n in params]
     in_specs = ([pl.BlockSpec((tile, rows[n].shape[1]), lambda t: (t, 0)) for n in rows]
@@ -347,9 +387,23 @@ def _gradient_call(body, rows: dict, params: dict, grad_shapes: dict, row_output
                  + [pl.BlockSpec((tile, 1), lambda t: (t, 0)) for _ in row_outputs])
 
     def kernel(*refs):
-        body(dict(zip(names_in, refs[:len(names_in)])), dict(zip(names_out, refs[len(names_in):])))
+        refs_in = dict(zip(names_in, refs[:len(names_in)]))
+        refs_out = dict(zip(names_out, refs[len(names_in):]))
+        grads = {n: refs_out[n] for n in grad_shapes}
+        for ref in grads.values():
+            _zero(ref, tiling.chunk)
 
-    outs = _pallas_call(kernel, out_shape=out_shape, grid=(tiles,), in_specs=in_specs, out_specs=out_specs)(*arrays)
+        def step(k, carry):
+            at = pl.ds(pl.multiple_of(k * step_rows, step_rows), step_rows)
+            outs = body({n: refs_in[n][at, :] for n in rows}, {n: refs_in[n] for n in params}, grads)
+            for n in row_outputs:
+                refs_out[n][at, :] = outs[n]
+            return carry
+
+        lax.fori_loop(0, tile // step_rows, step, 0)
+
+    outs = _pallas_call(kernel, name=name, num_warps=tiling.num_warps, out_shape=out_shape, grid=(tiles,),
+                        in_specs=in_specs, out_specs=out_specs)(*arrays)
     grads = {n: o.reshape(tiles, *grad_shapes[n]) for n, o in zip(grad_shapes, outs)}
     return grads, {n: o[:, 0] for n, o in zip(row_outputs, outs[len(grad_shapes):])}
 
@@ -359,42 +413,42 @@ def _refs(refs: dict, prefix: str) -> dict:
     return {n[len(prefix):]: r for n, r in refs.items() if n.startswith(prefix)}
 
 
-def critic_grads(critic, target_actor, target_critic, rows: dict, s: Shapes, precision, tile: int):
+def critic_grads(critic, target_actor, target_critic, rows: dict, s: Shapes, products: Products, tile: int,
+                 tiling: Tiling):
     """Partial gradients of mean(w (y - Q)^2) per tile (without the L2 term: the Adam kernel adds
     it), the TD errors y - Q and the targets y, for packed parameters and padded rows."""
-    def body(inp, out):
-        c, ta, tc = _refs(inp, "critic."), _refs(inp, "target_actor."), _refs(inp, "target_critic.")
-        next_obs = inp["next_obs"][...]
-        next_action, _ = actor_forward(ta, next_obs, s, precision)
-        next_q, _ = critic_forward(tc, next_obs, next_action, s, precision)
-        target = inp["reward"][...] + inp["bootstrap"][...] * next_q
-        q, cache = critic_forward(c, inp["obs"][...], inp["action"][...], s, precision)
+    def body(r, p, grads):
+        c, ta, tc = _refs(p, "critic."), _refs(p, "target_actor."), _refs(p, "target_critic.")
+        next_action, _ = actor_forward(ta, r["next_obs"], s, products)
+        next_q, _ = critic_forward(tc, r["next_obs"], next_action, s, products)
+        target = r["reward"] + r["bootstrap"] * next_q
+        q, cache = critic_forward(c, r["obs"], r["action"], s, products)
         td = target - q
-        critic_backward(-2.0 * inp["loss_weight"][...] * td, cache, c, s, precision, grads=out)
-        out["td"][...] = td
-        out["target"][...] = target
+        critic_backward(-2.0 * r["loss_weight"] * td, cache, c, s, products, grads=grads)
+        return {"td": td, "target": target}
 
     params = ({f"critic.{n}": x for n, x in critic.items()} | {f"target_actor.{n}": x for n, x in target_actor.items()}
               | {f"target_critic.{n}": x for n, x in target_critic.items()})
-    return _gradient_call(body, rows, params, {n: x.shape for n, x in critic.items()}, ("td", "target"), tile)
+    return _gradient_call(body, "critic_td_grads", rows, params, {n: x.shape for n, x in critic.items()},
+                          ("td", "target"), tile, tiling)
 
 
-def actor_grads(actor, critic, rows: dict, s: Shapes, precision, tile: int):
+def actor_grads(actor, critic, rows: dict, s: Shapes, products: Products, tile: int, tiling: Tiling):
     """Partial gradients of -mean Q(s, mu(s)) per tile and Q(s, mu(s)) per row."""
-    def body(inp, out):
-        a, c = _refs(inp, "actor."), _refs(inp, "critic.")
-        obs = inp["obs"][...]
-        action, actor_cache = actor_forward(a, obs, s, precision)
-        q, critic_cache = critic_forward(c, obs, action, s, precision)
-        d_action = critic_backward(-inp["row_weight"][...], critic_cache, c, s, precision)
-        actor_backward(d_action, actor_cache, a, s, precision, grads=out)
-        out["q"][...] = q
+    def body(r, p, grads):
+        a, c = _refs(p, "actor."), _refs(p, "critic.")
+        action, actor_cache = actor_forward(a, r["obs"], s, products)
+        q, critic_cache = critic_forward(c, r["obs"], action, s, products)
+        d_action = critic_backward(-r["row_weight"], critic_cache, c, s, products)
+        actor_backward(d_action, actor_cache, a, s, products, grads=grads)
+        return {"q": q}
 
     params = {f"actor.{n}": x for n, x in actor.items()} | {f"critic.{n}": x for n, x in critic.items()}
-    return _gradient_call(body, rows, params, {n: x.shape for n, x in actor.items()}, ("q",), tile)
+    return _gradient_call(body, "actor_dpg_grads", rows, params, {n: x.shape for n, x in actor.items()}, ("q",),
+                          tile, tiling)
 
 
-def adam_and_soft_update(params, tile_grads, adam_state, target, lr, tau, l2=None):
+def adam_and_soft_update(name: str, params, tile_grads, adam_state, target, lr, tau, l2=None):
     """One optax.adam(lr) step (with bias correction) on grads summed over their leading tile axis,
     plus l2 * W on every Dense kernel when l2 is given, then target + tau (new params - target):
     one elementwise kernel over each tree flattened to a vector. Returns (params, adam state, target)."""
@@ -441,7 +495,7 @@ def adam_and_soft_update(params, tile_grads, adam_state, target, lr, tau, l2=Non
     vec = pl.BlockSpec((block,), lambda b: (b,))
     in_specs = [pl.BlockSpec((8,), lambda b: (0,)), vec, pl.BlockSpec((grads.shape[0], block), lambda b: (0, b)),
                 vec, vec, vec] + ([vec] if l2 is not None else [])
-    outs = _pallas_call(kernel, out_shape=[jax.ShapeDtypeStruct((total,), jnp.float32)] * 4,
+    outs = _pallas_call(kernel, name=name, out_shape=[jax.ShapeDtypeStruct((total,), jnp.float32)] * 4,
                         grid=(total // block,), in_specs=in_specs, out_specs=[vec] * 4)(*inputs)
     new_params, mu, nu, new_target = (unravel(o[:size]) for o in outs)
     return new_params, adam_state._replace(count=count_inc, mu=mu, nu=nu), new_target
@@ -469,7 +523,8 @@ def update(agent, batch: dict, weights, cfg, hp, nets=None, rows_per_program: in
         raise ValueError(f"rows_per_program={rows_per_program} must be a power of two >= {MIN_DIM}")
     obs, action = batch["obs"], batch["action"]
     s = shapes_of(cfg, obs.shape[-1], action.shape[-1])
-    precision = lax.Precision.HIGHEST if cfg.agent.update_precision == "float32" else None
+    tiles_of = tiling(s)
+    products = Products(PRECISIONS[cfg.agent.update_precision], tiles_of.chunk)
     size = obs.shape[0]
     tile = min(rows_per_program, padded(size))
     rows_padded = tile * pl.next_power_of_2(-(-size // tile))  # a power-of-two count of tiles
@@ -490,17 +545,17 @@ def update(agent, batch: dict, weights, cfg, hp, nets=None, rows_per_program: in
     with jax.named_scope("critic_step"):  # the scopes label the kernels in a profile, as agent.update's
         critic_packed = pack(agent.critic, s, critic=True)
         grads, outs = critic_grads(critic_packed, pack(agent.target_actor, s, critic=False),
-                                   pack(agent.target_critic, s, critic=True), critic_rows, s, precision, tile)
+                                   pack(agent.target_critic, s, critic=True), critic_rows, s, products, tile, tiles_of)
         td, target = outs["td"][:size], outs["target"][:size]
         critic, critic_adam, target_critic = adam_and_soft_update(
-            agent.critic, unpack(grads, s, critic=True), _adam_state(agent.critic_opt), agent.target_critic,
+            "critic_adam_soft_update", agent.critic, unpack(grads, s, critic=True), _adam_state(agent.critic_opt), agent.target_critic,
             hp.critic_lr, hp.tau, l2=hp.critic_l2)
 
     with jax.named_scope("actor_step"):
         climbed = pack(critic, s, critic=True) if cfg.agent.actor_after_critic else critic_packed
-        grads, outs = actor_grads(pack(agent.actor, s, critic=False), climbed, actor_rows, s, precision, tile)
+        grads, outs = actor_grads(pack(agent.actor, s, critic=False), climbed, actor_rows, s, products, tile, tiles_of)
         actor, actor_adam, target_actor = adam_and_soft_update(
-            agent.actor, unpack(grads, s, critic=False), _adam_state(agent.actor_opt), agent.target_actor,
+            "actor_adam_soft_update", agent.actor, unpack(grads, s, critic=False), _adam_state(agent.actor_opt), agent.target_actor,
             hp.actor_lr, hp.tau)
 
     new_agent = agent.replace(

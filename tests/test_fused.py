@@ -30,6 +30,13 @@ CASES = {
     # LayerNorm over padded hidden features (only the real ones count), float32 matrix products.
     "padded_layer_norm": (dict(actor_hidden=(24, 40), critic_hidden=(40, 24), critic_l2=0.1,
                                update_precision="float32"), 100, True),
+    # Three hidden layers (the loops over layers, a middle layer's backward pass), the action at layer 2.
+    "three_hidden_layers": (dict(actor_hidden=(16, 24, 16), critic_hidden=(24, 16, 16), critic_action_layer=2),
+                            40, True),
+    # The action at layer 1 (its own weight rows there, the layer below it the critic's only) with
+    # LayerNorm over padded features, the actor after the updated critic.
+    "action_at_layer_1_padded_layer_norm": (dict(actor_hidden=(20, 24), critic_hidden=(40, 20), critic_action_layer=1,
+                                                 critic_l2=0.1), 40, True),
 }
 
 
@@ -148,12 +155,24 @@ def test_auto_takes_the_xla_update_until_fused_is_proven_on_a_gpu(monkeypatch):
 
 
 @pytest.mark.parametrize("field, value", [("clipped_double_q", True), ("n_step", 3), ("max_grad_norm", 1.0),
-                                          ("flat_optimizer", True), ("update_precision", "bfloat16"),
-                                          ("activation", "tanh")])
+                                          ("flat_optimizer", True), ("activation", "tanh"),
+                                          ("critic_hidden", (400, 300))])
 def test_the_fused_update_refuses_what_it_does_not_implement(field, value):
     with pytest.raises(ConfigError, match=f"update_impl=fused does not support agent.{field}"):
         pj.Config(agent=pj.AgentConfig(update_impl="fused", **{field: value}))
     pj.Config(agent=pj.AgentConfig(update_impl="xla", **{field: value}))
+
+
+@pytest.mark.parametrize("precision, in_the_kernels", [("tensorfloat32", "precision=(Precision.HIGH, Precision.HIGH)"),
+                                                       ("bfloat16", "precision=BF16_BF16_F32")])
+def test_the_kernels_multiply_at_the_configured_precision(precision, in_the_kernels):
+    """Pallas' Triton lowering has TF32 (Precision.HIGH) and bf16 inputs with float32 accumulation (the
+    BF16_BF16_F32 preset): the kernels' products carry them."""
+    cfg, hp, nets, state, batch, weights = make(dict(actor_hidden=(16,), critic_hidden=(16,),
+                                                     update_precision=precision), 16, True)
+    text = str(jax.make_jaxpr(lambda s: agent.update(s, batch, weights, fused_config(cfg), hp, nets))(state))
+    assert text.count("pallas_call") == 4 and text.count(in_the_kernels) > 0
+    assert "precision=None" not in text and "Precision.HIGHEST" not in text
 
 
 def test_update_impl_is_validated():
