@@ -71,10 +71,13 @@ def update_inputs(shape: str):
 
 
 def one_update(shape: str):
-    """(the fused update as a function of its arrays, those arrays): what a training step runs."""
-    from pddpg_jax import agent
+    """(the fused update as a function of its arrays, those arrays): what a training step runs, on the
+    agent a fused run keeps (fused.PackedAgent) where this pddpg_jax has one."""
+    from pddpg_jax import agent, fused
 
     cfg, hp, nets, state, batch, weights = update_inputs(shape)
+    if hasattr(fused, "pack_agent"):
+        state = fused.pack_agent(state, fused.shapes_of(cfg, OBS, ACT))
     return (lambda s, b, w, h: agent.update(s, b, w, cfg, h, nets)), (state, batch, weights, hp)
 
 
@@ -215,14 +218,14 @@ def spill(row: dict) -> int:
     return max(row["spill_stores"] or 0, row["spill_loads"] or 0)
 
 
-def report(rows: dict, ops: dict, seconds: float) -> str:
+def report(rows: dict, ops: dict, seconds: float, commit: str) -> str:
     import jax
     import triton
     lines = [
         "# The fused update's kernels on sm_90a: registers, spills, shared memory, ops around them",
         "",
         f"CPU compile for sm_90a, no GPU. {datetime.datetime.now(datetime.timezone.utc):%Y-%m-%d %H:%M} UTC, "
-        f"commit {git_commit()}, jax {jax.__version__}, triton {triton.__version__} (its ptxas), "
+        f"commit {commit}, jax {jax.__version__}, triton {triton.__version__} (its ptxas), "
         f"{seconds:.0f} s on this machine's CPU:",
         "",
         "    python experiments/fused_resources.py",
@@ -269,7 +272,7 @@ def main(argv=None):
     parser.add_argument("--jobs", type=int, default=2, help="kernels compiled at once (processes)")
     parser.add_argument("--out", default=None, help="write the report here (markdown) as well as to stdout")
     args = parser.parse_args(argv)
-    start = time.perf_counter()
+    start, commit = time.perf_counter(), git_commit()  # the code measured: what is checked out now
     ops = {shape: opaque_op_counts(shape) for shape in args.shapes}
     for shape, counts in ops.items():
         print(shape, "ops:", dict(counts), flush=True)
@@ -283,7 +286,7 @@ def main(argv=None):
             rows[futures[future]].append(row)
     for shape in rows:
         rows[shape].sort(key=lambda r: r["index"])
-    text = report(rows, ops, time.perf_counter() - start)
+    text = report(rows, ops, time.perf_counter() - start, commit)
     print(text)
     if args.out:
         with open(args.out, "w") as f:
