@@ -87,8 +87,9 @@ def soft_update(target, online, tau):
 def update(agent: AgentState, batch: dict, weights, cfg: Config, hp: Hyperparams, nets: Networks):
     """One DDPG step on a batch (obs and next_obs as network inputs); returns the new agent,
     |TD error| per item (the critics' mean) and scalar metrics. Its matrix products run at cfg.agent.update_precision.
-    agent.update_impl=fused runs the same step in Pallas kernels (pddpg_jax.fused); auto is xla for now."""
-    if cfg.agent.update_impl == "fused":
+    agent.update_impl=fused runs the same step in Pallas kernels (pddpg_jax.fused; auto: fused.chosen_impl),
+    on an AgentState or on the fused.PackedAgent a fused run keeps."""
+    if fused.chosen_impl(cfg) == "fused":
         return fused.update(agent, batch, weights, cfg, hp, nets)
     precision = MATMUL_PRECISIONS[cfg.agent.update_precision]
     if precision is None:

@@ -29,10 +29,18 @@ import jax
 import jax.numpy as jnp
 import orbax.checkpoint as ocp
 
+from pddpg_jax import fused
+
 
 def manager(directory: str, keep: int) -> ocp.CheckpointManager:
     options = ocp.CheckpointManagerOptions(max_to_keep=keep, create=True, enable_async_checkpointing=False)
     return ocp.CheckpointManager(os.path.abspath(directory), options=options)
+
+
+def _portable(state):
+    """The state as a checkpoint holds it: the agent as flax trees (agent.AgentState), also when the run
+    keeps it packed (agent.update_impl=fused), so either update reads the other's checkpoints."""
+    return state.replace(agent=fused.pytree(state.agent))
 
 
 def _split(state, with_buffer: bool):
@@ -106,6 +114,7 @@ def save(mgr: ocp.CheckpointManager, step: int, state, buffer: str = "all") -> N
     """Saves `state` as checkpoint `step`, with the replay buffer per `buffer` (BUFFER_MODES)."""
     if buffer not in BUFFER_MODES:
         raise ValueError(f"buffer={buffer!r} is not valid; valid: {', '.join(BUFFER_MODES)}")
+    state = _portable(state)
     items = {k: ocp.args.StandardSave(_to_arrays(v)) for k, v in _split(state, buffer != "none").items()}
     items["format"] = ocp.args.JsonSave({"version": FORMAT_VERSION, "layout": layout(state)})
     try:
@@ -172,10 +181,11 @@ def restore(mgr: ocp.CheckpointManager, abstract_state, step: int | None = None)
     # When one read of a damaged checkpoint fails, orbax closes its event loop while the other reads
     # still run, and each of those prints "Event loop is closed" with a traceback: held back here.
     version = None
+    portable = jax.eval_shape(_portable, abstract_state)
     with _orbax_quiet():
         try:
-            version = _check_format(mgr, step, abstract_state)
-            return _restore(mgr, abstract_state, step)
+            version = _check_format(mgr, step, portable)
+            state, step, has_buffer = _restore(mgr, portable, step)
         except Unreadable:
             raise
         except Exception as e:
@@ -184,6 +194,9 @@ def restore(mgr: ocp.CheckpointManager, abstract_state, step: int | None = None)
             if version == 0:
                 why += f"; format version 0: written before checkpoints stored their format (now {FORMAT_VERSION})"
             raise Unreadable(why) from None
+    if isinstance(abstract_state.agent, fused.PackedAgent):  # a run that keeps it packed
+        state = state.replace(agent=fused.pack_agent(state.agent, abstract_state.agent.shapes))
+    return state.replace(replay=state.replay if has_buffer else abstract_state.replay), step, has_buffer
 
 
 def restore_newest_intact(mgr: ocp.CheckpointManager, abstract_state):

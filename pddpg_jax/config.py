@@ -138,9 +138,9 @@ class AgentConfig:
                                             "float32 accumulation)")
     flat_optimizer: bool = knob(False, "Adam over each network's parameters as one vector (optax.flatten): "
                                        "fewer, larger kernels, the same arithmetic")
-    # auto: xla everywhere for now; it is to take fused on a GPU once a GPU run has shown the two equal.
     update_impl: str = knob("auto", "xla (XLA's kernels, the reference) | fused (pddpg_jax.fused: Pallas kernels, "
-                                    "interpreted off the GPU) | auto (xla until fused is proven on a GPU)")
+                                    "interpreted off the GPU) | auto (fused on a GPU where it supports the config, "
+                                    "else xla, saying why once)")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -397,18 +397,8 @@ def validate(cfg: Config) -> None:
     _check(a.max_grad_norm >= 0, f"agent.max_grad_norm={a.max_grad_norm} must be >= 0")
     _one_of("agent.update_impl", a.update_impl, UPDATE_IMPLS)
     if a.update_impl == "fused":
-        unsupported = {"agent.clipped_double_q": a.clipped_double_q, "agent.n_step": a.n_step != 1,
-                       "agent.max_grad_norm": a.max_grad_norm > 0, "agent.flat_optimizer": a.flat_optimizer,
-                       "agent.activation": a.activation != "relu"}
-        for path, used in unsupported.items():
-            value = getattr(a, path.split(".")[1])
-            _check(not used, f"agent.update_impl=fused does not support {path}={value!r} (use agent.update_impl=xla)")
-        for path, sizes in (("agent.actor_hidden", a.actor_hidden), ("agent.critic_hidden", a.critic_hidden)):
-            wide = max(_fused_padded(n) for n in sizes)
-            _check(wide <= FUSED_MAX_WIDTH,
-                   f"agent.update_impl=fused does not support {path}={list(sizes)}: it pads to {wide} features, whose "
-                   f"kernels need more shared memory than a GPU block has (227 KB); at most {FUSED_MAX_WIDTH} after "
-                   "padding (use agent.update_impl=xla)")
+        refusal = fused_refusal(a)
+        _check(refusal is None, f"agent.update_impl=fused {refusal} (use agent.update_impl=xla)")
     _check(t.total_steps > 0, f"train.total_steps={t.total_steps} must be > 0")
     _check(t.num_envs > 0, f"train.num_envs={t.num_envs} must be > 0")
     _check(t.updates_per_iteration >= 0, f"train.updates_per_iteration={t.updates_per_iteration} must be >= 0")
@@ -430,6 +420,22 @@ def validate(cfg: Config) -> None:
     _check(cfg.total_updates <= INT32_MAX, f"train.updates_per_iteration={t.updates_per_iteration} makes "
                                            f"{cfg.total_updates:,} updates; at most {INT32_MAX:,}")
     _check(0 <= cfg.seed <= INT32_MAX, f"seed={cfg.seed} must be in [0, {INT32_MAX:,}]")
+
+
+def fused_refusal(a: AgentConfig) -> str | None:
+    """Why agent.update_impl=fused cannot run this agent ("does not support ..."), or None."""
+    unsupported = {"agent.clipped_double_q": a.clipped_double_q, "agent.n_step": a.n_step != 1,
+                   "agent.max_grad_norm": a.max_grad_norm > 0, "agent.flat_optimizer": a.flat_optimizer,
+                   "agent.activation": a.activation != "relu"}
+    for path, used in unsupported.items():
+        if used:
+            return f"does not support {path}={getattr(a, path.split('.')[1])!r}"
+    for path, sizes in (("agent.actor_hidden", a.actor_hidden), ("agent.critic_hidden", a.critic_hidden)):
+        wide = max(_fused_padded(n) for n in sizes)
+        if wide > FUSED_MAX_WIDTH:
+            return (f"does not support {path}={list(sizes)}: it pads to {wide} features, whose kernels need more "
+                    f"shared memory than a GPU block has (227 KB); at most {FUSED_MAX_WIDTH} after padding")
+    return None
 
 
 def _fused_padded(n: int) -> int:

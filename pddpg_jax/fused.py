@@ -28,14 +28,19 @@ do not implement (clipped double Q, n-step, gradient clipping, ...) are refused 
 """
 from __future__ import annotations
 
+import functools
+import sys
 from typing import Any, NamedTuple
 
 import jax
 import jax.numpy as jnp
+import optax
+from flax import struct
 from jax import lax
 from jax.experimental import pallas as pl
 from jax.experimental.pallas import triton as pl_triton
-from jax.flatten_util import ravel_pytree
+
+from pddpg_jax.config import fused_refusal
 
 ADAM_B1, ADAM_B2, ADAM_EPS = 0.9, 0.999, 1e-8  # optax.adam's defaults
 LAYER_NORM_EPS = 1e-6                           # flax.linen.LayerNorm's default
@@ -350,6 +355,25 @@ def _interpret() -> bool:
     return jax.default_backend() != "gpu"
 
 
+def chosen_impl(cfg) -> str:
+    """agent.update_impl with auto decided: fused on a GPU where it supports the config (config.fused_refusal),
+    else xla, and one line on stderr says why (once per reason and process)."""
+    impl = cfg.agent.update_impl
+    if impl != "auto":
+        return impl
+    refusal = fused_refusal(cfg.agent)
+    if refusal is None and not _interpret():
+        return "fused"
+    why = f"fused {refusal}" if refusal else f"no GPU ({jax.default_backend()}): the kernels would be interpreted"
+    _say_once(f"agent.update_impl=auto: the xla update, as {why}")
+    return "xla"
+
+
+@functools.lru_cache(maxsize=None)
+def _say_once(line: str) -> None:
+    print(line, file=sys.stderr)
+
+
 def _pallas_call(kernel, name: str, num_warps: int = NUM_WARPS, **kwargs):
     """pl.pallas_call in the interpreter off the GPU; on it, Triton's lowering (JAX's default GPU
     lowering is Mosaic GPU, which these kernels are not written for). `name` names the kernel in a
@@ -367,18 +391,18 @@ def _zero(ref, chunk: int):
         ref[pl.ds(j * size, size), :] = jnp.zeros((size, cols), jnp.float32)
 
 
-def _gradient_call(body, name: str, rows: dict, params: dict, grad_shapes: dict, row_outputs: tuple[str, ...],
-                   tile: int, tiling: Tiling):
+def _gradient_call(body, name: str, rows, columns: dict, params: dict, grad_shapes: dict,
+                   row_outputs: tuple[str, ...], tile: int, tiling: Tiling):
     """pallas_call of body(rows, params, grads) -> {name: (rows, 1) row output} over batch tiles of `tile`
-    rows: every tile sees all of params and sums its partial gradients in its own output block
+    rows of `rows` (the batch packed, see `batch_rows`; body sees `columns` of it by name): every tile sees all of params and sums its partial gradients in its own output block
     (summed over tiles by the Adam kernel: programs run in parallel, none may add into another's
     output). A program walks its tile `tiling.rows` rows at a time, adding each step's gradients.
-    Returns ({name: (tiles, *shape) gradient}, {name: (batch,) row output})."""
-    batch = next(iter(rows.values())).shape[0]
+    Returns ({name: (tiles x rows, cols) partial gradients, tile after tile}, {name: (batch,) row output})."""
+    batch = rows.shape[0]
     tiles, step_rows = batch // tile, min(tiling.rows, tile)
-    names_in = list(rows) + list(params)
-    arrays = [rows[n] for n in rows] + [params[n] for n in params]
-    in_specs = ([pl.BlockSpec((tile, rows[n].shape[1]), lambda t: (t, 0)) for n in rows]
+    names_in = ["rows"] + list(params)
+    arrays = [rows] + [params[n] for n in params]
+    in_specs = ([pl.BlockSpec((tile, rows.shape[1]), lambda t: (t, 0))]
                 + [pl.BlockSpec(params[n].shape, lambda t: (0, 0)) for n in params])
     names_out = list(grad_shapes) + list(row_outputs)
     out_shape = ([jax.ShapeDtypeStruct((tiles * grad_shapes[n][0], grad_shapes[n][1]), jnp.float32)
@@ -395,7 +419,8 @@ def _gradient_call(body, name: str, rows: dict, params: dict, grad_shapes: dict,
 
         def step(k, carry):
             at = pl.ds(pl.multiple_of(k * step_rows, step_rows), step_rows)
-            outs = body({n: refs_in[n][at, :] for n in rows}, {n: refs_in[n] for n in params}, grads)
+            outs = body({n: refs_in["rows"][at, pl.ds(start, width)] for n, (start, width) in columns.items()},
+                        {n: refs_in[n] for n in params}, grads)
             for n in row_outputs:
                 refs_out[n][at, :] = outs[n]
             return carry
@@ -404,7 +429,7 @@ def _gradient_call(body, name: str, rows: dict, params: dict, grad_shapes: dict,
 
     outs = _pallas_call(kernel, name=name, num_warps=tiling.num_warps, out_shape=out_shape, grid=(tiles,),
                         in_specs=in_specs, out_specs=out_specs)(*arrays)
-    grads = {n: o.reshape(tiles, *grad_shapes[n]) for n, o in zip(grad_shapes, outs)}
+    grads = dict(zip(grad_shapes, outs))
     return grads, {n: o[:, 0] for n, o in zip(row_outputs, outs[len(grad_shapes):])}
 
 
@@ -413,7 +438,7 @@ def _refs(refs: dict, prefix: str) -> dict:
     return {n[len(prefix):]: r for n, r in refs.items() if n.startswith(prefix)}
 
 
-def critic_grads(critic, target_actor, target_critic, rows: dict, s: Shapes, products: Products, tile: int,
+def critic_grads(critic, target_actor, target_critic, rows, columns: dict, s: Shapes, products: Products, tile: int,
                  tiling: Tiling):
     """Partial gradients of mean(w (y - Q)^2) per tile (without the L2 term: the Adam kernel adds
     it), the TD errors y - Q and the targets y, for packed parameters and padded rows."""
@@ -429,11 +454,11 @@ def critic_grads(critic, target_actor, target_critic, rows: dict, s: Shapes, pro
 
     params = ({f"critic.{n}": x for n, x in critic.items()} | {f"target_actor.{n}": x for n, x in target_actor.items()}
               | {f"target_critic.{n}": x for n, x in target_critic.items()})
-    return _gradient_call(body, "critic_td_grads", rows, params, {n: x.shape for n, x in critic.items()},
+    return _gradient_call(body, "critic_td_grads", rows, columns, params, {n: x.shape for n, x in critic.items()},
                           ("td", "target"), tile, tiling)
 
 
-def actor_grads(actor, critic, rows: dict, s: Shapes, products: Products, tile: int, tiling: Tiling):
+def actor_grads(actor, critic, rows, columns: dict, s: Shapes, products: Products, tile: int, tiling: Tiling):
     """Partial gradients of -mean Q(s, mu(s)) per tile and Q(s, mu(s)) per row."""
     def body(r, p, grads):
         a, c = _refs(p, "actor."), _refs(p, "critic.")
@@ -444,125 +469,243 @@ def actor_grads(actor, critic, rows: dict, s: Shapes, products: Products, tile: 
         return {"q": q}
 
     params = {f"actor.{n}": x for n, x in actor.items()} | {f"critic.{n}": x for n, x in critic.items()}
-    return _gradient_call(body, "actor_dpg_grads", rows, params, {n: x.shape for n, x in actor.items()}, ("q",),
+    return _gradient_call(body, "actor_dpg_grads", rows, columns, params, {n: x.shape for n, x in actor.items()}, ("q",),
                           tile, tiling)
 
 
-def adam_and_soft_update(name: str, params, tile_grads, adam_state, target, lr, tau, l2=None):
-    """One optax.adam(lr) step (with bias correction) on grads summed over their leading tile axis,
-    plus l2 * W on every Dense kernel when l2 is given, then target + tau (new params - target):
-    one elementwise kernel over each tree flattened to a vector. Returns (params, adam state, target)."""
-    flat, unravel = ravel_pytree(params)
-    size = flat.shape[0]
-    tiles = jax.tree.leaves(tile_grads)[0].shape[0]
-    # A program holds tiles x block partial gradients: keep that a register file's worth.
-    block = min(ADAM_BLOCK, pl.next_power_of_2(size), max(128, ADAM_BLOCK * 8 // tiles))
-    total = -(-size // block) * block
+class Adam(NamedTuple):
+    """optax.adam's state (its ScaleByAdamState) over packed arrays."""
+    count: jax.Array
+    mu: dict
+    nu: dict
 
-    def vector(tree):
-        v = ravel_pytree(tree)[0]
-        return jnp.pad(v, (0, total - size))
 
-    grads = jax.vmap(lambda g: ravel_pytree(g)[0])(tile_grads)
-    grads = jnp.pad(grads, ((0, 0), (0, total - size)))
-    count = adam_state.count
+def _adam_layout(params: dict) -> list[tuple[str, int, int]]:
+    """(name, rows per program, first program) per packed array: each program of the Adam kernel updates
+    about ADAM_BLOCK parameters, a block of whole rows of one array."""
+    layout, first = [], 0
+    for n, x in params.items():
+        rows = min(x.shape[0], max(1, ADAM_BLOCK // x.shape[1]))
+        layout.append((n, rows, first))
+        first += x.shape[0] // rows
+    return layout
+
+
+def adam_and_soft_update(name: str, params: dict, tile_grads: dict, adam: Adam, target: dict, lr, tau, l2=None):
+    """One optax.adam(lr) step (with bias correction) on the gradients the gradient kernel's tiles left
+    (`tile_grads[n]`: the tiles' partials stacked on rows), plus l2 * W on every Dense kernel (the w*
+    arrays) when l2 is given, then target + tau (new params - target): one kernel over packed arrays,
+    which sums the partials itself. Padding stays 0 (a zero gradient moves nothing). Returns
+    (params, Adam, target, sum(W^2) / 2 over the Dense kernels of `params` (agent.kernel_l2) or None
+    without l2)."""
+    names, layout = list(params), _adam_layout(params)
+    tiles = tile_grads[names[0]].shape[0] // params[names[0]].shape[0]
+    programs = sum(params[n].shape[0] // rows for n, rows, _ in layout)
+    count = adam.count
     count_inc = jnp.where(count < INT32_MAX, count + 1, INT32_MAX).astype(count.dtype)  # optax's safe increment
     # Bias corrections as optax computes them: 1 - b^t with t the step's count, counted from 1.
     scalars = jnp.stack([lr, 1 - ADAM_B1 ** count_inc, 1 - ADAM_B2 ** count_inc, tau,
                          0.0 if l2 is None else l2, 0.0, 0.0, 0.0]).astype(jnp.float32)
-    inputs = [scalars, vector(params), grads, vector(adam_state.mu), vector(adam_state.nu), vector(target)]
-    if l2 is not None:
-        is_kernel = jax.tree_util.tree_map_with_path(
-            lambda path, x: jnp.full(x.shape, "kernel" in jax.tree_util.keystr(path), jnp.float32), params)
-        inputs.append(vector(is_kernel))
+    k = len(names)
 
-    def kernel(scalars_ref, p_ref, g_ref, mu_ref, nu_ref, target_ref, *rest):
-        *is_kernel_ref, p_out, mu_out, nu_out, target_out = rest  # is_kernel_ref: [ref] with l2, else []
-        lr, bias_correction_1, bias_correction_2, tau, l2 = (scalars_ref[j] for j in range(5))
-        p = p_ref[...]
-        g = jnp.sum(g_ref[...], axis=0)
-        if is_kernel_ref:
-            g = g + l2 * is_kernel_ref[0][...] * p
-        mu = (1 - ADAM_B1) * g + ADAM_B1 * mu_ref[...]
-        nu = (1 - ADAM_B2) * (g * g) + ADAM_B2 * nu_ref[...]
-        step = (mu / bias_correction_1) / (jnp.sqrt(nu / bias_correction_2) + ADAM_EPS)
-        new_p = p + (-lr) * step
-        p_out[...] = new_p
-        mu_out[...] = mu
-        nu_out[...] = nu
-        target_out[...] = target_ref[...] + tau * (new_p - target_ref[...])
+    def kernel(scalars_ref, *refs):
+        p_in, g_in, mu_in, nu_in, t_in, p_out, mu_out, nu_out, t_out = (refs[i * k:(i + 1) * k] for i in range(9))
+        l2_out = refs[9 * k] if l2 is not None else None  # each program's part of sum(W^2) / 2
+        lr, bias_correction_1, bias_correction_2, tau, l2_scale = (scalars_ref[j] for j in range(5))
+        program = pl.program_id(0)
+        for j, (n, rows, first) in enumerate(layout):
+            height, width = params[n].shape
 
-    vec = pl.BlockSpec((block,), lambda b: (b,))
-    in_specs = [pl.BlockSpec((8,), lambda b: (0,)), vec, pl.BlockSpec((grads.shape[0], block), lambda b: (0, b)),
-                vec, vec, vec] + ([vec] if l2 is not None else [])
-    outs = _pallas_call(kernel, name=name, out_shape=[jax.ShapeDtypeStruct((total,), jnp.float32)] * 4,
-                        grid=(total // block,), in_specs=in_specs, out_specs=[vec] * 4)(*inputs)
-    new_params, mu, nu, new_target = (unravel(o[:size]) for o in outs)
-    return new_params, adam_state._replace(count=count_inc, mu=mu, nu=nu), new_target
+            @pl.when((program >= first) & (program < first + height // rows))
+            def _(j=j, n=n, rows=rows, first=first, height=height, width=width):
+                start = pl.multiple_of((program - first) * rows, rows)
+                at = pl.ds(start, rows)
+
+                def add_tile(t, g):
+                    return g + g_in[j][pl.ds(pl.multiple_of(t * height + start, rows), rows), :]
+
+                g = lax.fori_loop(0, tiles, add_tile, jnp.zeros((rows, width), jnp.float32))
+                p = p_in[j][at, :]
+                if l2 is not None:
+                    kernel_l2 = jnp.sum(p * p, keepdims=True) / 2 if n.startswith("w") else jnp.zeros((1, 1))
+                    l2_out[pl.ds(program, 1), :] = kernel_l2
+                if l2 is not None and n.startswith("w"):
+                    g = g + l2_scale * p
+                mu = (1 - ADAM_B1) * g + ADAM_B1 * mu_in[j][at, :]
+                nu = (1 - ADAM_B2) * (g * g) + ADAM_B2 * nu_in[j][at, :]
+                step = (mu / bias_correction_1) / (jnp.sqrt(nu / bias_correction_2) + ADAM_EPS)
+                new_p = p + (-lr) * step
+                p_out[j][at, :] = new_p
+                mu_out[j][at, :] = mu
+                nu_out[j][at, :] = nu
+                t_out[j][at, :] = t_in[j][at, :] + tau * (new_p - t_in[j][at, :])
+
+    arrays = [params, tile_grads, adam.mu, adam.nu, target]
+    whole = lambda x: pl.BlockSpec(x.shape, lambda b: (0, 0))  # noqa: E731  the kernel indexes its blocks itself
+    in_specs = [pl.BlockSpec((8,), lambda b: (0,))] + [whole(tree[n]) for tree in arrays for n in names]
+    out_shape = [jax.ShapeDtypeStruct(params[n].shape, jnp.float32) for _ in range(4) for n in names]
+    out_shape += [jax.ShapeDtypeStruct((programs, 1), jnp.float32)] if l2 is not None else []
+    outs = _pallas_call(kernel, name=name, out_shape=out_shape, grid=(programs,), in_specs=in_specs,
+                        out_specs=[whole(o) for o in out_shape])(scalars, *[tree[n] for tree in arrays for n in names])
+    new_params, mu, nu, new_target = ({n: o for n, o in zip(names, outs[i * k:(i + 1) * k])} for i in range(4))
+    return new_params, Adam(count_inc, mu, nu), new_target, (jnp.sum(outs[4 * k]) if l2 is not None else None)
+
+
+# ----------------------------------------------------------------------------------------------
+# The agent between fused updates: packed.
+
+def _over_runs(fn, runs_axes: int):
+    """fn mapped over `runs_axes` leading axes (vmapped runs: a sweep's or the paper grid's state)."""
+    for _ in range(runs_axes):
+        fn = jax.vmap(fn)
+    return fn
+
+
+def _one(packed: dict, s: Shapes, critic: bool):
+    """The flax tree of one packed network (unpack without the tile axis)."""
+    def one(p):
+        return jax.tree.map(lambda x: x[0], unpack({n: x[None] for n, x in p.items()}, s, critic))
+    return _over_runs(one, packed["w0"].ndim - 2)(packed)
+
+
+def _opt_state(adam: Adam, s: Shapes, critic: bool):
+    """optax.adam's state of a network, (ScaleByAdamState, EmptyState), from packed moments."""
+    return (optax.ScaleByAdamState(count=adam.count, mu=_one(adam.mu, s, critic), nu=_one(adam.nu, s, critic)),
+            optax.EmptyState())
+
+
+@struct.dataclass
+class PackedAgent:
+    """The agent a run with agent.update_impl=fused keeps between updates: every network, and Adam's
+    moments, as the kernels' packed, padded arrays (`pack`), so an update is its kernels and little
+    else. It reads like an agent.AgentState: .actor, .critic, .target_actor, .target_critic,
+    .actor_opt and .critic_opt are the flax trees (and optax states), unpacked when asked for
+    (acting, evaluation, checkpoints, users); `pytree()` is the whole AgentState."""
+    packed_actor: dict
+    packed_critic: dict
+    packed_target_actor: dict
+    packed_target_critic: dict
+    actor_adam: Adam
+    critic_adam: Adam
+    shapes: Shapes = struct.field(pytree_node=False)
+
+    @property
+    def actor(self):
+        return _one(self.packed_actor, self.shapes, critic=False)
+
+    @property
+    def critic(self):
+        return _one(self.packed_critic, self.shapes, critic=True)
+
+    @property
+    def target_actor(self):
+        return _one(self.packed_target_actor, self.shapes, critic=False)
+
+    @property
+    def target_critic(self):
+        return _one(self.packed_target_critic, self.shapes, critic=True)
+
+    @property
+    def actor_opt(self):
+        return _opt_state(self.actor_adam, self.shapes, critic=False)
+
+    @property
+    def critic_opt(self):
+        return _opt_state(self.critic_adam, self.shapes, critic=True)
+
+    def pytree(self):
+        from pddpg_jax.agent import AgentState  # agent imports this module
+        return AgentState(self.actor, self.critic, self.target_actor, self.target_critic, self.actor_opt,
+                          self.critic_opt)
+
+
+def pack_agent(agent, s: Shapes) -> PackedAgent:
+    """An agent.AgentState (optax.adam's optimiser states; vmapped runs too) as a PackedAgent."""
+    def adam(opt_state, critic: bool):
+        state = opt_state[0]  # (ScaleByAdamState, EmptyState): the moments live in the first
+        return Adam(state.count, pack(state.mu, s, critic), pack(state.nu, s, critic))
+
+    def one(agent):
+        return PackedAgent(pack(agent.actor, s, critic=False), pack(agent.critic, s, critic=True),
+                           pack(agent.target_actor, s, critic=False), pack(agent.target_critic, s, critic=True),
+                           adam(agent.actor_opt, critic=False), adam(agent.critic_opt, critic=True), s)
+    return _over_runs(one, agent.actor["params"]["Dense_0"]["bias"].ndim - 1)(agent)
+
+
+def pytree(agent):
+    """The agent as an agent.AgentState, packed or not."""
+    return agent.pytree() if isinstance(agent, PackedAgent) else agent
 
 
 # ----------------------------------------------------------------------------------------------
 # The update.
 
-def _kernel_l2(params):
-    """sum(W^2) / 2 over the Dense kernels (agent.kernel_l2)."""
-    leaves = jax.tree_util.tree_leaves_with_path(params)
-    return sum(jnp.sum(jnp.square(x)) for path, x in leaves if "kernel" in jax.tree_util.keystr(path)) / 2
-
-
-def _adam_state(opt_state):
-    """optax.adam's state is (ScaleByAdamState, EmptyState): the moments live in the first."""
-    return opt_state[0]
+def batch_rows(batch: dict, weights, hp, s: Shapes, rows_padded: int):
+    """(rows, columns): the batch as the gradient kernels read it, one zero-padded (rows_padded, power
+    of two) array (one XLA fusion builds it), and {name: (first column, width)} of its parts."""
+    size = batch["obs"].shape[0]
+    discount = jnp.broadcast_to(batch.get("discount", hp.gamma), (size,))
+    parts = {  # widths padded as the networks' inputs
+        "obs": (batch["obs"], padded(s.obs)), "next_obs": (batch["next_obs"], padded(s.obs)),
+        "action": (batch["action"], padded(s.action)),
+        "reward": (hp.reward_scale * batch["reward"], 1),
+        "bootstrap": (discount * (1.0 - batch["terminated"]), 1),  # through truncation, not termination
+        "loss_weight": (weights / size, 1),                        # padded rows weigh 0
+        "row_weight": (jnp.full((size,), 1.0 / size), 1)}
+    columns, blocks, start = {}, [], 0
+    for n, (x, width) in parts.items():
+        x = x.reshape(size, -1)
+        columns[n] = (start, width)
+        blocks.append(jnp.pad(x, ((0, 0), (0, width - x.shape[1]))))
+        start += width
+    rows = jnp.concatenate(blocks, axis=1)
+    return jnp.pad(rows, ((0, rows_padded - size), (0, pl.next_power_of_2(start) - start))), columns
 
 
 def update(agent, batch: dict, weights, cfg, hp, nets=None, rows_per_program: int = ROWS_PER_PROGRAM):
-    """agent.update's step (see there) with the kernels above; the same inputs and outputs.
+    """agent.update's step (see there) with the kernels above; the same inputs and outputs, or a
+    PackedAgent in and out (what the trainer keeps with agent.update_impl=fused).
     Configs it cannot run are refused by config.validate (agent.update_impl=fused)."""
     del nets  # the shapes come from the config and the batch
+    if isinstance(agent, PackedAgent):
+        return update_packed(agent, batch, weights, cfg, hp, rows_per_program)
+    s = shapes_of(cfg, batch["obs"].shape[-1], batch["action"].shape[-1])
+    packed, td_abs, metrics = update_packed(pack_agent(agent, s), batch, weights, cfg, hp, rows_per_program)
+    return packed.pytree(), td_abs, metrics
+
+
+def update_packed(agent: PackedAgent, batch: dict, weights, cfg, hp, rows_per_program: int = ROWS_PER_PROGRAM):
+    """One fused update of a PackedAgent: the batch's padding, four kernels, the metrics."""
     if rows_per_program < MIN_DIM or rows_per_program != pl.next_power_of_2(rows_per_program):
         raise ValueError(f"rows_per_program={rows_per_program} must be a power of two >= {MIN_DIM}")
     obs, action = batch["obs"], batch["action"]
-    s = shapes_of(cfg, obs.shape[-1], action.shape[-1])
+    s = agent.shapes
     tiles_of = tiling(s)
     products = Products(PRECISIONS[cfg.agent.update_precision], tiles_of.chunk)
     size = obs.shape[0]
     tile = min(rows_per_program, padded(size))
     rows_padded = tile * pl.next_power_of_2(-(-size // tile))  # a power-of-two count of tiles
 
-    def rows_of(x, width=1):
-        x = x.reshape(size, -1)
-        return jnp.pad(x, ((0, rows_padded - size), (0, width - x.shape[1])))
-
-    o_pad, a_pad = padded(s.obs), padded(s.action)
-    discount = jnp.broadcast_to(batch.get("discount", hp.gamma), (size,))
-    critic_rows = {
-        "obs": rows_of(obs, o_pad), "action": rows_of(action, a_pad), "next_obs": rows_of(batch["next_obs"], o_pad),
-        "reward": rows_of(hp.reward_scale * batch["reward"]),
-        "bootstrap": rows_of(discount * (1.0 - batch["terminated"])),  # through truncation, not termination
-        "loss_weight": rows_of(weights / size)}                         # padded rows weigh 0
-    actor_rows = {"obs": critic_rows["obs"], "row_weight": rows_of(jnp.full((size,), 1.0 / size))}
+    rows, columns = batch_rows(batch, weights, hp, s, rows_padded)
 
     with jax.named_scope("critic_step"):  # the scopes label the kernels in a profile, as agent.update's
-        critic_packed = pack(agent.critic, s, critic=True)
-        grads, outs = critic_grads(critic_packed, pack(agent.target_actor, s, critic=False),
-                                   pack(agent.target_critic, s, critic=True), critic_rows, s, products, tile, tiles_of)
+        grads, outs = critic_grads(agent.packed_critic, agent.packed_target_actor, agent.packed_target_critic,
+                                   rows, columns, s, products, tile, tiles_of)
         td, target = outs["td"][:size], outs["target"][:size]
-        critic, critic_adam, target_critic = adam_and_soft_update(
-            "critic_adam_soft_update", agent.critic, unpack(grads, s, critic=True), _adam_state(agent.critic_opt), agent.target_critic,
+        critic, critic_adam, target_critic, critic_kernel_l2 = adam_and_soft_update(
+            "critic_adam_soft_update", agent.packed_critic, grads, agent.critic_adam, agent.packed_target_critic,
             hp.critic_lr, hp.tau, l2=hp.critic_l2)
 
     with jax.named_scope("actor_step"):
-        climbed = pack(critic, s, critic=True) if cfg.agent.actor_after_critic else critic_packed
-        grads, outs = actor_grads(pack(agent.actor, s, critic=False), climbed, actor_rows, s, products, tile, tiles_of)
-        actor, actor_adam, target_actor = adam_and_soft_update(
-            "actor_adam_soft_update", agent.actor, unpack(grads, s, critic=False), _adam_state(agent.actor_opt), agent.target_actor,
+        climbed = critic if cfg.agent.actor_after_critic else agent.packed_critic
+        grads, outs = actor_grads(agent.packed_actor, climbed, rows, columns, s, products, tile, tiles_of)
+        actor, actor_adam, target_actor, _ = adam_and_soft_update(
+            "actor_adam_soft_update", agent.packed_actor, grads, agent.actor_adam, agent.packed_target_actor,
             hp.actor_lr, hp.tau)
 
-    new_agent = agent.replace(
-        actor=actor, critic=critic, target_actor=target_actor, target_critic=target_critic,
-        actor_opt=(actor_adam, *agent.actor_opt[1:]), critic_opt=(critic_adam, *agent.critic_opt[1:]))
+    new_agent = PackedAgent(actor, critic, target_actor, target_critic, actor_adam, critic_adam, s)
     td_abs = jnp.abs(td)
-    critic_loss = jnp.sum(weights / size * jnp.square(td)) + hp.critic_l2 * _kernel_l2(agent.critic)
+    critic_loss = jnp.sum(weights / size * jnp.square(td)) + hp.critic_l2 * critic_kernel_l2
     metrics = {"critic_loss": critic_loss, "actor_loss": -jnp.mean(outs["q"][:size]),
                "td_abs": jnp.mean(td_abs), "q": jnp.mean(target)}
     return new_agent, td_abs, metrics

@@ -23,7 +23,7 @@ import jax.numpy as jnp
 from flax import struct
 
 from pddpg_jax import agent as agent_lib
-from pddpg_jax import curves, envs, noise, normalization, nstep, replay
+from pddpg_jax import curves, envs, fused, noise, normalization, nstep, replay
 from pddpg_jax.config import Config, Hyperparams, hyperparams
 from pddpg_jax.evaluate import make_evaluate
 from pddpg_jax.networks import Networks, Policy, make_networks, make_policy
@@ -32,7 +32,7 @@ from pddpg_jax.networks import Networks, Policy, make_networks, make_policy
 @struct.dataclass
 class TrainState:
     hparams: Hyperparams
-    agent: agent_lib.AgentState
+    agent: Any                  # agent.AgentState; with the fused update, a fused.PackedAgent (reads the same)
     normalizer: normalization.RunningStats
     replay: Any
     env_state: Any
@@ -85,6 +85,8 @@ def init(parts: Parts, key, hparams: Hyperparams | None = None) -> TrainState:
     hp = hyperparams(cfg) if hparams is None else hparams
     k_agent, k_env, k_noise, key = jax.random.split(key, 4)
     agent_state = agent_lib.init(k_agent, cfg, hp, parts.nets, parts.obs_size, parts.action_size)
+    if fused.chosen_impl(cfg) == "fused":  # kept in the kernels' packed layout between updates
+        agent_state = fused.pack_agent(agent_state, fused.shapes_of(cfg, parts.obs_size, parts.action_size))
     obs, action, scalar = jnp.zeros(parts.obs_size), jnp.zeros(parts.action_size), jnp.zeros(())
     example = {"obs": obs, "action": action, "reward": scalar, "next_obs": obs, "terminated": scalar}
     n = cfg.agent.n_step

@@ -87,8 +87,15 @@ def assert_updates_close(got, want, start):
     of each leaf's largest move, float32 rounding of the parameters being ~1e-3 of it), the rest
     (Adam's moments, which are the gradients' averages, |TD| and the metrics) within 1e-4."""
     nets = ("actor", "critic", "target_actor", "target_critic")
-    moved = lambda agent_state: {n: jax.tree.map(jnp.subtract, getattr(agent_state, n), getattr(start, n))  # noqa: E731
-                                 for n in nets}
+    # Adam moves a parameter by lr * mu / (sqrt(nu) + eps): one whose gradient is at float32 rounding level
+    # (1e-7 of its leaf's largest: the sum of its rows' terms is then noise that each summation order draws
+    # anew) moves by an arbitrary part of lr. Such moves are not compared; their moments are, below.
+    def resolved(opt_state):
+        return jax.tree.map(lambda mu: jnp.abs(mu) > 1e-7 * jnp.max(jnp.abs(mu)), opt_state[0].mu)
+    masks = {"actor": resolved(want[0].actor_opt), "critic": resolved(want[0].critic_opt)}
+    masks |= {"target_actor": masks["actor"], "target_critic": masks["critic"]}
+    moved = lambda agent_state: {n: jax.tree.map(lambda a, b, m: jnp.where(m, a - b, 0.0), getattr(agent_state, n),  # noqa: E731
+                                                 getattr(start, n), masks[n]) for n in nets}
     assert_trees_close(moved(got[0]), moved(want[0]), rtol=1e-2)
     rest = lambda result: (result[0].actor_opt, result[0].critic_opt, *result[1:])  # noqa: E731
     assert_trees_close(rest(got), rest(want))
@@ -141,17 +148,74 @@ def test_fused_update_vmapped_over_runs_equals_the_xla_update():
     assert_updates_close(run(fused_config(cfg)), run(cfg), states)
 
 
-def test_auto_takes_the_xla_update_until_fused_is_proven_on_a_gpu(monkeypatch):
-    cfg, hp, nets, state, batch, weights = make(dict(actor_hidden=(16,), critic_hidden=(16,)), 8, True)
-    assert pj.AgentConfig().update_impl == "auto"
+def _trace_update(cfg, hp, nets, state, batch, weights):
+    return jax.eval_shape(lambda s: agent.update(s, batch, weights, cfg, hp, nets), state)
 
+
+def _refuse_fused(monkeypatch):
     def refuse(*args, **kwargs):
         raise AssertionError("the fused update ran")
     monkeypatch.setattr(fused, "update", refuse)
-    trace = lambda c: jax.eval_shape(lambda s: agent.update(s, batch, weights, c, hp, nets), state)  # noqa: E731
-    trace(cfg.replace(agent={"update_impl": "auto"}))
+    fused._say_once.cache_clear()
+
+
+def test_auto_takes_the_xla_update_off_a_gpu_saying_why_once(monkeypatch, capsys):
+    cfg, hp, nets, state, batch, weights = make(dict(actor_hidden=(16,), critic_hidden=(16,)), 8, True)
+    assert pj.AgentConfig().update_impl == "auto"
+    _refuse_fused(monkeypatch)
+    auto = cfg.replace(agent={"update_impl": "auto"})
+    for _ in range(2):
+        _trace_update(auto, hp, nets, state, batch, weights)
+    assert capsys.readouterr().err.splitlines() == [
+        "agent.update_impl=auto: the xla update, as no GPU (cpu): the kernels would be interpreted"]
     with pytest.raises(AssertionError, match="fused update ran"):
-        trace(fused_config(cfg))
+        _trace_update(fused_config(cfg), hp, nets, state, batch, weights)
+
+
+@pytest.mark.parametrize("field, value, why", [(None, None, None),
+                                               ("clipped_double_q", True, "agent.clipped_double_q=True"),
+                                               ("critic_hidden", (400, 300), "agent.critic_hidden=[400, 300]: it pads to 512")])
+def test_auto_takes_the_fused_update_on_a_gpu_where_it_supports_the_config(monkeypatch, capsys, field, value, why):
+    fields = dict(actor_hidden=(16,), critic_hidden=(16,)) | ({field: value} if field else {})
+    cfg, hp, nets, state, batch, weights = make(fields, 8, True)
+    _refuse_fused(monkeypatch)
+    monkeypatch.setattr(fused, "_interpret", lambda: False)  # as on a GPU
+    auto = cfg.replace(agent={"update_impl": "auto"})
+    if why is None:
+        with pytest.raises(AssertionError, match="fused update ran"):
+            _trace_update(auto, hp, nets, state, batch, weights)
+        assert capsys.readouterr().err == ""
+        return
+    _trace_update(auto, hp, nets, state, batch, weights)
+    [line] = capsys.readouterr().err.splitlines()
+    assert line.startswith("agent.update_impl=auto: the xla update, as fused does not support ") and why in line
+
+
+def test_a_packed_agent_is_checkpointed_as_flax_trees(tmp_path):
+    """A fused run keeps its agent packed; its checkpoints hold the AgentState an xla run holds (either
+    reads the other's), and it gets its agent back packed, vmapped runs too."""
+    from flax import struct
+
+    from pddpg_jax import checkpoint
+
+    @struct.dataclass
+    class State:
+        agent: object
+        replay: object
+
+    cfg, hp, nets, state, batch, weights = make(*CASES["action_at_layer_1_padded_layer_norm"][:1], 8, True)
+    runs = jax.tree.map(lambda x: jnp.stack([x, 2 * x]), state)  # two runs of a grid
+    s = fused.shapes_of(cfg, OBS, ACT)
+    packed = fused.pack_agent(runs, s)
+    assert isinstance(packed, fused.PackedAgent) and packed.packed_critic["wa1"].shape == (2, 16, 32)
+    mgr = checkpoint.manager(str(tmp_path), keep=2)
+    checkpoint.save(mgr, 1, State(packed, {"x": jnp.zeros(3)}))
+    as_xla, _, _ = checkpoint.restore(mgr, jax.eval_shape(lambda: State(runs, {"x": jnp.zeros(3)})))
+    as_fused, _, _ = checkpoint.restore(mgr, jax.eval_shape(lambda: State(packed, {"x": jnp.zeros(3)})))
+    assert isinstance(as_fused.agent, fused.PackedAgent)
+    assert_trees_close(as_xla.agent, runs, rtol=0)
+    assert_trees_close(as_fused.agent, packed, rtol=0)
+    assert_trees_close(packed.critic, runs.critic, rtol=0)  # the views read like an AgentState
 
 
 @pytest.mark.parametrize("field, value", [("clipped_double_q", True), ("n_step", 3), ("max_grad_norm", 1.0),

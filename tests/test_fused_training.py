@@ -10,6 +10,7 @@ import jax
 import numpy as np
 
 import pddpg_jax as pj
+from pddpg_jax import fused
 from helpers import small_config
 
 
@@ -24,6 +25,8 @@ def test_a_few_chunks_train_as_the_xla_update_does():
             state, _ = run(state)
         final[impl] = state
     assert int(final["fused"].updates[0]) > 40  # updates were made, not only warm-up steps
-    for got, want in zip(jax.tree.leaves(final["fused"].agent), jax.tree.leaves(final["xla"].agent)):
+    packed = final["fused"].agent
+    assert isinstance(packed, fused.PackedAgent)  # kept in the kernels' layout between updates
+    for got, want in zip(jax.tree.leaves(packed.pytree()), jax.tree.leaves(final["xla"].agent)):
         scale = max(float(np.max(np.abs(want))), 1e-3)
         np.testing.assert_allclose(got, want, rtol=1e-4, atol=1e-4 * scale)
