@@ -186,11 +186,16 @@ def main():
             fused.NUM_WARPS = warps or fused.NUM_WARPS  # read when the kernels are traced
             try:
                 step = update_fn(impl, cfg, nets, shape["runs"], rows)
+                run_inputs = inputs
+                if impl == "fused":  # what a fused run carries between updates: the packed agent
+                    state, batch = inputs[0], inputs[1]
+                    s = fused.shapes_of(cfg, batch["obs"].shape[-1], batch["action"].shape[-1])
+                    run_inputs = (jax.jit(lambda a: fused.pack_agent(a, s))(state), *inputs[1:])  # noqa: B023
                 t0 = time.perf_counter()
-                compiled = loop_program(step, args.repeats).lower(*inputs).compile()
+                compiled = loop_program(step, args.repeats).lower(*run_inputs).compile()
                 compile_s = time.perf_counter() - t0
-                kernels = bench_update.kernel_count(jax.jit(step).lower(*inputs).compile().as_text())
-                ms = time_program(compiled, inputs, args.timings) / args.repeats * 1e3
+                kernels = bench_update.kernel_count(jax.jit(step).lower(*run_inputs).compile().as_text())
+                ms = time_program(compiled, run_inputs, args.timings) / args.repeats * 1e3
             except Exception as e:  # noqa: BLE001  a Triton limit in one program must not lose the others
                 traceback.print_exc()
                 table.append(f"| {name} | {label} | failed: {type(e).__name__}: {str(e).splitlines()[0][:150]} | | | |")

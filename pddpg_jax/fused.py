@@ -1,17 +1,19 @@
-"""The fused DDPG update: `agent.update`'s step in four Pallas kernels (issue 23).
+"""The fused DDPG update: `agent.update`'s step in four Pallas kernels (issues 23, 31).
 
 An XLA update at the project's shapes is ~140 tiny kernels run back to back; its arithmetic is
 microseconds. Here one step is:
 
-  critic_grads   TD target (target actor and target critic forward), the critic's forward and
-                 backward on the IS-weighted TD loss: partial gradients per batch tile, TD errors
-  adam (critic)  Adam (optax.adam, bias correction included), the L2 term and the soft target
-                 update, elementwise over the critic's parameters as one flat vector
-  actor_grads    mu(s), Q(s, mu(s)) and the backward pass through the critic into the actor
-  adam (actor)   the same for the actor
+  critic_td_grads          TD target (target actor and target critic forward), the critic's forward and
+                           backward on the IS-weighted TD loss: partial gradients per batch tile, TD errors
+  critic_adam_soft_update  Adam (optax.adam, bias correction included) on the tiles' partials summed, the
+                           L2 term and the soft target update, over the critic's packed arrays
+  actor_dpg_grads          mu(s), Q(s, mu(s)) and the backward pass through the critic into the actor
+  actor_adam_soft_update   the same for the actor
 
-plus XLA's glue: padding the inputs, and flattening the parameter trees to vectors and back (a few
-concatenate and slice fusions). The networks are `networks.Actor` and `networks.Critic`: Dense ->
+and a few XLA ops around them: the batch padded into one array, Adam's scalars, the metrics
+(experiments/fused_resources.md counts them). A run with agent.update_impl=fused keeps the agent in
+the kernels' layout between updates (`PackedAgent`); its flax trees are views made when asked for
+(acting, evaluation, checkpoints). The networks are `networks.Actor` and `networks.Critic`: Dense ->
 LayerNorm (optional) -> ReLU hidden layers, the actor's tanh output, the critic's Dense(1), the
 action joining the critic at hidden layer `critic_action_layer`. Backward passes are written out
 by hand (Pallas has no autodiff inside a kernel); tests/test_fused.py holds the whole step to the
@@ -21,10 +23,12 @@ On a GPU the kernels go through Pallas' Triton lowering (named: JAX's default is
 Triton wants every array a power of two and matrix products >= 16 on each side, so the wrapper
 zero-pads features (obs 17 -> 32, actions 6 -> 16, hidden sizes) and the batch.
 Zero padding is exact: padded weights are 0, so padded features are 0 and get zero gradients;
-LayerNorm counts only the real features; padded rows carry zero loss weight. Under `jax.vmap` (runs
-of a grid) Pallas adds the run axis to each kernel's grid, so vmapped runs stay four kernels.
-On anything but a GPU the same kernels run in Pallas' interpreter (tests, CI). Configs the kernels
-do not implement (clipped double Q, n-step, gradient clipping, ...) are refused by config.validate.
+LayerNorm counts only the real features; padded rows carry zero loss weight. A gradient program
+walks its tile a few rows at a time (`Tiling`, by width), so that what it holds fits in registers.
+Under `jax.vmap` (runs of a grid) Pallas adds the run axis to each kernel's grid, so vmapped runs
+stay four kernels. On anything but a GPU the same kernels run in Pallas' interpreter (tests, CI).
+Configs the kernels do not implement (clipped double Q, n-step, gradient clipping, hidden layers
+padding past 256, ...) are refused by config.validate (config.fused_refusal).
 """
 from __future__ import annotations
 
@@ -83,14 +87,15 @@ class Tiling(NamedTuple):
     rows: int       # batch rows per step (the matrix products' height); a program loops over its steps
     chunk: int      # weight rows (or columns) per matrix product: Triton stages that slice in shared memory
     num_warps: int
+    num_stages: int  # 1: Triton's pipeliner would buffer the step loop's loads in shared memory (242 KB with 3)
 
 
 def tiling(s: Shapes) -> Tiling:
-    """32 rows a step at 64 wide, 16 from 128 wide, and 8 warps at 256: a (rows, width) activation is
-    then 16 or 32 registers a thread."""
+    """16 rows a step from 64 wide (32 at 32 wide), and 8 warps at 256: a (rows, width) activation is
+    then 8 or 16 registers a thread."""
     width = max(padded(n) for n in s.actor_hidden + s.critic_hidden)
-    rows = max(MIN_DIM, min(ROWS_PER_PROGRAM, 2048 // width))
-    return Tiling(rows=rows, chunk=rows, num_warps=max(NUM_WARPS, width // 32))
+    rows = max(MIN_DIM, min(ROWS_PER_PROGRAM, 1024 // width))
+    return Tiling(rows=rows, chunk=rows, num_warps=max(NUM_WARPS, width // 32), num_stages=1)
 
 
 # ----------------------------------------------------------------------------------------------
@@ -374,13 +379,14 @@ def _say_once(line: str) -> None:
     print(line, file=sys.stderr)
 
 
-def _pallas_call(kernel, name: str, num_warps: int = NUM_WARPS, **kwargs):
+def _pallas_call(kernel, name: str, num_warps: int = NUM_WARPS, num_stages: int | None = None, **kwargs):
     """pl.pallas_call in the interpreter off the GPU; on it, Triton's lowering (JAX's default GPU
     lowering is Mosaic GPU, which these kernels are not written for). `name` names the kernel in a
     profile and in ptxas' report."""
     if _interpret():
         return pl.pallas_call(kernel, interpret=True, name=name, **kwargs)
-    return pl.pallas_call(kernel, compiler_params=pl_triton.CompilerParams(num_warps=num_warps), name=name, **kwargs)
+    params = pl_triton.CompilerParams(num_warps=num_warps, num_stages=num_stages)
+    return pl.pallas_call(kernel, compiler_params=params, name=name, **kwargs)
 
 
 def _zero(ref, chunk: int):
@@ -427,7 +433,8 @@ def _gradient_call(body, name: str, rows, columns: dict, params: dict, grad_shap
 
         lax.fori_loop(0, tile // step_rows, step, 0)
 
-    outs = _pallas_call(kernel, name=name, num_warps=tiling.num_warps, out_shape=out_shape, grid=(tiles,),
+    outs = _pallas_call(kernel, name=name, num_warps=tiling.num_warps, num_stages=tiling.num_stages,
+                        out_shape=out_shape, grid=(tiles,),
                         in_specs=in_specs, out_specs=out_specs)(*arrays)
     grads = dict(zip(grad_shapes, outs))
     return grads, {n: o[:, 0] for n, o in zip(row_outputs, outs[len(grad_shapes):])}
@@ -678,11 +685,10 @@ def update_packed(agent: PackedAgent, batch: dict, weights, cfg, hp, rows_per_pr
     """One fused update of a PackedAgent: the batch's padding, four kernels, the metrics."""
     if rows_per_program < MIN_DIM or rows_per_program != pl.next_power_of_2(rows_per_program):
         raise ValueError(f"rows_per_program={rows_per_program} must be a power of two >= {MIN_DIM}")
-    obs, action = batch["obs"], batch["action"]
     s = agent.shapes
     tiles_of = tiling(s)
     products = Products(PRECISIONS[cfg.agent.update_precision], tiles_of.chunk)
-    size = obs.shape[0]
+    size = batch["obs"].shape[0]
     tile = min(rows_per_program, padded(size))
     rows_padded = tile * pl.next_power_of_2(-(-size // tile))  # a power-of-two count of tiles
 
