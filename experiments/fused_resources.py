@@ -132,6 +132,7 @@ def compile_for_sm90(kernel: dict) -> dict:
     from triton.backends.compiler import GPUTarget
 
     triton.knobs.nvidia.dump_ptxas_log = True  # Triton runs ptxas -v; keep what it says
+    triton.knobs.compilation.always_compile = True  # a cached kernel would skip ptxas, and its report
     with tempfile.TemporaryDirectory() as tmp:
         path = os.path.join(tmp, f"{kernel['name']}.ttir")
         with open(path, "w") as f:
