@@ -32,8 +32,6 @@ padding past 256, ...) are refused by config.validate (config.fused_refusal).
 """
 from __future__ import annotations
 
-import functools
-import sys
 from typing import Any, NamedTuple
 
 import jax
@@ -361,22 +359,22 @@ def _interpret() -> bool:
 
 
 def chosen_impl(cfg) -> str:
-    """agent.update_impl with auto decided: fused on a GPU where it supports the config (config.fused_refusal),
-    else xla, and one line on stderr says why (once per reason and process)."""
+    """agent.update_impl with auto decided: fused on a GPU where it supports the config
+    (config.fused_refusal), else xla (`auto_note` says why)."""
     impl = cfg.agent.update_impl
     if impl != "auto":
         return impl
+    return "fused" if fused_refusal(cfg.agent) is None and not _interpret() else "xla"
+
+
+def auto_note(cfg) -> str | None:
+    """The line saying why agent.update_impl=auto takes the xla update (None: it does not, or auto is not
+    asked for); the run command prints it once, as it starts."""
+    if cfg.agent.update_impl != "auto" or chosen_impl(cfg) == "fused":
+        return None
     refusal = fused_refusal(cfg.agent)
-    if refusal is None and not _interpret():
-        return "fused"
     why = f"fused {refusal}" if refusal else f"no GPU ({jax.default_backend()}): the kernels would be interpreted"
-    _say_once(f"agent.update_impl=auto: the xla update, as {why}")
-    return "xla"
-
-
-@functools.lru_cache(maxsize=None)
-def _say_once(line: str) -> None:
-    print(line, file=sys.stderr)
+    return f"agent.update_impl=auto: the xla update, as {why}"
 
 
 def _pallas_call(kernel, name: str, num_warps: int = NUM_WARPS, num_stages: int | None = None, **kwargs):

@@ -156,18 +156,16 @@ def _refuse_fused(monkeypatch):
     def refuse(*args, **kwargs):
         raise AssertionError("the fused update ran")
     monkeypatch.setattr(fused, "update", refuse)
-    fused._say_once.cache_clear()
 
 
-def test_auto_takes_the_xla_update_off_a_gpu_saying_why_once(monkeypatch, capsys):
+def test_auto_takes_the_xla_update_off_a_gpu_saying_why(monkeypatch):
     cfg, hp, nets, state, batch, weights = make(dict(actor_hidden=(16,), critic_hidden=(16,)), 8, True)
     assert pj.AgentConfig().update_impl == "auto"
     _refuse_fused(monkeypatch)
     auto = cfg.replace(agent={"update_impl": "auto"})
-    for _ in range(2):
-        _trace_update(auto, hp, nets, state, batch, weights)
-    assert capsys.readouterr().err.splitlines() == [
-        "agent.update_impl=auto: the xla update, as no GPU (cpu): the kernels would be interpreted"]
+    _trace_update(auto, hp, nets, state, batch, weights)
+    assert fused.auto_note(auto) == "agent.update_impl=auto: the xla update, as no GPU (cpu): the kernels would be interpreted"
+    assert fused.auto_note(cfg) is None and fused.auto_note(fused_config(cfg)) is None  # asked for by name: no note
     with pytest.raises(AssertionError, match="fused update ran"):
         _trace_update(fused_config(cfg), hp, nets, state, batch, weights)
 
@@ -175,7 +173,7 @@ def test_auto_takes_the_xla_update_off_a_gpu_saying_why_once(monkeypatch, capsys
 @pytest.mark.parametrize("field, value, why", [(None, None, None),
                                                ("clipped_double_q", True, "agent.clipped_double_q=True"),
                                                ("critic_hidden", (400, 300), "agent.critic_hidden=[400, 300]: it pads to 512")])
-def test_auto_takes_the_fused_update_on_a_gpu_where_it_supports_the_config(monkeypatch, capsys, field, value, why):
+def test_auto_takes_the_fused_update_on_a_gpu_where_it_supports_the_config(monkeypatch, field, value, why):
     fields = dict(actor_hidden=(16,), critic_hidden=(16,)) | ({field: value} if field else {})
     cfg, hp, nets, state, batch, weights = make(fields, 8, True)
     _refuse_fused(monkeypatch)
@@ -184,11 +182,12 @@ def test_auto_takes_the_fused_update_on_a_gpu_where_it_supports_the_config(monke
     if why is None:
         with pytest.raises(AssertionError, match="fused update ran"):
             _trace_update(auto, hp, nets, state, batch, weights)
-        assert capsys.readouterr().err == ""
+        assert fused.auto_note(auto) is None
         return
     _trace_update(auto, hp, nets, state, batch, weights)
-    [line] = capsys.readouterr().err.splitlines()
-    assert line.startswith("agent.update_impl=auto: the xla update, as fused does not support ") and why in line
+    note = fused.auto_note(auto)
+    assert note.startswith("agent.update_impl=auto: the xla update, as fused does not support ") and why in note
+    assert len(note.splitlines()) == 1
 
 
 def test_a_packed_agent_is_checkpointed_as_flax_trees(tmp_path):

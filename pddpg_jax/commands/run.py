@@ -23,7 +23,7 @@ import time
 import jax
 import yaml
 
-from pddpg_jax import rundir
+from pddpg_jax import fused, rundir
 from pddpg_jax.cli_config import RunOptions, UsageError, help_text, parse
 from pddpg_jax.config import Config
 
@@ -190,6 +190,9 @@ class Session:
             print(f"run directory: {self.dir}\nreplay buffer: {_nbytes(self.state_shape.replay) / 2**20:,.1f} MiB "
                   f"({kept[opts.save_buffer]}); {cfg.num_chunks} chunks of {self.steps_per_chunk:,} env steps "
                   f"on {jax.devices()[0].platform}", flush=True)
+            note = fused.auto_note(cfg)
+            if note:
+                print(note, flush=True)
         return state, start_chunk
 
     def on_signal(self, signum, frame):
