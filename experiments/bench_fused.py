@@ -155,7 +155,7 @@ def agreement(shape: dict, rows: int, key) -> list[str]:
 def main():
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--shapes", nargs="+", default=list(SHAPES), choices=list(SHAPES))
-    p.add_argument("--rows", nargs="+", type=int, default=[fused.ROWS_PER_PROGRAM],
+    p.add_argument("--rows", nargs="+", type=int, default=[None],  # None: by width (fused.tiling)
                    help="batch rows per program of the fused gradient kernels (powers of two >= 16)")
     p.add_argument("--num-warps", nargs="+", type=int, default=[fused.NUM_WARPS],
                    help="Triton warps per program of every fused kernel")

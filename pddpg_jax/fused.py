@@ -83,6 +83,7 @@ class Tiling(NamedTuple):
     backward pass lives in registers: at 64 rows x 256 wide that is 128 of a thread's 255 each, so
     ptxas spills. The rows of one step shrink as the layers widen (experiments/fused_resources.md)."""
     rows: int       # batch rows per step (the matrix products' height); a program loops over its steps
+    program_rows: int  # batch rows per program (its partial gradients are the Adam kernel's to sum)
     chunk: int      # weight rows (or columns) per matrix product: Triton stages that slice in shared memory
     num_warps: int
     num_stages: int  # 1: Triton's pipeliner would buffer the step loop's loads in shared memory (242 KB with 3)
@@ -90,10 +91,14 @@ class Tiling(NamedTuple):
 
 def tiling(s: Shapes) -> Tiling:
     """16 rows a step from 64 wide (32 at 32 wide), and 8 warps at 256: a (rows, width) activation is
-    then 8 or 16 registers a thread."""
+    then 8 or 16 registers a thread. Up to 64 wide a program is one step: a loop over steps lets Triton
+    hoist the weights' loads out of it, all into registers (255 and spills at 64 wide, 178 and none
+    without the loop: experiments/fused_resources.md); wider, one program per 16 rows would leave
+    the Adam kernel 256 tiles of partial gradients at batch 4,096."""
     width = max(padded(n) for n in s.actor_hidden + s.critic_hidden)
     rows = max(MIN_DIM, min(ROWS_PER_PROGRAM, 1024 // width))
-    return Tiling(rows=rows, chunk=rows, num_warps=max(NUM_WARPS, width // 32), num_stages=1)
+    return Tiling(rows=rows, program_rows=rows if width <= 64 else ROWS_PER_PROGRAM, chunk=rows,
+                  num_warps=max(NUM_WARPS, width // 32), num_stages=1)
 
 
 # ----------------------------------------------------------------------------------------------
@@ -667,7 +672,7 @@ def batch_rows(batch: dict, weights, hp, s: Shapes, rows_padded: int):
     return jnp.pad(rows, ((0, rows_padded - size), (0, pl.next_power_of_2(start) - start))), columns
 
 
-def update(agent, batch: dict, weights, cfg, hp, nets=None, rows_per_program: int = ROWS_PER_PROGRAM):
+def update(agent, batch: dict, weights, cfg, hp, nets=None, rows_per_program: int | None = None):
     """agent.update's step (see there) with the kernels above; the same inputs and outputs, or a
     PackedAgent in and out (what the trainer keeps with agent.update_impl=fused).
     Configs it cannot run are refused by config.validate (agent.update_impl=fused)."""
@@ -679,12 +684,14 @@ def update(agent, batch: dict, weights, cfg, hp, nets=None, rows_per_program: in
     return packed.pytree(), td_abs, metrics
 
 
-def update_packed(agent: PackedAgent, batch: dict, weights, cfg, hp, rows_per_program: int = ROWS_PER_PROGRAM):
-    """One fused update of a PackedAgent: the batch's padding, four kernels, the metrics."""
+def update_packed(agent: PackedAgent, batch: dict, weights, cfg, hp, rows_per_program: int | None = None):
+    """One fused update of a PackedAgent: the batch's padding, four kernels, the metrics.
+    rows_per_program: batch rows per gradient program (None: Tiling.program_rows)."""
+    tiles_of = tiling(agent.shapes)
+    rows_per_program = tiles_of.program_rows if rows_per_program is None else rows_per_program
     if rows_per_program < MIN_DIM or rows_per_program != pl.next_power_of_2(rows_per_program):
         raise ValueError(f"rows_per_program={rows_per_program} must be a power of two >= {MIN_DIM}")
     s = agent.shapes
-    tiles_of = tiling(s)
     products = Products(PRECISIONS[cfg.agent.update_precision], tiles_of.chunk)
     size = batch["obs"].shape[0]
     tile = min(rows_per_program, padded(size))
