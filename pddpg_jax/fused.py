@@ -1,17 +1,19 @@
-"""The fused DDPG update: `agent.update`'s step in four Pallas kernels (issue 23).
+"""The fused DDPG update: `agent.update`'s step in four Pallas kernels (issues 23, 31).
 
 An XLA update at the project's shapes is ~140 tiny kernels run back to back; its arithmetic is
 microseconds. Here one step is:
 
-  critic_grads   TD target (target actor and target critic forward), the critic's forward and
-                 backward on the IS-weighted TD loss: partial gradients per batch tile, TD errors
-  adam (critic)  Adam (optax.adam, bias correction included), the L2 term and the soft target
-                 update, elementwise over the critic's parameters as one flat vector
-  actor_grads    mu(s), Q(s, mu(s)) and the backward pass through the critic into the actor
-  adam (actor)   the same for the actor
+  critic_td_grads          TD target (target actor and target critic forward), the critic's forward and
+                           backward on the IS-weighted TD loss: partial gradients per batch tile, TD errors
+  critic_adam_soft_update  Adam (optax.adam, bias correction included) on the tiles' partials summed, the
+                           L2 term and the soft target update, over the critic's packed arrays
+  actor_dpg_grads          mu(s), Q(s, mu(s)) and the backward pass through the critic into the actor
+  actor_adam_soft_update   the same for the actor
 
-plus XLA's glue: padding the inputs, and flattening the parameter trees to vectors and back (a few
-concatenate and slice fusions). The networks are `networks.Actor` and `networks.Critic`: Dense ->
+and a few XLA ops around them: the batch padded into one array, Adam's scalars, the metrics
+(experiments/fused_resources.md counts them). A run with agent.update_impl=fused keeps the agent in
+the kernels' layout between updates (`PackedAgent`); its flax trees are views made when asked for
+(acting, evaluation, checkpoints). The networks are `networks.Actor` and `networks.Critic`: Dense ->
 LayerNorm (optional) -> ReLU hidden layers, the actor's tanh output, the critic's Dense(1), the
 action joining the critic at hidden layer `critic_action_layer`. Backward passes are written out
 by hand (Pallas has no autodiff inside a kernel); tests/test_fused.py holds the whole step to the
@@ -21,28 +23,36 @@ On a GPU the kernels go through Pallas' Triton lowering (named: JAX's default is
 Triton wants every array a power of two and matrix products >= 16 on each side, so the wrapper
 zero-pads features (obs 17 -> 32, actions 6 -> 16, hidden sizes) and the batch.
 Zero padding is exact: padded weights are 0, so padded features are 0 and get zero gradients;
-LayerNorm counts only the real features; padded rows carry zero loss weight. Under `jax.vmap` (runs
-of a grid) Pallas adds the run axis to each kernel's grid, so vmapped runs stay four kernels.
-On anything but a GPU the same kernels run in Pallas' interpreter (tests, CI). Configs the kernels
-do not implement (clipped double Q, n-step, gradient clipping, ...) are refused by config.validate.
+LayerNorm counts only the real features; padded rows carry zero loss weight. A gradient program
+walks its tile a few rows at a time (`Tiling`, by width), so that what it holds fits in registers.
+Under `jax.vmap` (runs of a grid) Pallas adds the run axis to each kernel's grid, so vmapped runs
+stay four kernels. On anything but a GPU the same kernels run in Pallas' interpreter (tests, CI).
+Configs the kernels do not implement (clipped double Q, n-step, gradient clipping, hidden layers
+padding past 256, ...) are refused by config.validate (config.fused_refusal).
 """
 from __future__ import annotations
 
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 import jax
 import jax.numpy as jnp
+import optax
+from flax import struct
 from jax import lax
 from jax.experimental import pallas as pl
 from jax.experimental.pallas import triton as pl_triton
-from jax.flatten_util import ravel_pytree
+
+from pddpg_jax.config import fused_refusal
 
 ADAM_B1, ADAM_B2, ADAM_EPS = 0.9, 0.999, 1e-8  # optax.adam's defaults
 LAYER_NORM_EPS = 1e-6                           # flax.linen.LayerNorm's default
 MIN_DIM = 16                                    # Triton's smallest matrix-product side
 ROWS_PER_PROGRAM = 64                           # batch rows per program of a gradient kernel
-MATMUL_CHUNK = 64                               # weight rows (or columns) per matrix product
 NUM_WARPS = 4                                   # Triton's default
+# agent.matmul_precision -> the kernels' dot precision (Pallas' Triton lowering: None and HIGH are TF32,
+# HIGHEST is IEEE float32, the BF16 preset casts both operands to bfloat16 and accumulates in float32).
+PRECISIONS = {"default": None, "float32": lax.Precision.HIGHEST, "tensorfloat32": lax.Precision.HIGH,
+              "bfloat16": lax.DotAlgorithmPreset.BF16_BF16_F32}
 ADAM_BLOCK = 1024                               # parameters per program of an Adam kernel
 INT32_MAX = 2**31 - 1
 
@@ -68,56 +78,88 @@ def shapes_of(cfg, obs_size: int, action_size: int) -> Shapes:
                   a.layer_norm)
 
 
+class Tiling(NamedTuple):
+    """How a gradient program walks its rows. Every (rows, width) activation a program keeps for its
+    backward pass lives in registers: at 64 rows x 256 wide that is 128 of a thread's 255 each, so
+    ptxas spills. The rows of one step shrink as the layers widen (experiments/fused_resources.md)."""
+    rows: int       # batch rows per step (the matrix products' height); a program loops over its steps
+    program_rows: int  # batch rows per program (its partial gradients are the Adam kernel's to sum)
+    chunk: int      # weight rows (or columns) per matrix product: Triton stages that slice in shared memory
+    num_warps: int
+    num_stages: int  # 1: Triton's pipeliner would buffer the step loop's loads in shared memory (242 KB with 3)
+
+
+def tiling(s: Shapes) -> Tiling:
+    """16 rows a step from 64 wide (32 at 32 wide), and 8 warps at 256: a (rows, width) activation is
+    then 8 or 16 registers a thread. Up to 64 wide a program is one step: a loop over steps lets Triton
+    hoist the weights' loads out of it, all into registers (255 and spills at 64 wide, 178 and none
+    without the loop: experiments/fused_resources.md); wider, one program per 16 rows would leave
+    the Adam kernel 256 tiles of partial gradients at batch 4,096."""
+    width = max(padded(n) for n in s.actor_hidden + s.critic_hidden)
+    rows = max(MIN_DIM, min(ROWS_PER_PROGRAM, 1024 // width))
+    return Tiling(rows=rows, program_rows=rows if width <= 64 else ROWS_PER_PROGRAM, chunk=rows,
+                  num_warps=max(NUM_WARPS, width // 32), num_stages=1)
+
+
 # ----------------------------------------------------------------------------------------------
 # The networks' math inside the kernels. `p` maps a packed parameter's name (see `pack`) to its ref
-# and `grads` (where given) a parameter's name to the ref its gradient is written to. Weights are
-# read MATMUL_CHUNK rows or columns at a time: Triton stages a product's right operand in shared
+# and `grads` (where given) a parameter's name to the ref its gradient is added to. Weights are
+# read Tiling.chunk rows or columns at a time: Triton stages a product's right operand in shared
 # memory, and a whole 256x256 float32 weight (256 KiB) is more than a Hopper SM has (228 KiB).
 
-def _dot(a, b, precision):        # a @ b
-    return lax.dot_general(a, b, (((1,), (0,)), ((), ())), precision=precision, preferred_element_type=jnp.float32)
+class Products(NamedTuple):
+    """How the kernels multiply: the dot precision (PRECISIONS) and Tiling.chunk."""
+    precision: Any
+    chunk: int
 
 
-def _dot_tn(a, b, precision):     # a.T @ b
-    return lax.dot_general(a, b, (((0,), (0,)), ((), ())), precision=precision, preferred_element_type=jnp.float32)
+def _dot(a, b, products):        # a @ b
+    return lax.dot_general(a, b, (((1,), (0,)), ((), ())),
+                           precision=products.precision, preferred_element_type=jnp.float32)
 
 
-def _dot_nt(a, b, precision):     # a @ b.T
-    return lax.dot_general(a, b, (((1,), (1,)), ((), ())), precision=precision, preferred_element_type=jnp.float32)
+def _dot_tn(a, b, products):     # a.T @ b
+    return lax.dot_general(a, b, (((0,), (0,)), ((), ())),
+                           precision=products.precision, preferred_element_type=jnp.float32)
 
 
-def _column_chunks(x):
-    """x's columns in chunks of MATMUL_CHUNK (equal power-of-two parts: what Triton can split)."""
-    size = min(MATMUL_CHUNK, x.shape[1])
+def _dot_nt(a, b, products):     # a @ b.T
+    return lax.dot_general(a, b, (((1,), (1,)), ((), ())),
+                           precision=products.precision, preferred_element_type=jnp.float32)
+
+
+def _column_chunks(x, chunk: int):
+    """x's columns in chunks of `chunk` (equal power-of-two parts: what Triton can split)."""
+    size = min(chunk, x.shape[1])
     parts = x.shape[1] // size
     return [(0, x)] if parts == 1 else list(enumerate(lax.split(x, [size] * parts, axis=1)))
 
 
-def _matmul(x, w_ref, precision):
+def _matmul(x, w_ref, products):
     """x @ W: the sum over chunks j of x[:, j] @ W[j, :]."""
     out = None
-    for j, part in _column_chunks(x):
+    for j, part in _column_chunks(x, products.chunk):
         size = part.shape[1]
-        y = _dot(part, w_ref[pl.ds(j * size, size), :], precision)
+        y = _dot(part, w_ref[pl.ds(j * size, size), :], products)
         out = y if out is None else out + y
     return out
 
 
-def _matmul_transposed(dz, w_ref, precision):
+def _matmul_transposed(dz, w_ref, products):
     """dz @ W.T, the gradient flowing back through W: the sum over chunks j of dz[:, j] @ W[:, j].T."""
     out = None
-    for j, part in _column_chunks(dz):
+    for j, part in _column_chunks(dz, products.chunk):
         size = part.shape[1]
-        y = _dot_nt(part, w_ref[:, pl.ds(j * size, size)], precision)
+        y = _dot_nt(part, w_ref[:, pl.ds(j * size, size)], products)
         out = y if out is None else out + y
     return out
 
 
-def _store_weight_grad(grad_ref, x, dz, precision):
-    """x.T @ dz, W's gradient, written a chunk of rows at a time."""
-    for j, part in _column_chunks(x):
+def _store_weight_grad(grad_ref, x, dz, products):
+    """x.T @ dz, W's gradient, added (see `_gradient_call`) a chunk of rows at a time."""
+    for j, part in _column_chunks(x, products.chunk):
         size = part.shape[1]
-        grad_ref[pl.ds(j * size, size), :] = _dot_tn(part, dz, precision)
+        grad_ref[pl.ds(j * size, size), :] += _dot_tn(part, dz, products)
 
 
 def _row_sum(x):
@@ -143,11 +185,11 @@ class Cache(NamedTuple):
     rstd: jax.Array | None         # 1 / std, per row
 
 
-def hidden_forward(inputs, p, i: int, size: int, layer_norm: bool, precision):
+def hidden_forward(inputs, p, i: int, size: int, layer_norm: bool, products):
     """relu(LayerNorm(sum_j x_j @ W_j + b)) of hidden layer i, whose real width is `size`."""
     z = None
     for x, w in inputs:
-        z = _matmul(x, p[w], precision) if z is None else z + _matmul(x, p[w], precision)
+        z = _matmul(x, p[w], products) if z is None else z + _matmul(x, p[w], products)
     z = z + p[f"b{i}"][...]
     if not layer_norm:
         return jnp.maximum(z, 0.0), Cache(tuple(inputs), z, None, None)
@@ -161,15 +203,15 @@ def hidden_forward(inputs, p, i: int, size: int, layer_norm: bool, precision):
     return jnp.maximum(y, 0.0), Cache(tuple(inputs), y, normalized, rstd)
 
 
-def hidden_backward(dh, cache: Cache, p, i: int, size: int, layer_norm: bool, precision, grads,
+def hidden_backward(dh, cache: Cache, p, i: int, size: int, layer_norm: bool, products, grads,
                     input_grads: tuple[str, ...]):
-    """Writes hidden layer i's parameter gradients into `grads` (unless None), given the gradient `dh`
+    """Adds hidden layer i's parameter gradients to `grads` (unless None), given the gradient `dh`
     of its output; returns {weight name: gradient of that weight's input x} for `input_grads`."""
     dy = jnp.where(cache.y > 0, dh, 0.0)  # jax.nn.relu's derivative: 0 at 0
     if layer_norm:
         if grads is not None:
-            grads[f"g{i}"][...] = _column_sum(dy * cache.normalized)
-            grads[f"s{i}"][...] = _column_sum(dy)
+            grads[f"g{i}"][...] += _column_sum(dy * cache.normalized)
+            grads[f"s{i}"][...] += _column_sum(dy)
         dn = dy * p[f"g{i}"][...]
         n = cache.normalized
         dz = cache.rstd * (dn - _row_sum(dn) / size - n * (_row_sum(dn * n) / size))
@@ -179,61 +221,61 @@ def hidden_backward(dh, cache: Cache, p, i: int, size: int, layer_norm: bool, pr
     else:
         dz = dy
     if grads is not None:
-        grads[f"b{i}"][...] = _column_sum(dz)
+        grads[f"b{i}"][...] += _column_sum(dz)
         for x, w in cache.inputs:
-            _store_weight_grad(grads[w], x, dz, precision)
-    return {w: _matmul_transposed(dz, p[w], precision) for w in input_grads}
+            _store_weight_grad(grads[w], x, dz, products)
+    return {w: _matmul_transposed(dz, p[w], products) for w in input_grads}
 
 
-def actor_forward(p, obs, s: Shapes, precision):
+def actor_forward(p, obs, s: Shapes, products):
     """mu(s), shape (rows, padded action), and the backward pass's cache."""
     x, caches = obs, []
     for i, size in enumerate(s.actor_hidden):
-        x, cache = hidden_forward([(x, f"w{i}")], p, i, size, s.layer_norm, precision)
+        x, cache = hidden_forward([(x, f"w{i}")], p, i, size, s.layer_norm, products)
         caches.append(cache)
-    action = jnp.tanh(_matmul(x, p["w_out"], precision) + p["b_out"][...])  # padded actions: tanh(0) = 0
+    action = jnp.tanh(_matmul(x, p["w_out"], products) + p["b_out"][...])  # padded actions: tanh(0) = 0
     return action, (x, caches, action)
 
 
-def actor_backward(d_action, cache, p, s: Shapes, precision, grads):
-    """Writes the actor's parameter gradients into `grads`, given d loss / d mu(s)."""
+def actor_backward(d_action, cache, p, s: Shapes, products, grads):
+    """Adds the actor's parameter gradients to `grads`, given d loss / d mu(s)."""
     h, caches, action = cache
     d_pre = d_action * (1.0 - action * action)
-    _store_weight_grad(grads["w_out"], h, d_pre, precision)
-    grads["b_out"][...] = _column_sum(d_pre)
-    dh = _matmul_transposed(d_pre, p["w_out"], precision)
+    _store_weight_grad(grads["w_out"], h, d_pre, products)
+    grads["b_out"][...] += _column_sum(d_pre)
+    dh = _matmul_transposed(d_pre, p["w_out"], products)
     for i in reversed(range(len(s.actor_hidden))):
         w = f"w{i}"
-        dx = hidden_backward(dh, caches[i], p, i, s.actor_hidden[i], s.layer_norm, precision, grads,
+        dx = hidden_backward(dh, caches[i], p, i, s.actor_hidden[i], s.layer_norm, products, grads,
                              input_grads=(w,) if i else ())
         dh = dx.get(w)
 
 
-def critic_forward(p, obs, action, s: Shapes, precision):
+def critic_forward(p, obs, action, s: Shapes, products):
     """Q(s, a), shape (rows, 1), and the backward pass's cache. The critic's Dense(1) is a row
     (1, hidden) and a row sum: a matrix product one wide is below what Triton multiplies."""
     x, caches = obs, []
     for i, size in enumerate(s.critic_hidden):
         inputs = [(x, f"w{i}")] + ([(action, f"wa{i}")] if i == s.action_layer else [])
-        x, cache = hidden_forward(inputs, p, i, size, s.layer_norm, precision)
+        x, cache = hidden_forward(inputs, p, i, size, s.layer_norm, products)
         caches.append(cache)
     q = _row_sum(x * p["w_out"][...]) + p["b_out"][...]
     return q, (x, caches)
 
 
-def critic_backward(dq, cache, p, s: Shapes, precision, grads=None):
-    """Given d loss / dQ (rows, 1): writes the critic's parameter gradients into `grads` (unless
+def critic_backward(dq, cache, p, s: Shapes, products, grads=None):
+    """Given d loss / dQ (rows, 1): adds the critic's parameter gradients to `grads` (unless
     None) and returns d loss / d action (rows, padded action)."""
     h, caches = cache
     if grads is not None:
-        grads["w_out"][...] = _column_sum(dq * h)
-        grads["b_out"][...] = _column_sum(dq)
+        grads["w_out"][...] += _column_sum(dq * h)
+        grads["b_out"][...] += _column_sum(dq)
     dh = dq * p["w_out"][...]
     k = s.action_layer
     for i in reversed(range(len(s.critic_hidden))):
         wanted = (f"w{i}",) if i > 0 and (grads is not None or i > k) else ()
         wanted += (f"wa{i}",) if i == k else ()
-        dx = hidden_backward(dh, caches[i], p, i, s.critic_hidden[i], s.layer_norm, precision, grads, wanted)
+        dx = hidden_backward(dh, caches[i], p, i, s.critic_hidden[i], s.layer_norm, products, grads, wanted)
         if i == k:
             d_action = dx[f"wa{i}"]
             if grads is None:  # the layers below the action's do not depend on it
@@ -321,24 +363,72 @@ def _interpret() -> bool:
     return jax.default_backend() != "gpu"
 
 
-def _pallas_call(kernel, **kwargs):
-    """pl.pallas_call in the interpreter off the GPU; on it, Triton's lowering, named (JAX's
-    default GPU lowering is Mosaic GPU, which these kernels are not written for)."""
+# The (actor_hidden, critic_hidden) at which a GPU run showed the fused update equal to XLA's and
+# faster (experiments/bench_fused.py, experiments/results/update.md): auto takes fused only there.
+# None yet: no GPU has run it.
+SHOWN_ON_A_GPU: frozenset = frozenset()
+
+
+def _shown_on_a_gpu(agent_cfg) -> bool:
+    return (tuple(agent_cfg.actor_hidden), tuple(agent_cfg.critic_hidden)) in SHOWN_ON_A_GPU
+
+
+def chosen_impl(cfg) -> str:
+    """agent.update_impl with auto decided: fused on a GPU where it supports the config
+    (config.fused_refusal) and a GPU run showed it equal and faster at these widths (SHOWN_ON_A_GPU),
+    else xla (`auto_note` says why)."""
+    impl = cfg.agent.update_impl
+    if impl != "auto":
+        return impl
+    a = cfg.agent
+    return "fused" if fused_refusal(a) is None and not _interpret() and _shown_on_a_gpu(a) else "xla"
+
+
+def auto_note(cfg) -> str | None:
+    """The line saying why agent.update_impl=auto takes the xla update (None: it does not, or auto is not
+    asked for); the run command prints it once, as it starts."""
+    if cfg.agent.update_impl != "auto" or chosen_impl(cfg) == "fused":
+        return None
+    refusal = fused_refusal(cfg.agent)
+    if refusal:
+        why = f"fused {refusal}"
+    elif _interpret():
+        why = f"no GPU ({jax.default_backend()}): the kernels would be interpreted"
+    else:
+        why = "no GPU run has yet shown fused equal and faster at these widths (fused.SHOWN_ON_A_GPU)"
+    return f"agent.update_impl=auto: the xla update, as {why}"
+
+
+def _pallas_call(kernel, name: str, num_warps: int = NUM_WARPS, num_stages: int | None = None, **kwargs):
+    """pl.pallas_call in the interpreter off the GPU; on it, Triton's lowering (JAX's default GPU
+    lowering is Mosaic GPU, which these kernels are not written for). `name` names the kernel in a
+    profile and in ptxas' report."""
     if _interpret():
-        return pl.pallas_call(kernel, interpret=True, **kwargs)
-    return pl.pallas_call(kernel, compiler_params=pl_triton.CompilerParams(num_warps=NUM_WARPS), **kwargs)
+        return pl.pallas_call(kernel, interpret=True, name=name, **kwargs)
+    params = pl_triton.CompilerParams(num_warps=num_warps, num_stages=num_stages)
+    return pl.pallas_call(kernel, compiler_params=params, name=name, **kwargs)
 
 
-def _gradient_call(body, rows: dict, params: dict, grad_shapes: dict, row_outputs: tuple[str, ...], tile: int):
-    """pallas_call of body(inputs, outputs) (dicts of refs) over batch tiles of `tile` rows: rows are
-    cut into tiles, every tile sees all of params, and each tile writes its own partial gradients
-    (summed by the Adam kernel: programs run in parallel, none may add into another's output).
-    Returns ({name: (tiles, *shape) gradient}, {name: (batch,) row output})."""
-    batch = next(iter(rows.values())).shape[0]
-    tiles = batch // tile
-    names_in = list(rows) + list(params)
-    arrays = [rows[n] for n in rows] + [params[n] for n in params]
-    in_specs = ([pl.BlockSpec((tile, rows[n].shape[1]), lambda t: (t, 0)) for n in rows]
+def _zero(ref, chunk: int):
+    """ref[...] = 0, `chunk` rows at a time (a whole 256x256 block of zeros would be 512 registers a thread)."""
+    rows, cols = ref.shape
+    size = min(chunk, rows)
+    for j in range(rows // size):
+        ref[pl.ds(j * size, size), :] = jnp.zeros((size, cols), jnp.float32)
+
+
+def _gradient_call(body, name: str, rows, columns: dict, params: dict, grad_shapes: dict,
+                   row_outputs: tuple[str, ...], tile: int, tiling: Tiling):
+    """pallas_call of body(rows, params, grads) -> {name: (rows, 1) row output} over batch tiles of `tile`
+    rows of `rows` (the batch packed, see `batch_rows`; body sees `columns` of it by name): every tile sees all of params and sums its partial gradients in its own output block
+    (summed over tiles by the Adam kernel: programs run in parallel, none may add into another's
+    output). A program walks its tile `tiling.rows` rows at a time, adding each step's gradients.
+    Returns ({name: (tiles x rows, cols) partial gradients, tile after tile}, {name: (batch,) row output})."""
+    batch = rows.shape[0]
+    tiles, step_rows = batch // tile, min(tiling.rows, tile)
+    names_in = ["rows"] + list(params)
+    arrays = [rows] + [params[n] for n in params]
+    in_specs = ([pl.BlockSpec((tile, rows.shape[1]), lambda t: (t, 0))]
                 + [pl.BlockSpec(params[n].shape, lambda t: (0, 0)) for n in params])
     names_out = list(grad_shapes) + list(row_outputs)
     out_shape = ([jax.ShapeDtypeStruct((tiles * grad_shapes[n][0], grad_shapes[n][1]), jnp.float32)
@@ -347,10 +437,26 @@ def _gradient_call(body, rows: dict, params: dict, grad_shapes: dict, row_output
                  + [pl.BlockSpec((tile, 1), lambda t: (t, 0)) for _ in row_outputs])
 
     def kernel(*refs):
-        body(dict(zip(names_in, refs[:len(names_in)])), dict(zip(names_out, refs[len(names_in):])))
+        refs_in = dict(zip(names_in, refs[:len(names_in)]))
+        refs_out = dict(zip(names_out, refs[len(names_in):]))
+        grads = {n: refs_out[n] for n in grad_shapes}
+        for ref in grads.values():
+            _zero(ref, tiling.chunk)
 
-    outs = _pallas_call(kernel, out_shape=out_shape, grid=(tiles,), in_specs=in_specs, out_specs=out_specs)(*arrays)
-    grads = {n: o.reshape(tiles, *grad_shapes[n]) for n, o in zip(grad_shapes, outs)}
+        def step(k, carry):
+            at = pl.ds(pl.multiple_of(k * step_rows, step_rows), step_rows)
+            outs = body({n: refs_in["rows"][at, pl.ds(start, width)] for n, (start, width) in columns.items()},
+                        {n: refs_in[n] for n in params}, grads)
+            for n in row_outputs:
+                refs_out[n][at, :] = outs[n]
+            return carry
+
+        lax.fori_loop(0, tile // step_rows, step, 0)
+
+    outs = _pallas_call(kernel, name=name, num_warps=tiling.num_warps, num_stages=tiling.num_stages,
+                        out_shape=out_shape, grid=(tiles,),
+                        in_specs=in_specs, out_specs=out_specs)(*arrays)
+    grads = dict(zip(grad_shapes, outs))
     return grads, {n: o[:, 0] for n, o in zip(row_outputs, outs[len(grad_shapes):])}
 
 
@@ -359,155 +465,275 @@ def _refs(refs: dict, prefix: str) -> dict:
     return {n[len(prefix):]: r for n, r in refs.items() if n.startswith(prefix)}
 
 
-def critic_grads(critic, target_actor, target_critic, rows: dict, s: Shapes, precision, tile: int):
+def critic_grads(critic, target_actor, target_critic, rows, columns: dict, s: Shapes, products: Products, tile: int,
+                 tiling: Tiling):
     """Partial gradients of mean(w (y - Q)^2) per tile (without the L2 term: the Adam kernel adds
     it), the TD errors y - Q and the targets y, for packed parameters and padded rows."""
-    def body(inp, out):
-        c, ta, tc = _refs(inp, "critic."), _refs(inp, "target_actor."), _refs(inp, "target_critic.")
-        next_obs = inp["next_obs"][...]
-        next_action, _ = actor_forward(ta, next_obs, s, precision)
-        next_q, _ = critic_forward(tc, next_obs, next_action, s, precision)
-        target = inp["reward"][...] + inp["bootstrap"][...] * next_q
-        q, cache = critic_forward(c, inp["obs"][...], inp["action"][...], s, precision)
+    def body(r, p, grads):
+        c, ta, tc = _refs(p, "critic."), _refs(p, "target_actor."), _refs(p, "target_critic.")
+        next_action, _ = actor_forward(ta, r["next_obs"], s, products)
+        next_q, _ = critic_forward(tc, r["next_obs"], next_action, s, products)
+        target = r["reward"] + r["bootstrap"] * next_q
+        q, cache = critic_forward(c, r["obs"], r["action"], s, products)
         td = target - q
-        critic_backward(-2.0 * inp["loss_weight"][...] * td, cache, c, s, precision, grads=out)
-        out["td"][...] = td
-        out["target"][...] = target
+        critic_backward(-2.0 * r["loss_weight"] * td, cache, c, s, products, grads=grads)
+        return {"td": td, "target": target}
 
     params = ({f"critic.{n}": x for n, x in critic.items()} | {f"target_actor.{n}": x for n, x in target_actor.items()}
               | {f"target_critic.{n}": x for n, x in target_critic.items()})
-    return _gradient_call(body, rows, params, {n: x.shape for n, x in critic.items()}, ("td", "target"), tile)
+    return _gradient_call(body, "critic_td_grads", rows, columns, params, {n: x.shape for n, x in critic.items()},
+                          ("td", "target"), tile, tiling)
 
 
-def actor_grads(actor, critic, rows: dict, s: Shapes, precision, tile: int):
+def actor_grads(actor, critic, rows, columns: dict, s: Shapes, products: Products, tile: int, tiling: Tiling):
     """Partial gradients of -mean Q(s, mu(s)) per tile and Q(s, mu(s)) per row."""
-    def body(inp, out):
-        a, c = _refs(inp, "actor."), _refs(inp, "critic.")
-        obs = inp["obs"][...]
-        action, actor_cache = actor_forward(a, obs, s, precision)
-        q, critic_cache = critic_forward(c, obs, action, s, precision)
-        d_action = critic_backward(-inp["row_weight"][...], critic_cache, c, s, precision)
-        actor_backward(d_action, actor_cache, a, s, precision, grads=out)
-        out["q"][...] = q
+    def body(r, p, grads):
+        a, c = _refs(p, "actor."), _refs(p, "critic.")
+        action, actor_cache = actor_forward(a, r["obs"], s, products)
+        q, critic_cache = critic_forward(c, r["obs"], action, s, products)
+        d_action = critic_backward(-r["row_weight"], critic_cache, c, s, products)
+        actor_backward(d_action, actor_cache, a, s, products, grads=grads)
+        return {"q": q}
 
     params = {f"actor.{n}": x for n, x in actor.items()} | {f"critic.{n}": x for n, x in critic.items()}
-    return _gradient_call(body, rows, params, {n: x.shape for n, x in actor.items()}, ("q",), tile)
+    return _gradient_call(body, "actor_dpg_grads", rows, columns, params, {n: x.shape for n, x in actor.items()}, ("q",),
+                          tile, tiling)
 
 
-def adam_and_soft_update(params, tile_grads, adam_state, target, lr, tau, l2=None):
-    """One optax.adam(lr) step (with bias correction) on grads summed over their leading tile axis,
-    plus l2 * W on every Dense kernel when l2 is given, then target + tau (new params - target):
-    one elementwise kernel over each tree flattened to a vector. Returns (params, adam state, target)."""
-    flat, unravel = ravel_pytree(params)
-    size = flat.shape[0]
-    tiles = jax.tree.leaves(tile_grads)[0].shape[0]
-    # A program holds tiles x block partial gradients: keep that a register file's worth.
-    block = min(ADAM_BLOCK, pl.next_power_of_2(size), max(128, ADAM_BLOCK * 8 // tiles))
-    total = -(-size // block) * block
+class Adam(NamedTuple):
+    """optax.adam's state (its ScaleByAdamState) over packed arrays."""
+    count: jax.Array
+    mu: dict
+    nu: dict
 
-    def vector(tree):
-        v = ravel_pytree(tree)[0]
-        return jnp.pad(v, (0, total - size))
 
-    grads = jax.vmap(lambda g: ravel_pytree(g)[0])(tile_grads)
-    grads = jnp.pad(grads, ((0, 0), (0, total - size)))
-    count = adam_state.count
+def _adam_layout(params: dict) -> list[tuple[str, int, int]]:
+    """(name, rows per program, first program) per packed array: each program of the Adam kernel updates
+    about ADAM_BLOCK parameters, a block of whole rows of one array."""
+    layout, first = [], 0
+    for n, x in params.items():
+        rows = min(x.shape[0], max(1, ADAM_BLOCK // x.shape[1]))
+        layout.append((n, rows, first))
+        first += x.shape[0] // rows
+    return layout
+
+
+def adam_and_soft_update(name: str, params: dict, tile_grads: dict, adam: Adam, target: dict, lr, tau, l2=None):
+    """One optax.adam(lr) step (with bias correction) on the gradients the gradient kernel's tiles left
+    (`tile_grads[n]`: the tiles' partials stacked on rows), plus l2 * W on every Dense kernel (the w*
+    arrays) when l2 is given, then target + tau (new params - target): one kernel over packed arrays,
+    which sums the partials itself. Padding stays 0 (a zero gradient moves nothing). Returns
+    (params, Adam, target, sum(W^2) / 2 over the Dense kernels of `params` (agent.kernel_l2) or None
+    without l2)."""
+    names, layout = list(params), _adam_layout(params)
+    tiles = tile_grads[names[0]].shape[0] // params[names[0]].shape[0]
+    programs = sum(params[n].shape[0] // rows for n, rows, _ in layout)
+    count = adam.count
     count_inc = jnp.where(count < INT32_MAX, count + 1, INT32_MAX).astype(count.dtype)  # optax's safe increment
     # Bias corrections as optax computes them: 1 - b^t with t the step's count, counted from 1.
     scalars = jnp.stack([lr, 1 - ADAM_B1 ** count_inc, 1 - ADAM_B2 ** count_inc, tau,
                          0.0 if l2 is None else l2, 0.0, 0.0, 0.0]).astype(jnp.float32)
-    inputs = [scalars, vector(params), grads, vector(adam_state.mu), vector(adam_state.nu), vector(target)]
-    if l2 is not None:
-        is_kernel = jax.tree_util.tree_map_with_path(
-            lambda path, x: jnp.full(x.shape, "kernel" in jax.tree_util.keystr(path), jnp.float32), params)
-        inputs.append(vector(is_kernel))
+    k = len(names)
 
-    def kernel(scalars_ref, p_ref, g_ref, mu_ref, nu_ref, target_ref, *rest):
-        *is_kernel_ref, p_out, mu_out, nu_out, target_out = rest  # is_kernel_ref: [ref] with l2, else []
-        lr, bias_correction_1, bias_correction_2, tau, l2 = (scalars_ref[j] for j in range(5))
-        p = p_ref[...]
-        g = jnp.sum(g_ref[...], axis=0)
-        if is_kernel_ref:
-            g = g + l2 * is_kernel_ref[0][...] * p
-        mu = (1 - ADAM_B1) * g + ADAM_B1 * mu_ref[...]
-        nu = (1 - ADAM_B2) * (g * g) + ADAM_B2 * nu_ref[...]
-        step = (mu / bias_correction_1) / (jnp.sqrt(nu / bias_correction_2) + ADAM_EPS)
-        new_p = p + (-lr) * step
-        p_out[...] = new_p
-        mu_out[...] = mu
-        nu_out[...] = nu
-        target_out[...] = target_ref[...] + tau * (new_p - target_ref[...])
+    def kernel(scalars_ref, *refs):
+        p_in, g_in, mu_in, nu_in, t_in, p_out, mu_out, nu_out, t_out = (refs[i * k:(i + 1) * k] for i in range(9))
+        l2_out = refs[9 * k] if l2 is not None else None  # each program's part of sum(W^2) / 2
+        lr, bias_correction_1, bias_correction_2, tau, l2_scale = (scalars_ref[j] for j in range(5))
+        program = pl.program_id(0)
+        for j, (n, rows, first) in enumerate(layout):
+            height, width = params[n].shape
 
-    vec = pl.BlockSpec((block,), lambda b: (b,))
-    in_specs = [pl.BlockSpec((8,), lambda b: (0,)), vec, pl.BlockSpec((grads.shape[0], block), lambda b: (0, b)),
-                vec, vec, vec] + ([vec] if l2 is not None else [])
-    outs = _pallas_call(kernel, out_shape=[jax.ShapeDtypeStruct((total,), jnp.float32)] * 4,
-                        grid=(total // block,), in_specs=in_specs, out_specs=[vec] * 4)(*inputs)
-    new_params, mu, nu, new_target = (unravel(o[:size]) for o in outs)
-    return new_params, adam_state._replace(count=count_inc, mu=mu, nu=nu), new_target
+            @pl.when((program >= first) & (program < first + height // rows))
+            def _(j=j, n=n, rows=rows, first=first, height=height, width=width):
+                start = pl.multiple_of((program - first) * rows, rows)
+                at = pl.ds(start, rows)
+
+                def add_tile(t, g):
+                    return g + g_in[j][pl.ds(pl.multiple_of(t * height + start, rows), rows), :]
+
+                g = lax.fori_loop(0, tiles, add_tile, jnp.zeros((rows, width), jnp.float32))
+                p = p_in[j][at, :]
+                if l2 is not None:
+                    kernel_l2 = jnp.sum(p * p, keepdims=True) / 2 if n.startswith("w") else jnp.zeros((1, 1))
+                    l2_out[pl.ds(program, 1), :] = kernel_l2
+                if l2 is not None and n.startswith("w"):
+                    g = g + l2_scale * p
+                mu = (1 - ADAM_B1) * g + ADAM_B1 * mu_in[j][at, :]
+                nu = (1 - ADAM_B2) * (g * g) + ADAM_B2 * nu_in[j][at, :]
+                step = (mu / bias_correction_1) / (jnp.sqrt(nu / bias_correction_2) + ADAM_EPS)
+                new_p = p + (-lr) * step
+                p_out[j][at, :] = new_p
+                mu_out[j][at, :] = mu
+                nu_out[j][at, :] = nu
+                t_out[j][at, :] = t_in[j][at, :] + tau * (new_p - t_in[j][at, :])
+
+    arrays = [params, tile_grads, adam.mu, adam.nu, target]
+    whole = lambda x: pl.BlockSpec(x.shape, lambda b: (0, 0))  # noqa: E731  the kernel indexes its blocks itself
+    in_specs = [pl.BlockSpec((8,), lambda b: (0,))] + [whole(tree[n]) for tree in arrays for n in names]
+    out_shape = [jax.ShapeDtypeStruct(params[n].shape, jnp.float32) for _ in range(4) for n in names]
+    out_shape += [jax.ShapeDtypeStruct((programs, 1), jnp.float32)] if l2 is not None else []
+    outs = _pallas_call(kernel, name=name, out_shape=out_shape, grid=(programs,), in_specs=in_specs,
+                        out_specs=[whole(o) for o in out_shape])(scalars, *[tree[n] for tree in arrays for n in names])
+    new_params, mu, nu, new_target = ({n: o for n, o in zip(names, outs[i * k:(i + 1) * k])} for i in range(4))
+    return new_params, Adam(count_inc, mu, nu), new_target, (jnp.sum(outs[4 * k]) if l2 is not None else None)
+
+
+# ----------------------------------------------------------------------------------------------
+# The agent between fused updates: packed.
+
+def _over_runs(fn, runs_axes: int):
+    """fn mapped over `runs_axes` leading axes (vmapped runs: a sweep's or the paper grid's state)."""
+    for _ in range(runs_axes):
+        fn = jax.vmap(fn)
+    return fn
+
+
+def _one(packed: dict, s: Shapes, critic: bool):
+    """The flax tree of one packed network (unpack without the tile axis)."""
+    def one(p):
+        return jax.tree.map(lambda x: x[0], unpack({n: x[None] for n, x in p.items()}, s, critic))
+    return _over_runs(one, packed["w0"].ndim - 2)(packed)
+
+
+def _opt_state(adam: Adam, s: Shapes, critic: bool):
+    """optax.adam's state of a network, (ScaleByAdamState, EmptyState), from packed moments."""
+    return (optax.ScaleByAdamState(count=adam.count, mu=_one(adam.mu, s, critic), nu=_one(adam.nu, s, critic)),
+            optax.EmptyState())
+
+
+@struct.dataclass
+class PackedAgent:
+    """The agent a run with agent.update_impl=fused keeps between updates: every network, and Adam's
+    moments, as the kernels' packed, padded arrays (`pack`), so an update is its kernels and little
+    else. It reads like an agent.AgentState: .actor, .critic, .target_actor, .target_critic,
+    .actor_opt and .critic_opt are the flax trees (and optax states), unpacked when asked for
+    (acting, evaluation, checkpoints, users); `pytree()` is the whole AgentState."""
+    packed_actor: dict
+    packed_critic: dict
+    packed_target_actor: dict
+    packed_target_critic: dict
+    actor_adam: Adam
+    critic_adam: Adam
+    shapes: Shapes = struct.field(pytree_node=False)
+
+    @property
+    def actor(self):
+        return _one(self.packed_actor, self.shapes, critic=False)
+
+    @property
+    def critic(self):
+        return _one(self.packed_critic, self.shapes, critic=True)
+
+    @property
+    def target_actor(self):
+        return _one(self.packed_target_actor, self.shapes, critic=False)
+
+    @property
+    def target_critic(self):
+        return _one(self.packed_target_critic, self.shapes, critic=True)
+
+    @property
+    def actor_opt(self):
+        return _opt_state(self.actor_adam, self.shapes, critic=False)
+
+    @property
+    def critic_opt(self):
+        return _opt_state(self.critic_adam, self.shapes, critic=True)
+
+    def pytree(self):
+        from pddpg_jax.agent import AgentState  # agent imports this module
+        return AgentState(self.actor, self.critic, self.target_actor, self.target_critic, self.actor_opt,
+                          self.critic_opt)
+
+
+def pack_agent(agent, s: Shapes) -> PackedAgent:
+    """An agent.AgentState (optax.adam's optimiser states; vmapped runs too) as a PackedAgent."""
+    def adam(opt_state, critic: bool):
+        state = opt_state[0]  # (ScaleByAdamState, EmptyState): the moments live in the first
+        return Adam(state.count, pack(state.mu, s, critic), pack(state.nu, s, critic))
+
+    def one(agent):
+        return PackedAgent(pack(agent.actor, s, critic=False), pack(agent.critic, s, critic=True),
+                           pack(agent.target_actor, s, critic=False), pack(agent.target_critic, s, critic=True),
+                           adam(agent.actor_opt, critic=False), adam(agent.critic_opt, critic=True), s)
+    return _over_runs(one, agent.actor["params"]["Dense_0"]["bias"].ndim - 1)(agent)
+
+
+def pytree(agent):
+    """The agent as an agent.AgentState, packed or not."""
+    return agent.pytree() if isinstance(agent, PackedAgent) else agent
 
 
 # ----------------------------------------------------------------------------------------------
 # The update.
 
-def _kernel_l2(params):
-    """sum(W^2) / 2 over the Dense kernels (agent.kernel_l2)."""
-    leaves = jax.tree_util.tree_leaves_with_path(params)
-    return sum(jnp.sum(jnp.square(x)) for path, x in leaves if "kernel" in jax.tree_util.keystr(path)) / 2
+def batch_rows(batch: dict, weights, hp, s: Shapes, rows_padded: int):
+    """(rows, columns): the batch as the gradient kernels read it, one zero-padded (rows_padded, power
+    of two) array (one XLA fusion builds it), and {name: (first column, width)} of its parts."""
+    size = batch["obs"].shape[0]
+    discount = jnp.broadcast_to(batch.get("discount", hp.gamma), (size,))
+    parts = {  # widths padded as the networks' inputs
+        "obs": (batch["obs"], padded(s.obs)), "next_obs": (batch["next_obs"], padded(s.obs)),
+        "action": (batch["action"], padded(s.action)),
+        "reward": (hp.reward_scale * batch["reward"], 1),
+        "bootstrap": (discount * (1.0 - batch["terminated"]), 1),  # through truncation, not termination
+        "loss_weight": (weights / size, 1),                        # padded rows weigh 0
+        "row_weight": (jnp.full((size,), 1.0 / size), 1)}
+    columns, blocks, start = {}, [], 0
+    for n, (x, width) in parts.items():
+        x = x.reshape(size, -1)
+        columns[n] = (start, width)
+        blocks.append(jnp.pad(x, ((0, 0), (0, width - x.shape[1]))))
+        start += width
+    rows = jnp.concatenate(blocks, axis=1)
+    return jnp.pad(rows, ((0, rows_padded - size), (0, pl.next_power_of_2(start) - start))), columns
 
 
-def _adam_state(opt_state):
-    """optax.adam's state is (ScaleByAdamState, EmptyState): the moments live in the first."""
-    return opt_state[0]
-
-
-def update(agent, batch: dict, weights, cfg, hp, nets=None, rows_per_program: int = ROWS_PER_PROGRAM):
-    """agent.update's step (see there) with the kernels above; the same inputs and outputs.
+def update(agent, batch: dict, weights, cfg, hp, nets=None, rows_per_program: int | None = None):
+    """agent.update's step (see there) with the kernels above; the same inputs and outputs, or a
+    PackedAgent in and out (what the trainer keeps with agent.update_impl=fused).
     Configs it cannot run are refused by config.validate (agent.update_impl=fused)."""
     del nets  # the shapes come from the config and the batch
+    if isinstance(agent, PackedAgent):
+        return update_packed(agent, batch, weights, cfg, hp, rows_per_program)
+    s = shapes_of(cfg, batch["obs"].shape[-1], batch["action"].shape[-1])
+    packed, td_abs, metrics = update_packed(pack_agent(agent, s), batch, weights, cfg, hp, rows_per_program)
+    return packed.pytree(), td_abs, metrics
+
+
+def update_packed(agent: PackedAgent, batch: dict, weights, cfg, hp, rows_per_program: int | None = None):
+    """One fused update of a PackedAgent: the batch's padding, four kernels, the metrics.
+    rows_per_program: batch rows per gradient program (None: Tiling.program_rows)."""
+    tiles_of = tiling(agent.shapes)
+    rows_per_program = tiles_of.program_rows if rows_per_program is None else rows_per_program
     if rows_per_program < MIN_DIM or rows_per_program != pl.next_power_of_2(rows_per_program):
         raise ValueError(f"rows_per_program={rows_per_program} must be a power of two >= {MIN_DIM}")
-    obs, action = batch["obs"], batch["action"]
-    s = shapes_of(cfg, obs.shape[-1], action.shape[-1])
-    precision = lax.Precision.HIGHEST if cfg.agent.matmul_precision == "float32" else None
-    size = obs.shape[0]
+    s = agent.shapes
+    products = Products(PRECISIONS[cfg.agent.matmul_precision], tiles_of.chunk)
+    size = batch["obs"].shape[0]
     tile = min(rows_per_program, padded(size))
     rows_padded = tile * pl.next_power_of_2(-(-size // tile))  # a power-of-two count of tiles
 
-    def rows_of(x, width=1):
-        x = x.reshape(size, -1)
-        return jnp.pad(x, ((0, rows_padded - size), (0, width - x.shape[1])))
-
-    o_pad, a_pad = padded(s.obs), padded(s.action)
-    discount = jnp.broadcast_to(batch.get("discount", hp.gamma), (size,))
-    critic_rows = {
-        "obs": rows_of(obs, o_pad), "action": rows_of(action, a_pad), "next_obs": rows_of(batch["next_obs"], o_pad),
-        "reward": rows_of(hp.reward_scale * batch["reward"]),
-        "bootstrap": rows_of(discount * (1.0 - batch["terminated"])),  # through truncation, not termination
-        "loss_weight": rows_of(weights / size)}                         # padded rows weigh 0
-    actor_rows = {"obs": critic_rows["obs"], "row_weight": rows_of(jnp.full((size,), 1.0 / size))}
+    rows, columns = batch_rows(batch, weights, hp, s, rows_padded)
 
     with jax.named_scope("critic_step"):  # the scopes label the kernels in a profile, as agent.update's
-        critic_packed = pack(agent.critic, s, critic=True)
-        grads, outs = critic_grads(critic_packed, pack(agent.target_actor, s, critic=False),
-                                   pack(agent.target_critic, s, critic=True), critic_rows, s, precision, tile)
+        grads, outs = critic_grads(agent.packed_critic, agent.packed_target_actor, agent.packed_target_critic,
+                                   rows, columns, s, products, tile, tiles_of)
         td, target = outs["td"][:size], outs["target"][:size]
-        critic, critic_adam, target_critic = adam_and_soft_update(
-            agent.critic, unpack(grads, s, critic=True), _adam_state(agent.critic_opt), agent.target_critic,
+        critic, critic_adam, target_critic, critic_kernel_l2 = adam_and_soft_update(
+            "critic_adam_soft_update", agent.packed_critic, grads, agent.critic_adam, agent.packed_target_critic,
             hp.critic_lr, hp.tau, l2=hp.critic_l2)
 
     with jax.named_scope("actor_step"):
-        climbed = pack(critic, s, critic=True) if cfg.agent.actor_after_critic else critic_packed
-        grads, outs = actor_grads(pack(agent.actor, s, critic=False), climbed, actor_rows, s, precision, tile)
-        actor, actor_adam, target_actor = adam_and_soft_update(
-            agent.actor, unpack(grads, s, critic=False), _adam_state(agent.actor_opt), agent.target_actor,
+        climbed = critic if cfg.agent.actor_after_critic else agent.packed_critic
+        grads, outs = actor_grads(agent.packed_actor, climbed, rows, columns, s, products, tile, tiles_of)
+        actor, actor_adam, target_actor, _ = adam_and_soft_update(
+            "actor_adam_soft_update", agent.packed_actor, grads, agent.actor_adam, agent.packed_target_actor,
             hp.actor_lr, hp.tau)
 
-    new_agent = agent.replace(
-        actor=actor, critic=critic, target_actor=target_actor, target_critic=target_critic,
-        actor_opt=(actor_adam, *agent.actor_opt[1:]), critic_opt=(critic_adam, *agent.critic_opt[1:]))
+    new_agent = PackedAgent(actor, critic, target_actor, target_critic, actor_adam, critic_adam, s)
     td_abs = jnp.abs(td)
-    critic_loss = jnp.sum(weights / size * jnp.square(td)) + hp.critic_l2 * _kernel_l2(agent.critic)
+    critic_loss = jnp.sum(weights / size * jnp.square(td)) + hp.critic_l2 * critic_kernel_l2
     metrics = {"critic_loss": critic_loss, "actor_loss": -jnp.mean(outs["q"][:size]),
                "td_abs": jnp.mean(td_abs), "q": jnp.mean(target)}
     return new_agent, td_abs, metrics

@@ -30,6 +30,13 @@ CASES = {
     # LayerNorm over padded hidden features (only the real ones count), float32 matrix products.
     "padded_layer_norm": (dict(actor_hidden=(24, 40), critic_hidden=(40, 24), critic_l2=0.1,
                                matmul_precision="float32"), 100, True),
+    # Three hidden layers (the loops over layers, a middle layer's backward pass), the action at layer 2.
+    "three_hidden_layers": (dict(actor_hidden=(16, 24, 16), critic_hidden=(24, 16, 16), critic_action_layer=2),
+                            40, True),
+    # The action at layer 1 (its own weight rows there, the layer below it the critic's only) with
+    # LayerNorm over padded features, the actor after the updated critic.
+    "action_at_layer_1_padded_layer_norm": (dict(actor_hidden=(20, 24), critic_hidden=(40, 20), critic_action_layer=1,
+                                                 critic_l2=0.1), 40, True),
 }
 
 
@@ -80,8 +87,15 @@ def assert_updates_close(got, want, start):
     of each leaf's largest move, float32 rounding of the parameters being ~1e-3 of it), the rest
     (Adam's moments, which are the gradients' averages, |TD| and the metrics) within 1e-4."""
     nets = ("actor", "critic", "target_actor", "target_critic")
-    moved = lambda agent_state: {n: jax.tree.map(jnp.subtract, getattr(agent_state, n), getattr(start, n))  # noqa: E731
-                                 for n in nets}
+    # Adam moves a parameter by lr * mu / (sqrt(nu) + eps): one whose gradient is at float32 rounding level
+    # (1e-7 of its leaf's largest: the sum of its rows' terms is then noise that each summation order draws
+    # anew) moves by an arbitrary part of lr. Such moves are not compared; their moments are, below.
+    def resolved(opt_state):
+        return jax.tree.map(lambda mu: jnp.abs(mu) > 1e-7 * jnp.max(jnp.abs(mu)), opt_state[0].mu)
+    masks = {"actor": resolved(want[0].actor_opt), "critic": resolved(want[0].critic_opt)}
+    masks |= {"target_actor": masks["actor"], "target_critic": masks["critic"]}
+    moved = lambda agent_state: {n: jax.tree.map(lambda a, b, m: jnp.where(m, a - b, 0.0), getattr(agent_state, n),  # noqa: E731
+                                                 getattr(start, n), masks[n]) for n in nets}
     assert_trees_close(moved(got[0]), moved(want[0]), rtol=1e-2)
     rest = lambda result: (result[0].actor_opt, result[0].critic_opt, *result[1:])  # noqa: E731
     assert_trees_close(rest(got), rest(want))
@@ -134,26 +148,99 @@ def test_fused_update_vmapped_over_runs_equals_the_xla_update():
     assert_updates_close(run(fused_config(cfg)), run(cfg), states)
 
 
-def test_auto_takes_the_xla_update_until_fused_is_proven_on_a_gpu(monkeypatch):
-    cfg, hp, nets, state, batch, weights = make(dict(actor_hidden=(16,), critic_hidden=(16,)), 8, True)
-    assert pj.AgentConfig().update_impl == "auto"
+def _trace_update(cfg, hp, nets, state, batch, weights):
+    return jax.eval_shape(lambda s: agent.update(s, batch, weights, cfg, hp, nets), state)
 
+
+def _refuse_fused(monkeypatch):
     def refuse(*args, **kwargs):
         raise AssertionError("the fused update ran")
     monkeypatch.setattr(fused, "update", refuse)
-    trace = lambda c: jax.eval_shape(lambda s: agent.update(s, batch, weights, c, hp, nets), state)  # noqa: E731
-    trace(cfg.replace(agent={"update_impl": "auto"}))
+
+
+def test_auto_takes_the_xla_update_off_a_gpu_saying_why(monkeypatch):
+    cfg, hp, nets, state, batch, weights = make(dict(actor_hidden=(16,), critic_hidden=(16,)), 8, True)
+    assert pj.AgentConfig().update_impl == "auto"
+    _refuse_fused(monkeypatch)
+    auto = cfg.replace(agent={"update_impl": "auto"})
+    _trace_update(auto, hp, nets, state, batch, weights)
+    assert fused.auto_note(auto) == "agent.update_impl=auto: the xla update, as no GPU (cpu): the kernels would be interpreted"
+    assert fused.auto_note(cfg) is None and fused.auto_note(fused_config(cfg)) is None  # asked for by name: no note
     with pytest.raises(AssertionError, match="fused update ran"):
-        trace(fused_config(cfg))
+        _trace_update(fused_config(cfg), hp, nets, state, batch, weights)
+
+
+@pytest.mark.parametrize("field, value, why", [(None, None, None),
+                                               ("clipped_double_q", True, "agent.clipped_double_q=True"),
+                                               ("critic_hidden", (400, 300), "agent.critic_hidden=[400, 300]: it pads to 512")])
+def test_auto_takes_the_fused_update_on_a_gpu_where_it_supports_the_config(monkeypatch, field, value, why):
+    fields = dict(actor_hidden=(16,), critic_hidden=(16,)) | ({field: value} if field else {})
+    cfg, hp, nets, state, batch, weights = make(fields, 8, True)
+    _refuse_fused(monkeypatch)
+    monkeypatch.setattr(fused, "_interpret", lambda: False)  # as on a GPU
+    auto = cfg.replace(agent={"update_impl": "auto"})
+    if why is None:  # supported, but not yet shown on a GPU at these widths: xla, saying so
+        _trace_update(auto, hp, nets, state, batch, weights)
+        assert "no GPU run has yet shown fused equal and faster" in fused.auto_note(auto)
+    a = cfg.agent
+    monkeypatch.setattr(fused, "SHOWN_ON_A_GPU", frozenset({(tuple(a.actor_hidden), tuple(a.critic_hidden))}))
+    if why is None:
+        with pytest.raises(AssertionError, match="fused update ran"):
+            _trace_update(auto, hp, nets, state, batch, weights)
+        assert fused.auto_note(auto) is None
+        return
+    _trace_update(auto, hp, nets, state, batch, weights)
+    note = fused.auto_note(auto)
+    assert note.startswith("agent.update_impl=auto: the xla update, as fused does not support ") and why in note
+    assert len(note.splitlines()) == 1
+
+
+def test_a_packed_agent_is_checkpointed_as_flax_trees(tmp_path):
+    """A fused run keeps its agent packed; its checkpoints hold the AgentState an xla run holds (either
+    reads the other's), and it gets its agent back packed, vmapped runs too."""
+    from flax import struct
+
+    from pddpg_jax import checkpoint
+
+    @struct.dataclass
+    class State:
+        agent: object
+        replay: object
+
+    cfg, hp, nets, state, batch, weights = make(*CASES["action_at_layer_1_padded_layer_norm"][:1], 8, True)
+    runs = jax.tree.map(lambda x: jnp.stack([x, 2 * x]), state)  # two runs of a grid
+    s = fused.shapes_of(cfg, OBS, ACT)
+    packed = fused.pack_agent(runs, s)
+    assert isinstance(packed, fused.PackedAgent) and packed.packed_critic["wa1"].shape == (2, 16, 32)
+    mgr = checkpoint.manager(str(tmp_path), keep=2)
+    checkpoint.save(mgr, 1, State(packed, {"x": jnp.zeros(3)}))
+    as_xla, _, _ = checkpoint.restore(mgr, jax.eval_shape(lambda: State(runs, {"x": jnp.zeros(3)})))
+    as_fused, _, _ = checkpoint.restore(mgr, jax.eval_shape(lambda: State(packed, {"x": jnp.zeros(3)})))
+    assert isinstance(as_fused.agent, fused.PackedAgent)
+    assert_trees_close(as_xla.agent, runs, rtol=0)
+    assert_trees_close(as_fused.agent, packed, rtol=0)
+    assert_trees_close(packed.critic, runs.critic, rtol=0)  # the views read like an AgentState
 
 
 @pytest.mark.parametrize("field, value", [("clipped_double_q", True), ("n_step", 3), ("max_grad_norm", 1.0),
-                                          ("flat_optimizer", True), ("matmul_precision", "bfloat16"),
-                                          ("activation", "tanh")])
+                                          ("flat_optimizer", True), ("activation", "tanh"),
+                                          ("critic_hidden", (400, 300))])
 def test_the_fused_update_refuses_what_it_does_not_implement(field, value):
     with pytest.raises(ConfigError, match=f"update_impl=fused does not support agent.{field}"):
         pj.Config(agent=pj.AgentConfig(update_impl="fused", **{field: value}))
     pj.Config(agent=pj.AgentConfig(update_impl="xla", **{field: value}))
+
+
+@pytest.mark.parametrize("precision, in_the_kernels", [("tensorfloat32", "precision=(Precision.HIGH, Precision.HIGH)"),
+                                                       ("bfloat16", "precision=BF16_BF16_F32")])
+def test_the_kernels_multiply_at_the_configured_precision(precision, in_the_kernels):
+    """Pallas' Triton lowering has TF32 (Precision.HIGH) and bf16 inputs with float32 accumulation (the
+    BF16_BF16_F32 preset): the kernels' products carry them."""
+    cfg, hp, nets, state, batch, weights = make(dict(actor_hidden=(16,), critic_hidden=(16,),
+                                                     matmul_precision=precision), 16, True)
+    text = str(jax.make_jaxpr(lambda s: agent.update(s, batch, weights, fused_config(cfg), hp, nets))(state))
+    assert text.count("pallas_call") == 4 and text.count(in_the_kernels) > 0
+    assert "precision=None" not in text and "Precision.HIGHEST" not in text
 
 
 def test_update_impl_is_validated():
