@@ -28,7 +28,7 @@ from test_learning import RETURN_THRESHOLD, SEEDS, VALUE_THRESHOLD, learning_con
 
 
 def _td_sign(nets, target_actor, target_critic, reward, next_obs, terminated, gamma):
-    next_q = nets.critic.apply(target_critic, next_obs, nets.actor.apply(target_actor, next_obs))
+    next_q = agent_lib.q_values(nets, target_critic, next_obs, nets.actor.apply(target_actor, next_obs)).min(axis=-1)
     return reward - gamma * (1.0 - terminated) * next_q
 
 
