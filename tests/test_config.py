@@ -116,3 +116,13 @@ def test_the_costly_solvers_cut_only_the_line_search_in_both_presets():
             assert (e.solver_iterations, e.ls_iterations) == (0, 4), (env, preset)  # own iterations, 4 line-search
     assert split(compose(["env=pusher", "preset=paper"]))[0].env.ls_iterations == 0
     assert split(compose(["env=ant"]))[0].env.ls_iterations == 0  # Brax's own 1 and 4 already
+
+
+def test_the_small_envs_take_the_quick_looks_cpu_recipe():
+    ip = split(compose(["env=inverted_pendulum"]))[0]
+    for env in ("inverted_double_pendulum", "reacher"):
+        cfg = split(compose([f"env={env}"]))[0]
+        assert cfg.env.name == env and cfg.replace(env={"name": "inverted_pendulum"}) == ip, env
+    # a CPU-sized run whose curve has 20 evaluations (the README's quick look), not ant's GPU defaults
+    assert (ip.train.num_envs, ip.train.total_steps, ip.agent.actor_hidden) == (8, 40_000, (64, 64))
+    assert sum(bool(ip.evaluation_due(chunk)) for chunk in range(ip.num_chunks)) == 20
