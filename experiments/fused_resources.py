@@ -16,6 +16,8 @@ kernels, shared memory within a Hopper SM's 227 KB.
 """
 from __future__ import annotations
 
+from pddpg_jax.commands import guard  # first: a bad environment (MUJOCO_GL) is one line, not a traceback
+
 import argparse
 import collections
 import concurrent.futures
@@ -268,7 +270,7 @@ def report(rows: dict, ops: dict, seconds: float, commit: str) -> str:
 
 
 def main(argv=None):
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = guard.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--shapes", nargs="+", default=list(SHAPES), choices=list(SHAPES))
     parser.add_argument("--jobs", type=int, default=2, help="kernels compiled at once (processes)")
     parser.add_argument("--out", default=None, help="write the report here (markdown) as well as to stdout")

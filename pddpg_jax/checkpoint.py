@@ -39,7 +39,10 @@ def manager(directory: str, keep: int) -> ocp.CheckpointManager:
 
 def _portable(state):
     """The state as a checkpoint holds it: the agent as flax trees (agent.AgentState), also when the run
-    keeps it packed (agent.update_impl=fused), so either update reads the other's checkpoints."""
+    keeps it packed (agent.update_impl=fused), so either update reads the other's checkpoints. (A state
+    with no agent, e.g. a buffer's alone, is held as it is.)"""
+    if not hasattr(state, "agent"):
+        return state
     return state.replace(agent=fused.pytree(state.agent))
 
 
@@ -194,7 +197,7 @@ def restore(mgr: ocp.CheckpointManager, abstract_state, step: int | None = None)
             if version == 0:
                 why += f"; format version 0: written before checkpoints stored their format (now {FORMAT_VERSION})"
             raise Unreadable(why) from None
-    if isinstance(abstract_state.agent, fused.PackedAgent):  # a run that keeps it packed
+    if isinstance(getattr(abstract_state, "agent", None), fused.PackedAgent):  # a run that keeps it packed
         state = state.replace(agent=fused.pack_agent(state.agent, abstract_state.agent.shapes))
     return state.replace(replay=state.replay if has_buffer else abstract_state.replay), step, has_buffer
 
