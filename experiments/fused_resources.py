@@ -18,7 +18,6 @@ from __future__ import annotations
 
 from pddpg_jax.commands import guard  # first: a bad environment (MUJOCO_GL) is one line, not a traceback
 
-import argparse
 import collections
 import concurrent.futures
 import contextlib
