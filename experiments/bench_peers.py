@@ -20,9 +20,15 @@ published env steps times `--scale` (e.g. 0.1 for a quick look) and PDDPG the sa
 `--timesteps` gives every agent that many instead. `--pddpg-seconds peer` also stops PDDPG at the
 wall-clock its env's peer took (run the peer first), which is all the goals need: reach PPO's final
 return within half its time, beat SAC's at equal time. peers.md says, per env, whether they are met.
+Brax's PPO runs whole training steps (983,040 env steps on Playground's DMC config), at least one per
+epoch: under a small `--timesteps`, `ppo_within` gives it fewer epochs, so it stops at the training step
+nearest the budget rather than after ninety. `--seeds` runs each agent once per seed, one after another
+(seed by seed, so a run cut short has every agent's first seeds); with JAX_COMPILATION_CACHE_DIR set,
+a later seed loads its programs from the cache.
 
     python experiments/bench_peers.py --envs ant hopper --out experiments/results/peers
-    python experiments/bench_peers.py --envs dmc/cheetah_run dmc/walker_walk --timesteps 1000000 --out /tmp/dmc_peers
+    python experiments/bench_peers.py --envs dmc/walker_walk --agents peer --timesteps 627200 --seeds 0 1 2 \
+        --out /tmp/dmc_peers   # Playground's SAC and PPO, 3 seeds (experiments/dmc_report.py --peers reads it)
     python experiments/bench_peers.py --envs inverted_pendulum --timesteps 4096 --small \
         --pddpg train.num_envs=16 train.batch_size=64 replay.capacity=8192 --out /tmp/peers   # CPU smoke, ~2 min
 
@@ -88,6 +94,24 @@ def playground_settings(task: str, agent: str) -> dict:
     return {"sac": params.brax_sac_config, "ppo": params.brax_ppo_config}[agent](task).to_dict()
 
 
+def ppo_within(settings: dict) -> dict:
+    """PPO's settings refitted to stop at the training step nearest num_timesteps. Brax's PPO runs at least
+    one training step (batch x unroll x minibatches env steps: 983,040 on Playground's DMC config) in each
+    of num_resets_per_eval epochs per evaluation, so Playground's 10 x 9 would run 88M env steps for a
+    budget of 1M. Where the budget needs it: that many training steps (give or take one), fewer evaluations,
+    each after one epoch (still followed by Playground's env reset); the learner's own settings untouched."""
+    per_step = settings["batch_size"] * settings["unroll_length"] * settings["num_minibatches"] * \
+        settings.get("action_repeat", 1)
+    steps = max(round(settings["num_timesteps"] / per_step), 1)  # the training steps nearest the budget
+    resets, evals_after = max(settings.get("num_resets_per_eval", 0), 1), max(settings.get("num_evals", 1) - 1, 1)
+    if steps >= resets * evals_after:
+        return settings
+    # each evaluation after a whole number of training steps: the most evaluations (up to its own) that keep
+    # the run within one training step of `steps`
+    evals_after = max(e for e in range(1, min(evals_after, steps) + 1) if e * -(-steps // e) <= steps + 1)
+    return dict(settings, num_timesteps=steps * per_step, num_evals=evals_after + 1, num_resets_per_eval=1)
+
+
 def one_device_shim(x, devices):
     """jax.device_put_replicated(x, devices) as JAX had it: each leaf stacked len(devices) times."""
     return jax.tree.map(lambda a: jax.device_put(jnp.stack([jnp.asarray(a)] * len(devices))), x)
@@ -105,7 +129,7 @@ def peer_settings(env: str, timesteps: int | None, scale: float, small: bool, ag
         settings.update(num_envs=16, batch_size=16 if agent == "ppo" else 32, num_evals=2, num_eval_envs=4)
         settings.update(dict(num_minibatches=2, unroll_length=8, num_updates_per_batch=2) if agent == "ppo" else
                         dict(min_replay_size=256, max_replay_size=8192, grad_updates_per_step=1))
-    return agent, settings
+    return agent, ppo_within(settings) if agent == "ppo" and timesteps else settings
 
 
 def train_kwargs(agent: str, settings: dict, dmc: bool) -> dict:
@@ -147,12 +171,13 @@ def run_peer(env_name: str, agent: str, settings: dict, record) -> None:
           **train_kwargs(agent, settings, dmc=bool(task)))
 
 
-def run_pddpg(env_name: str, overrides: list[str], timesteps: int | None, record, seconds: float = float("inf")) -> None:
+def run_pddpg(env_name: str, overrides: list[str], timesteps: int | None, record, seconds: float = float("inf"),
+              seed: int | None = None) -> None:
     """Our defaults for the env, evaluated per the config and when stopped: after the step budget or
     once `seconds` of wall-clock have passed, whichever comes first."""
     from pddpg_jax.cli_config import parse
     from pddpg_jax.train import make_trainer, run_keys
-    extra = [f"train.total_steps={timesteps}"] if timesteps else []
+    extra = [f"train.total_steps={timesteps}"] * bool(timesteps) + [f"seed={seed}"] * (seed is not None)
     cfg, _, _, _ = parse([f"env={env_name}", *overrides, *extra])
     t0 = time.perf_counter()
     trainer = make_trainer(cfg)
@@ -175,10 +200,12 @@ def plot(out: str, env: str, rows: list[dict]) -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
     fig, axes = plt.subplots(1, 2, figsize=(10, 3.8))
-    for agent in dict.fromkeys(r["agent"] for r in rows):
-        mine = [r for r in rows if r["agent"] == agent]
-        for ax, x in zip(axes, ("seconds", "env_steps")):
-            ax.plot([r[x] for r in mine], [r["eval_return"] for r in mine], marker="o", label=agent)
+    for i, agent in enumerate(dict.fromkeys(r["agent"] for r in rows)):
+        for j, seed in enumerate(dict.fromkeys(r.get("seed") for r in rows if r["agent"] == agent)):  # a line a seed
+            mine = [r for r in rows if r["agent"] == agent and r.get("seed") == seed]
+            for ax, x in zip(axes, ("seconds", "env_steps")):
+                ax.plot([r[x] for r in mine], [r["eval_return"] for r in mine], marker="o", color=f"C{i}",
+                        alpha=0.8, label=None if j else agent)
     for ax, label in zip(axes, ("wall-clock (s, compilation included)", "env steps")):
         ax.set_xlabel(label)
         ax.set_ylabel("eval return")
@@ -190,14 +217,26 @@ def plot(out: str, env: str, rows: list[dict]) -> None:
     plt.close(fig)
 
 
+def finals(rows: list[dict]) -> list[dict]:
+    """Each seed's last evaluation, in the order the seeds ran (rows without a seed are one run)."""
+    last = {}
+    for r in rows:
+        last[r.get("seed")] = r
+    return list(last.values())
+
+
 def summary_lines(rows: list[dict]) -> list[str]:
-    """One table row per (env, agent): final and best eval return, env steps and seconds at the end."""
-    lines = ["| env | agent | final eval return | best | env steps | seconds |", "|---|---|---|---|---|---|"]
+    """One table row per (env, agent): the final eval return (over seeds: their mean [95% t]), the best
+    evaluation of any seed, and env steps and seconds at the end (over seeds: the mean)."""
+    from pddpg_jax import stats
+    lines = ["| env | agent | seeds | final eval return | best | env steps | seconds |", "|---" * 7 + "|"]
     for env, agent in dict.fromkeys((r["env"], r["agent"]) for r in rows):
         mine = [r for r in rows if (r["env"], r["agent"]) == (env, agent)]
-        last = mine[-1]
-        lines.append(f"| {env} | {agent} | {last['eval_return']:.1f} | {max(r['eval_return'] for r in mine):.1f} | "
-                     f"{last['env_steps']:,} | {last['seconds']:.0f} |")
+        ends = finals(mine)
+        final = f"{ends[0]['eval_return']:.1f}" if len(ends) == 1 else str(stats.mean([r["eval_return"] for r in ends]))
+        lines.append(f"| {env} | {agent} | {len(ends)} | {final} | {max(r['eval_return'] for r in mine):.1f} | "
+                     f"{round(sum(r['env_steps'] for r in ends) / len(ends)):,} | "
+                     f"{sum(r['seconds'] for r in ends) / len(ends):.0f} |")
     return lines
 
 
@@ -214,8 +253,10 @@ def seconds_arg(value: str) -> str:
 
 def goal_lines(rows: list[dict]) -> list[str]:
     """Per env, the issue's goal against its peer: PPO's final return reached by PDDPG within half
-    PPO's wall-clock; SAC's final return beaten by PDDPG's last evaluation within SAC's wall-clock."""
+    PPO's wall-clock; SAC's final return beaten by PDDPG's last evaluation within SAC's wall-clock.
+    With several seeds, the first seed's runs race."""
     lines = ["| env | peer final (s) | goal | PDDPG | met |", "|---|---|---|---|---|"]
+    rows = [r for r in rows if r.get("seed") == rows[0].get("seed")] if rows else rows
     for env, who in dict.fromkeys((r["env"], r["agent"]) for r in rows if r["agent"] != "pddpg"):
         peer = [r for r in rows if r["env"] == env and r["agent"] == who]
         ours = [r for r in rows if r["env"] == env and r["agent"] == "pddpg"]
@@ -248,6 +289,9 @@ def main(argv=None) -> int:
     p.add_argument("--timesteps", type=int, default=None, help="env steps for every agent (default: the peer's)")
     p.add_argument("--scale", type=float, default=1.0, help="multiplies the published env steps (both agents)")
     p.add_argument("--small", action="store_true", help="toy batch shapes for a CPU smoke run")
+    p.add_argument("--seeds", nargs="+", type=int, default=[None], metavar="SEED",
+                   help="run every agent once per seed, seed by seed (default: the peer's published seed and "
+                        "our config's); a peer's seed is its `seed` setting, ours `seed=`")
     p.add_argument("--pddpg", nargs="*", default=[], help="overrides for PDDPG, e.g. noise=gaussian")
     p.add_argument("--pddpg-seconds", default="inf", type=seconds_arg,
                    help="stop PDDPG after this much wall-clock; 'peer': the wall-clock of the env's peer run")
@@ -261,18 +305,21 @@ def main(argv=None) -> int:
     print("\n".join(lines), flush=True)
     rows: list[dict] = []
     with open(os.path.join(args.out, "curves.jsonl"), "a") as log:
-        for env in args.envs:
+        for env, seed in ((env, seed) for env in args.envs for seed in args.seeds):
             for agent in [a for who in args.agents for a in (peers_of(env) if who == "peer" else ["pddpg"])]:
                 if agent != "pddpg":
                     _, settings = peer_settings(env, args.timesteps, args.scale, args.small, agent)
-                    lines.append(f"- {env} {agent}: brax.training.agents.{agent}.train({settings})")
+                    settings = settings if seed is None else dict(settings, seed=seed)
+                    if seed in (None, args.seeds[0]):  # one line per agent: the seeds differ in `seed` only
+                        lines.append(f"- {env} {agent}: brax.training.agents.{agent}.train({settings})")
                 else:  # the peer's (scaled) budget, unless --timesteps says otherwise
                     budget = peer_settings(env, args.timesteps, args.scale, False)[1]["num_timesteps"]
                     stop = f" (stopped after {args.pddpg_seconds} seconds)" if args.pddpg_seconds != "inf" else ""
-                    lines.append(f"- {env} pddpg: env={env} train.total_steps={budget} {' '.join(args.pddpg)}{stop}")
+                    if seed in (None, args.seeds[0]):
+                        lines.append(f"- {env} pddpg: env={env} train.total_steps={budget} {' '.join(args.pddpg)}{stop}")
 
-                def record(steps, seconds, value, env=env, agent=agent):
-                    row = {"env": env, "agent": agent, "env_steps": steps, "seconds": round(seconds, 2),
+                def record(steps, seconds, value, env=env, agent=agent, seed=seed):
+                    row = {"env": env, "agent": agent, "seed": seed, "env_steps": steps, "seconds": round(seconds, 2),
                            "eval_return": value}
                     rows.append(row)
                     log.write(json.dumps(row) + "\n")
@@ -281,13 +328,15 @@ def main(argv=None) -> int:
                 if agent != "pddpg":
                     run_peer(env, agent, settings, record)
                 else:
-                    peer_seconds = [r["seconds"] for r in rows if r["env"] == env and r["agent"] != "pddpg"]
+                    peer_seconds = [r["seconds"] for r in rows if r["env"] == env and r["agent"] != "pddpg"
+                                    and r["seed"] == seed]
                     seconds = (peer_seconds or [float("inf")])[-1] if args.pddpg_seconds == "peer" \
                         else float(args.pddpg_seconds)
-                    run_pddpg(env, args.pddpg, budget, record, seconds)
-            plot(args.out, env, [r for r in rows if r["env"] == env])
-    summary = [*summary_lines(rows), "", *goal_lines(rows)]
-    report.write(os.path.join(args.out, "peers.md"), [*lines, "", *summary])
+                    run_pddpg(env, args.pddpg, budget, record, seconds, seed)
+                # after every run, so that a job stopped by its time limit keeps the runs it finished
+                summary = [*summary_lines(rows), "", *goal_lines(rows)]
+                report.write(os.path.join(args.out, "peers.md"), [*lines, "", *summary])
+                plot(args.out, env, [r for r in rows if r["env"] == env])
     print("\n".join(summary))
     return 0
 

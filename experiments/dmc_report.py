@@ -1,6 +1,8 @@
 """Our defaults on DM Control tasks beside MuJoCo Playground's published Brax SAC and PPO, at equal env steps.
 
     python experiments/dmc_report.py gpu_out/dmc --out experiments/results/dmc.md
+    python experiments/dmc_report.py experiments/results/dmc --peers experiments/results/dmc/peers/*/curves.jsonl \
+        --out experiments/results/dmc.md   # with Brax's SAC and PPO measured (gpu_suite.sh part dmc_peers)
 
 Reads <dir>/<task>/sweep.csv (experiments/sweep.py env=dmc/<task> --seeds N: gpu_suite.sh's part `dmc`), one
 row per seed and evaluation: the deterministic policy's mean return over `train.num_eval_envs` episodes.
@@ -9,6 +11,10 @@ Per task: our mean eval return over the seeds [95% t interval, pddpg_jax.stats] 
 Playground's Brax SAC and PPO (1) at those env steps, read off their published curve (linear between
 published points; '-' outside them) and (2) at their published budget. Then every evaluation of ours:
 the eval return against env steps.
+
+With `--peers` (bench_peers.py's curves.jsonl of Brax's SAC and PPO run on the tasks with Playground's
+configs, budget set to our env steps), a table first puts ours beside them as measured: each peer's seeds
+at their last evaluation, ours at our last evaluation within SAC's env steps.
 
 PUBLISHED holds only what names its source. On the machine this was written on, Playground's own files
 (the playground 0.2.0 package: mujoco_playground/config/dm_control_suite_params.py) give the budgets of
@@ -23,6 +29,7 @@ from pddpg_jax.commands import guard  # first: a bad environment (MUJOCO_GL) is 
 
 import argparse
 import csv
+import json
 import os
 import sys
 from typing import NamedTuple
@@ -114,6 +121,52 @@ def sources(curves: dict[str, list], published: dict = PUBLISHED) -> list[str]:
     return lines
 
 
+def load_peers(paths: list[str]) -> dict[str, dict[str, list[dict]]]:
+    """bench_peers.py's curves.jsonl rows of Brax's SAC and PPO on dmc/<task>: {task: {"SAC": rows, ...}}."""
+    peers: dict[str, dict[str, list[dict]]] = {}
+    for path in paths:
+        with open(path) as f:
+            for row in map(json.loads, filter(str.strip, f)):
+                if row["env"].startswith("dmc/") and row["agent"] != "pddpg":
+                    peers.setdefault(row["env"][4:], {}).setdefault(row["agent"].upper(), []).append(row)
+    return peers
+
+
+def seed_finals(rows: list[dict]) -> list[dict]:
+    """Each seed's last evaluation (a run's rows come in order)."""
+    return list({r.get("seed"): r for r in rows}.values())
+
+
+def measured_table(curves: dict[str, list], peers: dict[str, dict[str, list[dict]]]) -> list[str]:
+    """Ours beside the measured peers at equal env steps: each peer's seeds at their last evaluation (mean
+    [95% t]), ours at our last evaluation within SAC's env steps (PPO may run past them: its cell says so)."""
+    lines = ["| task | env steps | ours: eval return [95% t] | SAC [95% t] | PPO [95% t] (its env steps) | "
+             "wall-clock s: ours, SAC, PPO |", "|---" * 6 + "|"]
+    for task, points in curves.items():
+        measured = peers.get(task, {})
+        ends = {algo: seed_finals(rows) for algo, rows in measured.items()}
+        if not ends:
+            continue
+        at = min(r["env_steps"] for r in ends.get("SAC", next(iter(ends.values()))))
+        ours = [p for p in points if p[0] <= at]
+        if not ours:
+            continue
+        steps, wall, returns = ours[-1]
+        cells = [task, f"{steps:,}", f"{stats.mean(returns)} ({len(returns)} seeds)"]
+        for algo in ("SAC", "PPO"):
+            rows = ends.get(algo)
+            if not rows:
+                cells.append("not run")
+                continue
+            algo_steps = round(np.mean([r["env_steps"] for r in rows]))
+            where = f", {algo_steps:,} steps" if algo == "PPO" else ""
+            cells.append(f"{stats.mean([r['eval_return'] for r in rows])} ({len(rows)} seeds{where})")
+        seconds = [f"{np.mean([r['seconds'] for r in ends[a]]):.0f}" if a in ends else "-" for a in ("SAC", "PPO")]
+        cells.append(", ".join([f"{wall:.0f}", *seconds]))
+        lines.append("| " + " | ".join(cells) + " |")
+    return lines
+
+
 def curve_lines(curves: dict[str, list]) -> list[str]:
     lines = ["| task | env steps | wall-clock s | eval return [95% t] |", "|---|---|---|---|"]
     for task, points in curves.items():
@@ -129,17 +182,33 @@ def found(root: str) -> list[str]:
 def provenance(root: str, task: str) -> str:
     """Where a task's run came from: the date and commit, device and command lines that sweep.py's
     report (<task>/sweep.md) opens with, or a note that it is missing."""
-    path = os.path.join(root, task, "sweep.md")
-    if not os.path.isfile(path):
-        return f"- {task}: no sweep.md, so its date, commit, device and command are unknown"
-    with open(path) as f:
+    return f"- {task}: " + opening(os.path.join(root, task, "sweep.md"))
+
+
+def opening(report_path: str) -> str:
+    """A report's first three lines (experiments/report.header: what, when, commit, device, command)
+    joined, or a note that the report is missing."""
+    if not os.path.isfile(report_path):
+        return f"no {os.path.basename(report_path)}, so its date, commit, device and command are unknown"
+    with open(report_path) as f:
         head = [line.strip() for _, line in zip(range(3), f)]
-    return f"- {task}: " + "; ".join(line.lstrip("# ") for line in head if line)
+    return "; ".join(line.lstrip("# ") for line in head if line)
 
 
-def report(root: str, tasks: list[str], published: dict = PUBLISHED) -> list[str]:
+def report(root: str, tasks: list[str], published: dict = PUBLISHED, peers: dict | None = None,
+           peer_sources: list[str] = ()) -> list[str]:
     curves = {t: curve(load(os.path.join(root, t, "sweep.csv"))) for t in tasks}
-    return ["# DM Control: our defaults beside Playground's Brax SAC and PPO", "",
+    measured = []
+    if peers:
+        measured = ["## Measured: Brax's SAC and PPO with Playground's configs, at equal env steps", "",
+                    "Each peer: brax.training.agents.<sac|ppo>.train with the task's config from "
+                    f"{CONFIGS}, on Playground's env in its training wrapper, its budget set to our env steps "
+                    "(experiments/bench_peers.py); the mean over seeds at the last evaluation [95% t]. "
+                    "Wall-clock includes compilation; runs that shared a card count its other work too.", "",
+                    *measured_table(curves, peers), "", "Peer runs:",
+                    *(f"- {path}: " + opening(os.path.join(os.path.dirname(path), "peers.md"))
+                      for path in peer_sources), ""]
+    return ["# DM Control: our defaults beside Playground's Brax SAC and PPO", "", *measured,
             f"Our runs: experiments/sweep.py env=dmc/<task> (each task's env group), {root}/<task>/sweep.csv. "
             "'at our env steps': the published return at the env steps our runs reached; 'at its budget': at "
             "the published run's own budget.", "", *table(curves, published), "",
@@ -151,8 +220,14 @@ def main(argv=None) -> int:
     p = guard.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("root", help="a directory of <task>/sweep.csv (gpu_suite.sh dmc: $OUT/dmc)")
     p.add_argument("--tasks", nargs="*", default=None, help="these tasks only (default: every <task>/sweep.csv)")
+    p.add_argument("--peers", nargs="*", default=[], metavar="CURVES",
+                   help="bench_peers.py's curves.jsonl files of Brax's SAC/PPO on these tasks (measured peers)")
     p.add_argument("--out", default=None, help="also write the report here")
     args = p.parse_args(argv)
+    for path in args.peers:
+        if not os.path.isfile(path):
+            print(f"error: --peers {path}: no such file", file=sys.stderr)
+            return 2
     have = found(args.root) if os.path.isdir(args.root) else []
     tasks = args.tasks or have
     missing = [t for t in tasks if t not in have]
@@ -160,7 +235,7 @@ def main(argv=None) -> int:
         print(f"error: no {args.root}/{missing[0] if missing else '<task>'}/sweep.csv"
               f" (found: {', '.join(have) or 'none'})", file=sys.stderr)
         return 2
-    lines = report(args.root, tasks)
+    lines = report(args.root, tasks, peers=load_peers(args.peers), peer_sources=args.peers)
     report_file.write(args.out, lines)
     print("\n".join(lines))
     return 0

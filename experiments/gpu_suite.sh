@@ -24,6 +24,11 @@
 #   paper           PAPER_TASKS' grids under preset=paper (PAPER_SEEDS, default 10), each packed as $OUT/paper_<task>.tar.xz
 #   fused  ~6 min   bench_fused: the Pallas update beside XLA's at the MJX default and paper-grid shapes; then the
 #                   paper grid's program (hopper, 10 seeds) with agent.update_impl=fused (FUSED_GRID=0: not)
+#   dmc_peers       bench_peers on DMC: Brax's SAC and PPO with Playground's configs, 3 seeds (DMC_PEERS_SEEDS), at the env
+#                   steps our committed runs reached (DMC_PEERS="task:steps ...", default walker_walk:627200
+#                   hopper_hop:780800 cheetah_run:1024000), one lane a task for PEERS_SECONDS (540); then $OUT/dmc.md:
+#                   experiments/dmc_report.py on experiments/results/dmc with them. Needs the dmc wheels (as part dmc).
+#                   DMC_PEERS_ARGS: more bench_peers options (a CPU smoke: DMC_PEERS=walker_walk:8192 DMC_PEERS_ARGS=--small).
 #   peers           bench_peers: Brax PPO/SAC beside PDDPG, eval return vs wall-clock (PEERS_ARGS,
 #                   default --envs ant --scale 0.2: a fifth of Brax's published budget), PEERS_SECONDS (540).
 #                   DM Control (issue 30 item 5, at equal env steps; needs the dmc wheels, as part dmc):
@@ -76,7 +81,9 @@ run_part() { local name=$1 limit=$2 ok=0; shift 2; [[ $1 == --ok ]] && { ok=$2; 
   pack; }
 # PACK=path: after every part, everything under $OUT goes into that one archive (the device returns at most 8
 # files), so a call cut short still returns the parts that finished.
-pack() { [[ -n ${PACK:-} ]] && tar czf "$PACK.tmp" -C "$OUT" . && mv "$PACK.tmp" "$PACK"; return 0; }
+# (Each packer its own temporary name: parts that run concurrently pack concurrently.)
+pack() { [[ -n ${PACK:-} ]] && tar czf "$PACK.$BASHPID" -C "$OUT" . &&
+  mv "$PACK.$BASHPID" "$PACK"; return 0; }
 # The variants each env's default run is swept over (its default value first), and what else it reports.
 defaults_grid() { [[ ${DEFAULTS_GRID:-1} == 0 ]] && return; case $1 in  # DEFAULTS_GRID=0: the defaults only
   inverted_pendulum|inverted_double_pendulum|reacher|pusher) ;;  # small tasks: the defaults, 3 seeds
@@ -140,6 +147,16 @@ part() {
              --out "$OUT/fused.md"
            [[ ${FUSED_GRID:-1} == 1 ]] && run_part paper_speed_fused 150 python3 experiments/bench_paper.py --envs hopper --seeds 10 --repeats 3 \
              --set agent.update_impl=fused --out "$OUT/paper_speed_fused.md" ;;
+    dmc_peers) # Brax's SAC and PPO with Playground's configs on each task at our runs' env steps (issue 30 item 5):
+           # one lane a task, sharing the card, seeds one after another (cached compiles), then dmc.md beside ours
+           local lanes=(${DMC_PEERS:-walker_walk:627200 hopper_hop:780800 cheetah_run:1024000}) lane
+           for lane in "${lanes[@]}"; do local task=${lane%%:*}
+             run_part "dmc_peers_$task" "${PEERS_SECONDS:-540}" env JAX_COMPILATION_CACHE_DIR=/tmp/jax_cache \
+               python3 experiments/bench_peers.py --envs "dmc/$task" --agents peer --timesteps "${lane#*:}" \
+               --seeds ${DMC_PEERS_SEEDS:-0 1 2} ${DMC_PEERS_ARGS:-} --out "$OUT/dmc_peers/$task" & done; wait
+           run_part dmc_peers 60 python3 experiments/dmc_report.py experiments/results/dmc \
+             --tasks $(for lane in "${lanes[@]}"; do echo "${lane%%:*}"; done) \
+             --peers "$OUT"/dmc_peers/*/curves.jsonl --out "$OUT/dmc.md" ;;
     peers) run_part peers "${PEERS_SECONDS:-540}" python3 experiments/bench_peers.py ${PEERS_ARGS:---envs ant --scale 0.2} --out "$OUT/peers" ;;
     update) run_part update 420 python3 experiments/bench_update.py --out "$OUT/update.md" ;;
     profile) # twice: the real wall-clock and kernels by name (command buffers on), then kernels by scope (off)
@@ -176,7 +193,7 @@ part() {
     sweep) local seconds=${SWEEP_SECONDS:-420}
            run_part sweep $((seconds + 90)) python3 experiments/sweep.py env=ant noise=adaptive \
              ${SWEEP_GRID:---grid agent.critic_l2=0,1e-2 agent.critic_lr=1e-3,3e-4} --seconds "$seconds" --out "$OUT/sweep" ;;
-    *) echo "unknown part $1 (replay bench envs goals flags solver reset same paper_speed paper fused peers update profile acting noise noise_seeds learn defaults dmc sweep)"; exit 2 ;;
+    *) echo "unknown part $1 (replay bench envs goals flags solver reset same paper_speed paper fused dmc_peers peers update profile acting noise noise_seeds learn defaults dmc sweep)"; exit 2 ;;
   esac
 }
 parts=("$@"); ((${#parts[@]})) || parts=(replay bench)

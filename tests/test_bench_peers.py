@@ -1,5 +1,6 @@
 """experiments/bench_peers.py's own pieces: the device_put_replicated shim, the peers' settings and
 the report. (A real peer run takes minutes on a CPU even at a toy size: run by hand, see its docstring.)"""
+import json
 import pathlib
 import sys
 
@@ -37,7 +38,7 @@ def test_the_summary_has_one_row_per_env_and_agent_with_final_and_best(tmp_path)
             for a, points in {"ppo": [(0, 1.0), (1000, 5.0), (2000, 3.0)], "pddpg": [(1000, 2.0)]}.items()
             for s, r in points]
     lines = bench_peers.summary_lines(rows)
-    assert lines[2:] == ["| ant | ppo | 3.0 | 5.0 | 2,000 | 20 |", "| ant | pddpg | 2.0 | 2.0 | 1,000 | 10 |"]
+    assert lines[2:] == ["| ant | ppo | 1 | 3.0 | 5.0 | 2,000 | 20 |", "| ant | pddpg | 1 | 2.0 | 2.0 | 1,000 | 10 |"]
     bench_peers.plot(str(tmp_path), "ant", rows)
     assert (tmp_path / "ant.png").stat().st_size > 0
 
@@ -106,3 +107,71 @@ def test_a_dmc_peer_without_playground_installed_is_one_line(capsys, monkeypatch
         bench_peers.main(["--envs", "dmc/walker_walk", "--out", "/tmp/unused"])
     err = capsys.readouterr().err
     assert e.value.code == 2 and "env=dmc/walker_walk needs the mujoco_playground package: pip install -e '.[dmc]'" in err
+
+
+def test_over_seeds_the_summary_gives_the_mean_of_each_seeds_last_evaluation_and_the_goals_race_the_first():
+    row = lambda agent, seed, steps, seconds, value: {"env": "dmc/walker_walk", "agent": agent, "seed": seed,  # noqa: E731
+                                                      "env_steps": steps, "seconds": seconds, "eval_return": value}
+    rows = [row("sac", 0, 0, 10, 5.0), row("sac", 0, 1000, 100, 900.0), row("pddpg", 0, 1000, 50, 950.0),
+            row("sac", 1, 0, 8, 6.0), row("sac", 1, 1000, 80, 700.0), row("pddpg", 1, 1000, 60, 10.0),
+            row("sac", 2, 0, 9, 4.0), row("sac", 2, 1000, 90, 800.0)]
+    lines = bench_peers.summary_lines(rows)
+    # SAC's finals 900, 700, 800: mean 800, sd 100, t(0.975, 2) = 4.3027 -> 800 +- 248.4
+    assert lines[2] == "| dmc/walker_walk | sac | 3 | 800.0 [551.6, 1048.4] | 900.0 | 1,000 | 90 |"
+    assert lines[3].startswith("| dmc/walker_walk | pddpg | 2 | 480.0 [")
+    # seed 0 races: 950 at 50 s beats SAC's 900 at 100 s (seed 1's pddpg, 10.0, does not count)
+    assert bench_peers.goal_lines(rows)[2:] == [
+        "| dmc/walker_walk | sac 900.0 (100) | return > 900.0 at 100 s | 950.0 at 50 s | yes |"]
+
+
+def ppo_env_steps(settings):
+    """The env steps Brax's PPO runs (brax/training/agents/ppo/train.py, brax 0.14: num_evals - 1 evaluations
+    after the first, each after max(num_resets_per_eval, 1) epochs of ceil(T / (evals x steps x resets))
+    training steps of batch x unroll x minibatches x action repeat env steps)."""
+    import math
+    per = settings["batch_size"] * settings["unroll_length"] * settings["num_minibatches"] * settings["action_repeat"]
+    evals, resets = max(settings["num_evals"] - 1, 1), max(settings["num_resets_per_eval"], 1)
+    return evals * resets * math.ceil(settings["num_timesteps"] / (evals * per * resets)) * per
+
+
+def test_ppo_under_a_small_budget_stops_at_the_training_step_nearest_it():
+    _, published = bench_peers.peer_settings("dmc/walker_walk", None, 1.0, False, "ppo")
+    # Playground's own schedule: 9 evaluations x 10 epochs of one training step, 88.5M env steps for its 60M
+    assert ppo_env_steps(published) == 90 * 983_040
+    for budget, expected in ((327_200, 983_040), (1_024_000, 983_040), (1_600_000, 2 * 983_040),
+                             (5_000_000, 5 * 983_040), (20_000_000, 21 * 983_040), (22_600_000, 24 * 983_040)):
+        _, ppo = bench_peers.peer_settings("dmc/walker_walk", budget, 1.0, False, "ppo")
+        assert ppo_env_steps(ppo) == expected, budget
+        assert ppo["num_evals"] >= min(expected // 983_040, 5) + 1  # a curve, not just the start and the end
+        assert {k: v for k, v in ppo.items() if k not in ("num_evals", "num_resets_per_eval", "num_timesteps")} == \
+            {k: v for k, v in published.items() if k not in ("num_evals", "num_resets_per_eval", "num_timesteps")}
+    # unrefitted, Playground's 10 evaluations x 10 resets would run ninety training steps for 627,200
+    assert ppo_env_steps(dict(published, num_timesteps=627_200)) == 90 * 983_040
+    # a budget its schedule already fits is left alone
+    fits = bench_peers.peer_settings("dmc/walker_walk", 90 * 983_040, 1.0, False, "ppo")[1]
+    assert fits == dict(published, num_timesteps=90 * 983_040)
+
+
+def test_seeds_run_one_after_another_each_agent_with_its_seed_and_the_report_is_written_after_every_run(
+        tmp_path, monkeypatch):
+    calls = []
+
+    def fake_peer(env, agent, settings, record):
+        calls.append((agent, settings["seed"], (tmp_path / "peers.md").read_text().count("| sac |")
+                      if (tmp_path / "peers.md").exists() else 0))
+        record(0, 1.0, 0.0)
+        record(settings["num_timesteps"], 2.0, 100.0 + settings["seed"])
+
+    monkeypatch.setattr(bench_peers, "run_peer", fake_peer)
+    monkeypatch.setattr(bench_peers, "playground_settings",
+                        lambda task, agent: dict(num_timesteps=10, batch_size=1, unroll_length=1, num_minibatches=1,
+                                                 action_repeat=1, num_evals=2, num_resets_per_eval=0))
+    assert bench_peers.main(["--envs", "dmc/walker_walk", "--agents", "peer", "--timesteps", "10",
+                             "--seeds", "3", "4", "--out", str(tmp_path)]) == 0
+    # seed by seed, both agents each; before seed 4's runs, seed 3's SAC was already in peers.md
+    assert [c[:2] for c in calls] == [("sac", 3), ("ppo", 3), ("sac", 4), ("ppo", 4)]
+    assert [c[2] for c in calls] == [0, 1, 1, 1]
+    rows = [json.loads(line) for line in (tmp_path / "curves.jsonl").read_text().splitlines()]
+    assert {(r["agent"], r["seed"]) for r in rows} == {("sac", 3), ("ppo", 3), ("sac", 4), ("ppo", 4)}
+    report = (tmp_path / "peers.md").read_text()
+    assert "| dmc/walker_walk | sac | 2 | 103.5 [" in report and report.count("brax.training.agents.sac") == 1

@@ -1,4 +1,5 @@
 """experiments/dmc_report.py: our last evaluation per task beside the published returns at the same env steps."""
+import json
 import os
 import sys
 
@@ -55,3 +56,32 @@ def test_a_missing_task_is_one_line_and_exit_2(tmp_path, capsys):
     assert dmc_report.main([str(tmp_path), "--tasks", "walker_walk"]) == 2
     err = capsys.readouterr().err.strip()
     assert err == f"error: no {tmp_path}/walker_walk/sweep.csv (found: cheetah_run)"
+
+
+def test_measured_peers_sit_beside_ours_at_sacs_env_steps_over_their_seeds(tmp_path, capsys):
+    fake_sweep(tmp_path / "cheetah_run", [(0, 0.0, [1, 2, 3]), (102_400, 50.0, [10, 20, 30]),
+                                         (204_800, 90.0, [100, 110, 120]), (307_200, 130.0, [500, 500, 500])])
+    peers = tmp_path / "peers" / "cheetah_run"
+    peers.mkdir(parents=True)
+    rows = []
+    for seed, (sac, ppo) in enumerate([(200.0, 50.0), (220.0, 60.0), (240.0, 70.0)]):
+        rows += [{"env": "dmc/cheetah_run", "agent": "sac", "seed": seed, "env_steps": 0, "seconds": 5, "eval_return": 1.0},
+                 {"env": "dmc/cheetah_run", "agent": "sac", "seed": seed, "env_steps": 205_000, "seconds": 60 + seed,
+                  "eval_return": sac},
+                 {"env": "dmc/cheetah_run", "agent": "ppo", "seed": seed, "env_steps": 983_040, "seconds": 30,
+                  "eval_return": ppo}]
+    rows.append({"env": "dmc/cheetah_run", "agent": "pddpg", "seed": 0, "env_steps": 205_000, "seconds": 1,
+                 "eval_return": 9999.0})  # bench_peers' own PDDPG rows are not the peers
+    (peers / "curves.jsonl").write_text("".join(json.dumps(r) + "\n" for r in rows))
+    (peers / "peers.md").write_text("# bench_peers: 2026-12-22 00:10 UTC, commit abc1234\ndevice: H100\ncommand: `x`\n")
+    out = tmp_path / "dmc.md"
+    assert dmc_report.main([str(tmp_path), "--tasks", "cheetah_run", "--peers", str(peers / "curves.jsonl"),
+                            "--out", str(out)]) == 0
+    lines = out.read_text().splitlines()
+    measured = [line for line in lines[:lines.index("Peer runs:")] if line.startswith("| cheetah_run")]
+    # ours at our last evaluation within SAC's 205,000 steps (204,800, not 307,200); SAC 220 +- 4.3027 * 20 / sqrt(3)
+    assert measured == ["| cheetah_run | 204,800 | 110.0 [85.2, 134.8] (3 seeds) | 220.0 [170.3, 269.7] (3 seeds) | "
+                        "60.0 [35.2, 84.8] (3 seeds, 983,040 steps) | 90, 61, 30 |"]
+    assert f"- {peers / 'curves.jsonl'}: bench_peers: 2026-12-22 00:10 UTC, commit abc1234; device: H100; command: `x`" in lines
+    assert dmc_report.main([str(tmp_path), "--peers", str(tmp_path / "nope.jsonl")]) == 2
+    assert capsys.readouterr().err.strip().endswith(f"error: --peers {tmp_path / 'nope.jsonl'}: no such file")
