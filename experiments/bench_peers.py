@@ -32,7 +32,8 @@ a later seed loads its programs from the cache.
     python experiments/bench_peers.py --envs inverted_pendulum --timesteps 4096 --small \
         --pddpg train.num_envs=16 train.batch_size=64 replay.capacity=8192 --out /tmp/peers   # CPU smoke, ~2 min
 
-Writes <out>/curves.jsonl (one row per evaluation), <out>/<env>.png and <out>/peers.md.
+Writes <out>/curves.jsonl (one row per evaluation, with the run's env-step budget: a run whose last
+row is short of it was stopped), <out>/<env>.png and <out>/peers.md.
 """
 from __future__ import annotations
 
@@ -283,9 +284,9 @@ def main(argv=None) -> int:
     p.add_argument("--envs", nargs="+", default=["ant", "humanoid", "halfcheetah", "hopper", "walker2d"],
                    choices=sorted(PEER_SETTINGS) + [f"dmc/{t}" for t in DMC_TASKS], metavar="ENV",
                    help="Brax envs (" + ", ".join(sorted(PEER_SETTINGS)) + ") or dmc/<task>")
-    p.add_argument("--agents", nargs="+", default=["peer", "pddpg"], choices=["peer", "pddpg"],
+    p.add_argument("--agents", nargs="+", default=["peer", "pddpg"], choices=["peer", "sac", "ppo", "pddpg"],
                    help="peer: Brax's PPO or SAC, whichever Brax publishes settings of for the env "
-                        "(on dmc/<task>: both, with Playground's settings)")
+                        "(on dmc/<task>: both, with Playground's settings); sac, ppo: that peer only (dmc/<task>)")
     p.add_argument("--timesteps", type=int, default=None, help="env steps for every agent (default: the peer's)")
     p.add_argument("--scale", type=float, default=1.0, help="multiplies the published env steps (both agents)")
     p.add_argument("--small", action="store_true", help="toy batch shapes for a CPU smoke run")
@@ -299,6 +300,10 @@ def main(argv=None) -> int:
     args = p.parse_args(argv)
     for problem in filter(None, map(missing_extra, args.envs)):  # one line naming the pip command, no traceback
         p.error(problem)
+    for env, who in ((env, who) for env in args.envs for who in args.agents if who in ("sac", "ppo")):
+        if who not in peers_of(env):
+            p.error(f"--agents {who}: {env}'s peer is {' and '.join(peers_of(env))} (valid: peer, "
+                    f"{', '.join(peers_of(env))}, pddpg)")
 
     os.makedirs(args.out, exist_ok=True)
     lines = report.header("bench_peers", "eval return against wall-clock (compilation included) and env steps")
@@ -306,10 +311,11 @@ def main(argv=None) -> int:
     rows: list[dict] = []
     with open(os.path.join(args.out, "curves.jsonl"), "a") as log:
         for env, seed in ((env, seed) for env in args.envs for seed in args.seeds):
-            for agent in [a for who in args.agents for a in (peers_of(env) if who == "peer" else ["pddpg"])]:
+            for agent in [a for who in args.agents for a in (peers_of(env) if who == "peer" else [who])]:
                 if agent != "pddpg":
                     _, settings = peer_settings(env, args.timesteps, args.scale, args.small, agent)
                     settings = settings if seed is None else dict(settings, seed=seed)
+                    budget = settings["num_timesteps"]
                     if seed in (None, args.seeds[0]):  # one line per agent: the seeds differ in `seed` only
                         lines.append(f"- {env} {agent}: brax.training.agents.{agent}.train({settings})")
                 else:  # the peer's (scaled) budget, unless --timesteps says otherwise
@@ -320,7 +326,7 @@ def main(argv=None) -> int:
 
                 def record(steps, seconds, value, env=env, agent=agent, seed=seed):
                     row = {"env": env, "agent": agent, "seed": seed, "env_steps": steps, "seconds": round(seconds, 2),
-                           "eval_return": value}
+                           "eval_return": value, "budget": budget}
                     rows.append(row)
                     log.write(json.dumps(row) + "\n")
                     log.flush()

@@ -133,18 +133,29 @@ def load_peers(paths: list[str]) -> dict[str, dict[str, list[dict]]]:
 
 
 def seed_finals(rows: list[dict]) -> list[dict]:
-    """Each seed's last evaluation (a run's rows come in order)."""
-    return list({r.get("seed"): r for r in rows}.values())
+    """Each finished seed's last evaluation (a run's rows come in order). A run stopped by its time limit
+    ends short of its budget (bench_peers' rows carry it; without one, short of the furthest seed's)."""
+    last = list({r.get("seed"): r for r in rows}.values())
+    furthest = max((r["env_steps"] for r in last), default=0)
+    return [r for r in last if r["env_steps"] >= r.get("budget", furthest) and r["env_steps"] > 0]
+
+
+def over_seeds(returns, where: str = "") -> str:
+    """'mean [95% t] (n seeds...)'; one seed has no interval, so its return alone."""
+    if len(returns) == 1:
+        return f"{float(returns[0]):.1f} (1 seed{where})"
+    return f"{stats.mean(returns)} ({len(returns)} seeds{where})"
 
 
 def measured_table(curves: dict[str, list], peers: dict[str, dict[str, list[dict]]]) -> list[str]:
-    """Ours beside the measured peers at equal env steps: each peer's seeds at their last evaluation (mean
-    [95% t]), ours at our last evaluation within SAC's env steps (PPO may run past them: its cell says so)."""
+    """Ours beside the measured peers at equal env steps: each peer's finished seeds at their last evaluation
+    (mean [95% t]), ours at our last evaluation within SAC's env steps (PPO may run past them: its cell
+    says so)."""
     lines = ["| task | env steps | ours: eval return [95% t] | SAC [95% t] | PPO [95% t] (its env steps) | "
              "wall-clock s: ours, SAC, PPO |", "|---" * 6 + "|"]
     for task, points in curves.items():
         measured = peers.get(task, {})
-        ends = {algo: seed_finals(rows) for algo, rows in measured.items()}
+        ends = {algo: finished for algo, rows in measured.items() if (finished := seed_finals(rows))}
         if not ends:
             continue
         at = min(r["env_steps"] for r in ends.get("SAC", next(iter(ends.values()))))
@@ -152,15 +163,15 @@ def measured_table(curves: dict[str, list], peers: dict[str, dict[str, list[dict
         if not ours:
             continue
         steps, wall, returns = ours[-1]
-        cells = [task, f"{steps:,}", f"{stats.mean(returns)} ({len(returns)} seeds)"]
+        cells = [task, f"{steps:,}", over_seeds(returns)]
         for algo in ("SAC", "PPO"):
             rows = ends.get(algo)
             if not rows:
-                cells.append("not run")
+                cells.append("no finished run")
                 continue
             algo_steps = round(np.mean([r["env_steps"] for r in rows]))
             where = f", {algo_steps:,} steps" if algo == "PPO" else ""
-            cells.append(f"{stats.mean([r['eval_return'] for r in rows])} ({len(rows)} seeds{where})")
+            cells.append(over_seeds([r["eval_return"] for r in rows], where))
         seconds = [f"{np.mean([r['seconds'] for r in ends[a]]):.0f}" if a in ends else "-" for a in ("SAC", "PPO")]
         cells.append(", ".join([f"{wall:.0f}", *seconds]))
         lines.append("| " + " | ".join(cells) + " |")

@@ -26,8 +26,10 @@
 #                   paper grid's program (hopper, 10 seeds) with agent.update_impl=fused (FUSED_GRID=0: not)
 #   dmc_peers       bench_peers on DMC: Brax's SAC and PPO with Playground's configs, 3 seeds (DMC_PEERS_SEEDS), at the env
 #                   steps our committed runs reached (DMC_PEERS="task:steps ...", default walker_walk:627200
-#                   hopper_hop:780800 cheetah_run:1024000), one lane a task for PEERS_SECONDS (540); then $OUT/dmc.md:
-#                   experiments/dmc_report.py on experiments/results/dmc with them. Needs the dmc wheels (as part dmc).
+#                   hopper_hop:780800 cheetah_run:1024000: one lane a task; lanes of several runs: see the part) for
+#                   PEERS_SECONDS (540); then $OUT/dmc.md: experiments/dmc_report.py on experiments/results/dmc with
+#                   them (and DMC_PEERS_EARLIER: curves.jsonl of earlier calls). Needs the dmc wheels (as part dmc).
+#                   One SAC seed took 280-410 s of a call where three lanes shared an H200 (d7e2325).
 #                   DMC_PEERS_ARGS: more bench_peers options (a CPU smoke: DMC_PEERS=walker_walk:8192 DMC_PEERS_ARGS=--small).
 #   peers           bench_peers: Brax PPO/SAC beside PDDPG, eval return vs wall-clock (PEERS_ARGS,
 #                   default --envs ant --scale 0.2: a fifth of Brax's published budget), PEERS_SECONDS (540).
@@ -148,15 +150,22 @@ part() {
            [[ ${FUSED_GRID:-1} == 1 ]] && run_part paper_speed_fused 150 python3 experiments/bench_paper.py --envs hopper --seeds 10 --repeats 3 \
              --set agent.update_impl=fused --out "$OUT/paper_speed_fused.md" ;;
     dmc_peers) # Brax's SAC and PPO with Playground's configs on each task at our runs' env steps (issue 30 item 5):
-           # one lane a task, sharing the card, seeds one after another (cached compiles), then dmc.md beside ours
-           local lanes=(${DMC_PEERS:-walker_walk:627200 hopper_hop:780800 cheetah_run:1024000}) lane
-           for lane in "${lanes[@]}"; do local task=${lane%%:*}
-             run_part "dmc_peers_$task" "${PEERS_SECONDS:-540}" env JAX_COMPILATION_CACHE_DIR=/tmp/jax_cache \
-               python3 experiments/bench_peers.py --envs "dmc/$task" --agents peer --timesteps "${lane#*:}" \
-               --seeds ${DMC_PEERS_SEEDS:-0 1 2} ${DMC_PEERS_ARGS:-} --out "$OUT/dmc_peers/$task" & done; wait
-           run_part dmc_peers 60 python3 experiments/dmc_report.py experiments/results/dmc \
-             --tasks $(for lane in "${lanes[@]}"; do echo "${lane%%:*}"; done) \
-             --peers "$OUT"/dmc_peers/*/curves.jsonl --out "$OUT/dmc.md" ;;
+           # lanes sharing the card, each lane's runs one after another within PEERS_SECONDS in all (a seed's later
+           # runs load cached compiles), then dmc.md beside ours. A lane: runs joined by ',', a run
+           # task:steps[:agent[:seed+seed...]] (agent: peer = both, sac or ppo; seeds default DMC_PEERS_SEEDS).
+           local lanes=(${DMC_PEERS:-walker_walk:627200 hopper_hop:780800 cheetah_run:1024000}) lane t0=$SECONDS
+           for lane in "${lanes[@]}"; do
+             ( local run task steps agent seeds left
+               for run in ${lane//,/ }; do IFS=: read -r task steps agent seeds <<< "$run"
+                 seeds=${seeds:-${DMC_PEERS_SEEDS:-0 1 2}} agent=${agent:-peer} left=$((${PEERS_SECONDS:-540} - (SECONDS - t0)))
+                 ((left > 30)) || { echo "dmc_peers $run: no time left" | tee -a "$OUT/parts.txt"; break; }
+                 run_part "dmc_peers_${task}_${agent}_${seeds// /+}" "$left" env JAX_COMPILATION_CACHE_DIR=/tmp/jax_cache \
+                   python3 experiments/bench_peers.py --envs "dmc/$task" --agents "$agent" --timesteps "$steps" \
+                   --seeds ${seeds//+/ } ${DMC_PEERS_ARGS:-} --out "$OUT/dmc_peers/${task}_${agent}_${seeds// /+}"
+               done ) & done; wait
+           local tasks=$(for lane in "${lanes[@]}"; do for run in ${lane//,/ }; do echo "${run%%:*}"; done; done | sort -u)
+           run_part dmc_peers 60 python3 experiments/dmc_report.py experiments/results/dmc --tasks $tasks \
+             --peers "$OUT"/dmc_peers/*/curves.jsonl ${DMC_PEERS_EARLIER:-} --out "$OUT/dmc.md" ;;
     peers) run_part peers "${PEERS_SECONDS:-540}" python3 experiments/bench_peers.py ${PEERS_ARGS:---envs ant --scale 0.2} --out "$OUT/peers" ;;
     update) run_part update 420 python3 experiments/bench_update.py --out "$OUT/update.md" ;;
     profile) # twice: the real wall-clock and kernels by name (command buffers on), then kernels by scope (off)

@@ -175,3 +175,18 @@ def test_seeds_run_one_after_another_each_agent_with_its_seed_and_the_report_is_
     assert {(r["agent"], r["seed"]) for r in rows} == {("sac", 3), ("ppo", 3), ("sac", 4), ("ppo", 4)}
     report = (tmp_path / "peers.md").read_text()
     assert "| dmc/walker_walk | sac | 2 | 103.5 [" in report and report.count("brax.training.agents.sac") == 1
+
+
+def test_one_peer_of_a_dmc_task_runs_alone_its_rows_carry_the_budget_and_a_peer_an_env_lacks_is_one_line(
+        tmp_path, monkeypatch, capsys):
+    import pytest
+    ran = []
+    monkeypatch.setattr(bench_peers, "run_peer", lambda env, agent, settings, record: (ran.append(agent),
+                                                                                        record(8, 1.0, 2.0)))
+    assert bench_peers.main(["--envs", "dmc/walker_walk", "--agents", "ppo", "--timesteps", "627200",
+                             "--seeds", "0", "--out", str(tmp_path)]) == 0
+    row = json.loads((tmp_path / "curves.jsonl").read_text())
+    assert ran == ["ppo"] and row["budget"] == 983_040  # PPO's refitted budget, not the asked-for steps
+    with pytest.raises(SystemExit) as e:
+        bench_peers.main(["--envs", "hopper", "--agents", "ppo", "--out", str(tmp_path)])
+    assert e.value.code == 2 and "--agents ppo: hopper's peer is sac (valid: peer, sac, pddpg)" in capsys.readouterr().err

@@ -72,6 +72,11 @@ def test_measured_peers_sit_beside_ours_at_sacs_env_steps_over_their_seeds(tmp_p
                   "eval_return": ppo}]
     rows.append({"env": "dmc/cheetah_run", "agent": "pddpg", "seed": 0, "env_steps": 205_000, "seconds": 1,
                  "eval_return": 9999.0})  # bench_peers' own PDDPG rows are not the peers
+    # runs stopped by a time limit end short of their budget: seed 3's SAC, seed 4's PPO (which has a budget)
+    rows += [{"env": "dmc/cheetah_run", "agent": "sac", "seed": 3, "env_steps": 0, "seconds": 5, "eval_return": 1.0},
+             {"env": "dmc/cheetah_run", "agent": "sac", "seed": 3, "env_steps": 100_000, "seconds": 9, "eval_return": 5.0},
+             {"env": "dmc/cheetah_run", "agent": "ppo", "seed": 4, "env_steps": 0, "seconds": 5, "eval_return": 1.0,
+              "budget": 983_040}]
     (peers / "curves.jsonl").write_text("".join(json.dumps(r) + "\n" for r in rows))
     (peers / "peers.md").write_text("# bench_peers: 2026-12-22 00:10 UTC, commit abc1234\ndevice: H100\ncommand: `x`\n")
     out = tmp_path / "dmc.md"
