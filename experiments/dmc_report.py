@@ -215,7 +215,9 @@ def report(root: str, tasks: list[str], published: dict = PUBLISHED, peers: dict
                     "Each peer: brax.training.agents.<sac|ppo>.train with the task's config from "
                     f"{CONFIGS}, on Playground's env in its training wrapper, its budget set to our env steps "
                     "(experiments/bench_peers.py); the mean over seeds at the last evaluation [95% t]. "
-                    "Wall-clock includes compilation; runs that shared a card count its other work too.", "",
+                    "Wall-clock includes compilation; runs that shared a card count its other work too, and "
+                    "ours and the peers may have run on different cards (Runs, Peer runs): compare it only "
+                    "where the devices match.", "",
                     *measured_table(curves, peers), "", "Peer runs:",
                     *(f"- {path}: " + opening(os.path.join(os.path.dirname(path), "peers.md"))
                       for path in peer_sources), ""]

@@ -33,8 +33,7 @@
 #                   DMC_PEERS_ARGS: more bench_peers options (a CPU smoke: DMC_PEERS=walker_walk:8192 DMC_PEERS_ARGS=--small).
 #   peers           bench_peers: Brax PPO/SAC beside PDDPG, eval return vs wall-clock (PEERS_ARGS,
 #                   default --envs ant --scale 0.2: a fifth of Brax's published budget), PEERS_SECONDS (540).
-#                   DM Control (issue 30 item 5, at equal env steps; needs the dmc wheels, as part dmc):
-#                   PEERS_ARGS="--envs dmc/walker_walk --timesteps 1000000": Playground's SAC and PPO configs, then ours
+#                   On DM Control (issue 30 item 5), against our committed runs: part dmc_peers.
 #   update  ~6 min  bench_update: one update and one training iteration (ant, 1024 envs, U=8, batch 4096) by
 #                   variant: precision, flat optimizer, unrolled updates, PDDPG vs DDPG, ablations; the stages
 #   profile ~2 min  profile_update: a jax.profiler trace of the default update (and batch 256's; PROFILE_VARIANTS),
