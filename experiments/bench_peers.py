@@ -220,10 +220,7 @@ def plot(out: str, env: str, rows: list[dict]) -> None:
 
 def finals(rows: list[dict]) -> list[dict]:
     """Each seed's last evaluation, in the order the seeds ran (rows without a seed are one run)."""
-    last = {}
-    for r in rows:
-        last[r.get("seed")] = r
-    return list(last.values())
+    return list({r.get("seed"): r for r in rows}.values())
 
 
 def summary_lines(rows: list[dict]) -> list[str]:
@@ -286,7 +283,7 @@ def main(argv=None) -> int:
                    help="Brax envs (" + ", ".join(sorted(PEER_SETTINGS)) + ") or dmc/<task>")
     p.add_argument("--agents", nargs="+", default=["peer", "pddpg"], choices=["peer", "sac", "ppo", "pddpg"],
                    help="peer: Brax's PPO or SAC, whichever Brax publishes settings of for the env "
-                        "(on dmc/<task>: both, with Playground's settings); sac, ppo: that peer only (dmc/<task>)")
+                        "(on dmc/<task>: both, with Playground's settings); sac, ppo: that peer only")
     p.add_argument("--timesteps", type=int, default=None, help="env steps for every agent (default: the peer's)")
     p.add_argument("--scale", type=float, default=1.0, help="multiplies the published env steps (both agents)")
     p.add_argument("--small", action="store_true", help="toy batch shapes for a CPU smoke run")

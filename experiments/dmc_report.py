@@ -1,7 +1,7 @@
 """Our defaults on DM Control tasks beside MuJoCo Playground's published Brax SAC and PPO, at equal env steps.
 
     python experiments/dmc_report.py gpu_out/dmc --out experiments/results/dmc.md
-    python experiments/dmc_report.py experiments/results/dmc --peers experiments/results/dmc/peers/*/curves.jsonl \
+    python experiments/dmc_report.py experiments/results/dmc --peers experiments/results/dmc/peers/*/*/curves.jsonl \
         --out experiments/results/dmc.md   # with Brax's SAC and PPO measured (gpu_suite.sh part dmc_peers)
 
 Reads <dir>/<task>/sweep.csv (experiments/sweep.py env=dmc/<task> --seeds N: gpu_suite.sh's part `dmc`), one
