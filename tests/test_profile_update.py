@@ -53,7 +53,9 @@ def test_a_real_trace_finds_kernels_in_every_part_of_an_update(quick_profile):
     for scope in ("replay_sample", "td_target", "critic_step", "actor_step", "soft_targets", "replay_update"):
         kernels, us = result["by_scope"][scope]
         assert kernels >= 1 and us > 0, scope
-    # The two gradient steps hold the networks' matrix work: more time than sampling's bookkeeping.
-    assert result["by_scope"]["critic_step"][1] > result["by_scope"]["replay_update"][1]
+    # The two gradient steps launch the networks' many ops, the priority write a few. (Counts, not times: on a
+    # busy CPU one 600-us scatter in replay_update once outlasted the whole critic step, 2026-12-22.)
+    steps = min(result["by_scope"]["critic_step"][0], result["by_scope"]["actor_step"][0])
+    assert steps > 4 * result["by_scope"]["replay_update"][0], result["by_scope"]
     assert result["wall_us"] > 0 and "| critic_step |" in text and "largest kernels" in text
     assert "Traced: host events (the trace has no device plane)." in text  # the CPU has none
