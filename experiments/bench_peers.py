@@ -313,13 +313,13 @@ def main(argv=None) -> int:
                     _, settings = peer_settings(env, args.timesteps, args.scale, args.small, agent)
                     settings = settings if seed is None else dict(settings, seed=seed)
                     budget = settings["num_timesteps"]
-                    if seed in (None, args.seeds[0]):  # one line per agent: the seeds differ in `seed` only
-                        lines.append(f"- {env} {agent}: brax.training.agents.{agent}.train({settings})")
+                    what = f"- {env} {agent}: brax.training.agents.{agent}.train({settings})"
                 else:  # the peer's (scaled) budget, unless --timesteps says otherwise
                     budget = peer_settings(env, args.timesteps, args.scale, False)[1]["num_timesteps"]
                     stop = f" (stopped after {args.pddpg_seconds} seconds)" if args.pddpg_seconds != "inf" else ""
-                    if seed in (None, args.seeds[0]):
-                        lines.append(f"- {env} pddpg: env={env} train.total_steps={budget} {' '.join(args.pddpg)}{stop}")
+                    what = f"- {env} pddpg: env={env} train.total_steps={budget} {' '.join(args.pddpg)}{stop}"
+                if seed == args.seeds[0]:  # one line per agent: its seeds differ in `seed` only
+                    lines.append(what)
 
                 def record(steps, seconds, value, env=env, agent=agent, seed=seed):
                     row = {"env": env, "agent": agent, "seed": seed, "env_steps": steps, "seconds": round(seconds, 2),

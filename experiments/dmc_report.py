@@ -38,6 +38,7 @@ import numpy as np
 
 from pddpg_jax import stats
 
+import bench_peers  # the writer of the peers' curves.jsonl
 import report as report_file  # experiments/report.py (`report` here is this script's own)
 
 CONFIGS = "mujoco_playground/config/dm_control_suite_params.py (playground 0.2.0)"
@@ -133,9 +134,9 @@ def load_peers(paths: list[str]) -> dict[str, dict[str, list[dict]]]:
 
 
 def seed_finals(rows: list[dict]) -> list[dict]:
-    """Each finished seed's last evaluation (a run's rows come in order). A run stopped by its time limit
+    """Each finished seed's last evaluation. A run stopped by its time limit
     ends short of its budget (bench_peers' rows carry it; without one, short of the furthest seed's)."""
-    last = list({r.get("seed"): r for r in rows}.values())
+    last = bench_peers.finals(rows)
     furthest = max((r["env_steps"] for r in last), default=0)
     return [r for r in last if r["env_steps"] >= r.get("budget", furthest) and r["env_steps"] > 0]
 

@@ -154,13 +154,14 @@ part() {
            # task:steps[:agent[:seed+seed...]] (agent: peer = both, sac or ppo; seeds default DMC_PEERS_SEEDS).
            local lanes=(${DMC_PEERS:-walker_walk:627200 hopper_hop:780800 cheetah_run:1024000}) lane t0=$SECONDS
            for lane in "${lanes[@]}"; do
-             ( local run task steps agent seeds left
+             ( local run task steps agent seeds left name
                for run in ${lane//,/ }; do IFS=: read -r task steps agent seeds <<< "$run"
                  seeds=${seeds:-${DMC_PEERS_SEEDS:-0 1 2}} agent=${agent:-peer} left=$((${PEERS_SECONDS:-540} - (SECONDS - t0)))
                  ((left > 30)) || { echo "dmc_peers $run: no time left" | tee -a "$OUT/parts.txt"; break; }
-                 run_part "dmc_peers_${task}_${agent}_${seeds// /+}" "$left" env JAX_COMPILATION_CACHE_DIR=/tmp/jax_cache \
+                 name=${task}_${agent}_${seeds// /+}
+                 run_part "dmc_peers_$name" "$left" env JAX_COMPILATION_CACHE_DIR=/tmp/jax_cache \
                    python3 experiments/bench_peers.py --envs "dmc/$task" --agents "$agent" --timesteps "$steps" \
-                   --seeds ${seeds//+/ } ${DMC_PEERS_ARGS:-} --out "$OUT/dmc_peers/${task}_${agent}_${seeds// /+}"
+                   --seeds ${seeds//+/ } ${DMC_PEERS_ARGS:-} --out "$OUT/dmc_peers/$name"
                done ) & done; wait
            local tasks=$(for lane in "${lanes[@]}"; do for run in ${lane//,/ }; do echo "${run%%:*}"; done; done | sort -u)
            run_part dmc_peers 60 python3 experiments/dmc_report.py experiments/results/dmc --tasks $tasks \

@@ -21,6 +21,7 @@ probability that PDDPG improves on DDPG (pddpg_jax.stats), and the missing runs.
 from __future__ import annotations
 
 import os
+import textwrap
 from typing import NamedTuple
 
 import numpy as np
@@ -199,7 +200,6 @@ def curves_figure(path: str, panels: dict[str, dict[str, list[Run]]], key: str, 
     import matplotlib.pyplot as plt
     from pddpg_jax import stats
 
-    import textwrap
     cols = min(5, len(panels))
     rows = -(-len(panels) // cols)
     # the title wrapped to the figure's width (~45 characters a panel at this size): one panel cut it off
