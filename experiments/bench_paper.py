@@ -1,6 +1,7 @@
 """How long does the paper's grid take? Times one task's grid program under `preset=paper`: all 8
-variants ({DDPG, PDDPG} x {none, gaussian, ou, adaptive}) x S seeds vmapped in one compiled program
-(train.variants_as_data), one chunk = one epoch of 2,000 env steps of every run.
+variants ({DDPG, PDDPG} x {none, gaussian, ou, adaptive}) x S seeds in one compiled program (a grid:
+each run traced with its variant's own noise and replay), one chunk = one epoch of 2,000 env steps of
+every run.
 
     python experiments/bench_paper.py --envs hopper/8,16,40,80 halfcheetah humanoid:2,5 --seeds 5 10 20 \
         --out experiments/results/paper_speed.md
@@ -8,11 +9,11 @@ variants ({DDPG, PDDPG} x {none, gaussian, ou, adaptive}) x S seeds vmapped in o
 An env may name its own seed counts (`humanoid:2,5`; the others use --seeds) and its own envs per
 run (`hopper:10/8,16,40,80`; the others use --num-envs, default the preset's 80). N envs per run
 keep baselines' 0.5 updates per env step (U = N / 2) and one chunk = one epoch (2000 / N
-iterations); a perturbed copy held for a 1,000-step episode is then 1,000 x U updates old by its end.
-Every row's program is compiled first, --workers at a time (its compile seconds are wall-clock with
-others compiling beside it: an upper bound of its own); then each runs a warm-up epoch and times
-the median of --repeats epochs, one program at a time, and projects the whole task: compile +
-1,000 epochs. A row whose training state would not
+iterations); with the preset's per-episode perturbations (noise.perturbed_copy=false) N changes only how
+the same updates are batched. Every row's program is compiled first, --workers at a time (its compile
+seconds are wall-clock with others compiling beside it: an upper bound of its own); once all have
+compiled, each runs a warm-up epoch and times the median of --repeats epochs, one program at a time
+with nothing compiling beside it, and projects the whole task: compile + 1,000 epochs. A row whose training state would not
 fit the device's memory is reported as such, not run. `--variants` limits the grid (e.g. one variant
 for a single-variant program's speed: `--single pddpg:adaptive`). `--set` adds overrides.
 """
@@ -64,7 +65,7 @@ def tree_bytes(tree) -> int:
 
 
 def state_bytes(trainer, keys, hp) -> int:
-    return tree_bytes(jax.eval_shape(jax.vmap(trainer.init), keys, hp))
+    return tree_bytes(jax.eval_shape(trainer.init, keys, hp))
 
 
 def device_bytes() -> int | None:
@@ -73,24 +74,25 @@ def device_bytes() -> int | None:
 
 
 def program(cfg: pj.Config, names, seeds: int, single: bool):
-    """(trainer, keys, hparams) of the grid program (or, single, of names[0]'s own program)."""
+    """(trainer, keys, hparams) of the grid program (or, single, of names[0]'s own program vmapped over its
+    seeds): trainer.init(keys, hp) and trainer.run_chunk(state) take and give every run."""
     if single:
         cfg = variants_lib.variant_config(cfg, names[0])
-        runs = seeds
-        hp = jax.tree.map(lambda x: np.stack([x] * runs), pj.hyperparams(cfg))
-    else:
-        cfg = variants_lib.grid_config(cfg)
-        runs = len(names) * seeds
-        hp = variants_lib.grid_hyperparams(cfg, names, seeds)
-    return pj.make_trainer(cfg), jax.random.split(jax.random.PRNGKey(0), runs), hp
+        one = pj.make_trainer(cfg)
+        trainer = one._replace(init=jax.vmap(one.init), run_chunk=jax.vmap(one.run_chunk))
+        hp = jax.tree.map(lambda x: np.stack([x] * seeds), pj.hyperparams(cfg))
+        return trainer, jax.random.split(jax.random.PRNGKey(0), seeds), hp
+    trainer = pj.make_trainer(cfg, variants=variants_lib.runs_of(names, seeds))
+    hp = variants_lib.grid_hyperparams(cfg, names, seeds)
+    return trainer, jax.random.split(jax.random.PRNGKey(0), len(names) * seeds), hp
 
 
 def compile_row(trainer, keys, hp):
     """(compiled init, compiled run_chunk, compile seconds)."""
     t0 = time.perf_counter()
-    init = jax.jit(jax.vmap(trainer.init)).lower(keys, hp).compile()
-    shapes = jax.eval_shape(jax.vmap(trainer.init), keys, hp)
-    run_chunk = jax.jit(jax.vmap(trainer.run_chunk), donate_argnums=0).lower(shapes).compile()
+    init = jax.jit(trainer.init).lower(keys, hp).compile()
+    shapes = jax.eval_shape(trainer.init, keys, hp)
+    run_chunk = jax.jit(trainer.run_chunk, donate_argnums=0).lower(shapes).compile()
     return init, run_chunk, time.perf_counter() - t0
 
 
@@ -121,11 +123,12 @@ def memory_table(args, cards: list[float]) -> None:
     for item in args.envs:
         env, _, sizes = parse_env(item, [1], args.num_envs)
         trainer, keys, hp = program(paper_config(env, args.set, sizes[0]), args.variants, 1, args.single)
-        shapes = jax.eval_shape(jax.vmap(trainer.init), keys, hp)
+        shapes = jax.eval_shape(trainer.init, keys, hp)
+        replays = shapes.replay if isinstance(shapes.replay, tuple) else (shapes.replay,)
         per_run = tree_bytes(shapes) / len(keys)
-        finals = tree_bytes(shapes.replay.next_obs) / len(keys)
+        finals = sum(tree_bytes(r.next_obs) for r in replays) / len(keys)
         fits = [int(0.9 * c * 1e9 // (per_run * len(args.variants))) for c in cards]
-        lines.append(f"| {env} | {shapes.replay.storage['obs'].shape[-1]} | {per_run / 1e9:.2f} | {finals / 1e9:.2f} | "
+        lines.append(f"| {env} | {replays[0].storage['obs'].shape[-1]} | {per_run / 1e9:.2f} | {finals / 1e9:.2f} | "
                      + " | ".join(map(str, fits)) + " |")
         print(lines[-1], flush=True)
     report.write(args.out, lines)
@@ -172,17 +175,20 @@ def main(argv=None):
     with concurrent.futures.ThreadPoolExecutor(args.workers) as pool:
         compiled = [pool.submit(compile_row, trainer, keys, hp) if fits(size) else None
                     for _, _, trainer, keys, hp, size in rows]
-        for (env, what, trainer, keys, hp, size), job in zip(rows, compiled):
+        # Every program compiled before any is timed: a timed program shares the host with no compile.
+        compiled = [None if job is None else job.result() for job in compiled]
+        for i, (env, what, trainer, keys, hp, size) in enumerate(rows):
+            job, compiled[i] = compiled[i], None
             row = f"| {env} | {what} | {len(keys)} | {size / 1e9:.1f} |"
             if job is None:
                 lines.append(f"{row} does not fit ({limit / 1e9:.0f} GB) | | | |")
             else:
-                init, run_chunk, compile_s = job.result()
+                init, run_chunk, compile_s = job
                 seconds = seconds_per_chunk(init, run_chunk, keys, hp, args.repeats)
                 updates = trainer.config.train.iterations_per_chunk * trainer.config.train.updates_per_iteration
                 lines.append(f"{row} {compile_s:.0f} | {seconds * 1e3:.1f} | {updates / seconds:,.0f} | "
                              f"{compile_s + 1000 * seconds:,.0f} |")
-                del init, run_chunk  # frees the program's device memory before the next row runs
+                del init, run_chunk, job  # frees the program's device memory before the next row runs
             print(lines[-1], flush=True)
             report.write(args.out, lines)  # after every row: a call cut short keeps the rows done
     report.write(args.out, lines)

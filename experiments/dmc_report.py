@@ -14,7 +14,8 @@ the eval return against env steps.
 
 With `--peers` (bench_peers.py's curves.jsonl of Brax's SAC and PPO run on the tasks with Playground's
 configs, budget set to our env steps), a table first puts ours beside them as measured: each peer's seeds
-at their last evaluation, ours at our last evaluation within SAC's env steps.
+at their last evaluation, ours at our last evaluation within SAC's env steps. Every seed left out of a
+number is listed with why (a peer's seed stopped short of its budget, one of ours whose eval return is NaN).
 
 PUBLISHED holds only what names its source. On the machine this was written on, Playground's own files
 (the playground 0.2.0 package: mujoco_playground/config/dm_control_suite_params.py) give the budgets of
@@ -72,7 +73,8 @@ def load(path: str) -> list[dict]:
 
 
 def curve(rows: list[dict]) -> list[tuple[int, float, np.ndarray]]:
-    """(env steps, wall-clock s, every seed's eval return) per evaluation, in order of env steps."""
+    """(env steps, wall-clock s, every seed's eval return) per evaluation, in order of env steps (a NaN
+    return, a diverged seed, is left out of the interval there and listed by dropped_lines)."""
     steps = sorted({r["env_steps"] for r in rows})
     return [(s, max(r["wall_time"] for r in rows if r["env_steps"] == s),
              np.array([r["eval_return"] for r in rows if r["env_steps"] == s])) for s in steps]
@@ -136,9 +138,41 @@ def load_peers(paths: list[str]) -> dict[str, dict[str, list[dict]]]:
 def seed_finals(rows: list[dict]) -> list[dict]:
     """Each finished seed's last evaluation. A run stopped by its time limit
     ends short of its budget (bench_peers' rows carry it; without one, short of the furthest seed's)."""
-    last = bench_peers.finals(rows)
-    furthest = max((r["env_steps"] for r in last), default=0)
-    return [r for r in last if r["env_steps"] >= r.get("budget", furthest) and r["env_steps"] > 0]
+    return [r for r in bench_peers.finals(rows) if unfinished(r, rows) is None]
+
+
+def unfinished(last: dict, rows: list[dict]) -> str | None:
+    """Why a seed's last evaluation `last` is not its final score, or None: it stopped short of its
+    budget (a time limit) or never evaluated past the start, or its return is NaN (diverged)."""
+    furthest = max((r["env_steps"] for r in bench_peers.finals(rows)), default=0)
+    budget = last.get("budget", furthest)
+    if last["env_steps"] <= 0:
+        return "no evaluation after env step 0"
+    if last["env_steps"] < budget:
+        return f"stopped at {last['env_steps']:,} of {budget:,} env steps (a time limit)"
+    if not np.isfinite(last["eval_return"]):
+        return "diverged: eval return NaN"
+    return None
+
+
+def dropped_lines(curves: dict[str, list], peers: dict[str, dict[str, list[dict]]] | None = None,
+                  rows: dict[str, list[dict]] | None = None) -> list[str]:
+    """Markdown: every seed left out of a number and why: a peer's seed that did not finish (measured
+    table), one of ours whose eval return is NaN at an evaluation (its mean there is over the rest)."""
+    out = []
+    for task, points in curves.items():
+        for algo, peer_rows in (peers or {}).get(task, {}).items():
+            for last in bench_peers.finals(peer_rows):
+                why = unfinished(last, peer_rows)
+                if why:
+                    out.append(f"| {task} | {algo} | {last.get('seed')} | {why} |")
+        for r in (rows or {}).get(task, []):
+            if not np.isfinite(r["eval_return"]):
+                out.append(f"| {task} | ours | {r['seed']} | diverged: eval return NaN at env step {r['env_steps']:,} |")
+    if not out:
+        return ["Dropped seeds: none."]
+    return [f"Dropped seeds: {len(out)}, left out of the numbers they would enter:", "",
+            "| task | agent | seed | why |", "|---|---|---|---|", *out]
 
 
 def over_seeds(returns, where: str = "") -> str:
@@ -209,7 +243,8 @@ def opening(report_path: str) -> str:
 
 def report(root: str, tasks: list[str], published: dict = PUBLISHED, peers: dict | None = None,
            peer_sources: list[str] = ()) -> list[str]:
-    curves = {t: curve(load(os.path.join(root, t, "sweep.csv"))) for t in tasks}
+    rows = {t: load(os.path.join(root, t, "sweep.csv")) for t in tasks}
+    curves = {t: curve(rows[t]) for t in tasks}
     measured = []
     if peers:
         measured = ["## Measured: Brax's SAC and PPO with Playground's configs, at equal env steps", "",
@@ -227,6 +262,7 @@ def report(root: str, tasks: list[str], published: dict = PUBLISHED, peers: dict
             "'at our env steps': the published return at the env steps our runs reached; 'at its budget': at "
             "the published run's own budget.", "", *table(curves, published), "",
             "Runs:", *(provenance(root, t) for t in tasks), "", "Sources:", *sources(curves, published), "",
+            *dropped_lines(curves, peers, rows), "",
             "## Eval return against env steps (ours)", "", *curve_lines(curves)]
 
 

@@ -21,6 +21,11 @@
 #                   halfcheetah and humanoid (PAPER_SPEED_ENVS, env:S,S/N,N: seeds per variant / envs per run, U = N/2)
 #                   ms per epoch and the projected task, all compiled at once (PAPER_SPEED_SECONDS, default 330); then
 #                   hopper at S = 10 with replay.method=cumsum (the preset: blocks; PAPER_SPEED_CUMSUM=0: not)
+#   profile_grid    profile_grid: the paper grid's program on PROFILE_GRID_ENV (hopper) at PROFILE_GRID_NUM_ENVS
+#                   (80 40 16) envs per run, the parts of PROFILE_GRID_BREAKDOWN's rows (80) timed alone, for
+#                   PROFILE_GRID_SECONDS (540); PROFILE_GRID_ARGS: more options (a CPU smoke: --quick)
+#   profile_tasks   profile_grid's chunk and evaluation alone (no parts, --repeats 2) for each of PROFILE_TASKS at
+#                   PROFILE_TASKS_NUM_ENVS (200) envs a run, PROFILE_TASK_SECONDS (110) each: $OUT/profile_<task>.md
 #   paper           PAPER_TASKS' grids under preset=paper (PAPER_SEEDS, default 10), each packed as $OUT/paper_<task>.tar.xz
 #   fused  ~6 min   bench_fused: the Pallas update beside XLA's at the MJX default and paper-grid shapes; then the
 #                   paper grid's program (hopper, 10 seeds) with agent.update_impl=fused (FUSED_GRID=0: not)
@@ -123,6 +128,14 @@ part() {
                --seeds 5 10 20 --repeats 3 --out "$OUT/paper_speed.md"
              [[ ${PAPER_SPEED_CUMSUM:-1} == 1 ]] && run_part paper_speed_cumsum 120 python3 experiments/bench_paper.py --envs hopper --seeds 10 --repeats 3 \
                --set replay.method=cumsum --out "$OUT/paper_speed_cumsum.md" ;;
+    profile_grid) # where the grid's time goes, by part, and its whole-array copies (issue 38 item 1)
+           run_part profile_grid "${PROFILE_GRID_SECONDS:-540}" python3 experiments/profile_grid.py \
+             env=${PROFILE_GRID_ENV:-hopper} --num-envs ${PROFILE_GRID_NUM_ENVS:-80 40 16} \
+             --breakdown ${PROFILE_GRID_BREAKDOWN:-80} ${PROFILE_GRID_ARGS:-} --out "$OUT/profile_grid.md"; pack ;;
+    profile_tasks) # each task's grid timed (issue 38 item 5): what preset=paper's envs per run are chosen from
+           for task in ${PROFILE_TASKS:?"PROFILE_TASKS=task ..."}; do
+             run_part "profile_${task//\//_}" "${PROFILE_TASK_SECONDS:-110}" python3 experiments/profile_grid.py env=$task \
+               --num-envs ${PROFILE_TASKS_NUM_ENVS:-200} --breakdown --repeats 2 --out "$OUT/profile_${task//\//_}.md"; done ;;
     paper) # PAPER_TASKS="hopper ...": each task's whole grid (experiments/paper.py, 8 variants x PAPER_SEEDS seeds in one
            # program, preset=paper) for at most PAPER_SECONDS, then one archive per task, $OUT/paper_<task>.tar.xz: the
            # runs' CSV and config, figures, summary, experiment.yaml, the card, the commit and the command

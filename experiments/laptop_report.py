@@ -14,8 +14,11 @@ deterministic policy, `train.num_eval_envs` episodes), the number a user of thes
 All of a report's claims are one family under Holm's method: a claim is held where its adjusted p is
 below ALPHA; a directional claim is not held where the opposite direction's adjusted p is; anything
 else is unclear ("unclear" is never "held"). Each task's table also gives, per variant, the seeds
-that solved it (final eval return at or above SOLVED) and the mean [95% t interval] of the scores.
-Too few runs give no test: unclear.
+that solved it (final eval return at or above SOLVED) and the median of the scores with its 95%
+order-statistic interval (pddpg_jax.stats.median: it covers on bimodal returns, solved or not, where a
+mean's t interval does not), then their mean. Too few runs give no test: unclear. Runs are refused in one
+line (exit 2) when they must not be pooled (plotting.pooling_refusal); a finished run without an eval
+return, or whose eval return went NaN, is listed as dropped.
 """
 from __future__ import annotations
 
@@ -23,6 +26,7 @@ import _this_checkout  # noqa: F401  before pddpg_jax: this checkout's, not anot
 from pddpg_jax.commands import guard  # first: a bad environment (MUJOCO_GL) is one line, not a traceback
 
 import argparse
+import os
 import sys
 
 import numpy as np
@@ -30,8 +34,8 @@ import numpy as np
 from pddpg_jax import stats
 
 import report as report_file  # experiments/report.py (`report` here is this script's own)
-from pddpg_jax.plotting import (NOISES, final, find_runs, finished_and_missing, missing_lines, trained_on,
-                                unreadable_lines)
+from pddpg_jax.plotting import (NOISES, RefusedRuns, dropped_lines, final, find_runs, finished_and_missing,
+                                missing_lines, refuse_pooling, trained_on, unreadable_lines, usable_and_dropped)
 
 ALPHA = 0.05
 # A run "solved" its task at this final eval return: gym's own thresholds where it has one
@@ -71,8 +75,12 @@ def verdicts(claims: list[tuple[str, bool, float, float]]) -> list[tuple[str, st
 
 
 def report(paths: list[str]) -> list[str]:
+    """The report's lines. Raises RefusedRuns for runs that must not be pooled."""
     unreadable: list = []
-    runs, missing = finished_and_missing(find_runs(paths, unreadable))
+    found = find_runs(paths, unreadable)
+    refuse_pooling(found)
+    runs, missing = finished_and_missing(found)
+    runs, dropped = usable_and_dropped(runs, "eval_return")  # no eval rows, or diverged: listed, not scored
     envs = sorted({r.env for r in runs})
     lines, claims = [trained_on(runs + missing), ""], []
     for env in envs:
@@ -83,14 +91,16 @@ def report(paths: list[str]) -> list[str]:
         solved = SOLVED.get(env)
         lines += [f"## {env}", "", f"Final eval return per variant; solved: a final eval return >= {solved}." if solved
                   is not None else "Final eval return per variant (no solved threshold known for this task).", "",
-                  "| algorithm | noise | seeds | solved | mean [95% CI] | min | max |", "|---|---|---|---|---|---|---|"]
+                  "| algorithm | noise | seeds | solved | median [95% CI] | mean | min | max |",
+                  "|---|---|---|---|---|---|---|---|"]
         for algo in ALGOS:
             for noise in NOISES:
                 x = scores.get((algo, noise), np.zeros(0))
                 if not len(x):
                     continue
                 ok = "-" if solved is None else f"{int(np.sum(x >= solved))} of {len(x)}"
-                lines.append(f"| {algo} | {noise} | {len(x)} | {ok} | {stats.mean(x)} | {x.min():.1f} | {x.max():.1f} |")
+                lines.append(f"| {algo} | {noise} | {len(x)} | {ok} | {stats.median(x)} | {x.mean():.1f} | {x.min():.1f} | "
+                             f"{x.max():.1f} |")
         lines.append("")
         claims += claims_of(env, scores)
     lines += ["## Claims", "", f"One family of {len(claims)} claims under Holm's method (alpha {ALPHA}): held where the "
@@ -99,7 +109,7 @@ def report(paths: list[str]) -> list[str]:
               "seed k of every variant starts alike (the same key), which these tests do not use.", "",
               "| claim | verdict | Holm-adjusted p |", "|---|---|---|"]
     lines += [f"| {name} | {verdict} | {p:.3g} |" for name, verdict, p in verdicts(claims)]
-    return lines + ["", *missing_lines(missing), *unreadable_lines(unreadable)]
+    return lines + ["", *missing_lines(missing), *dropped_lines(dropped), *unreadable_lines(unreadable)]
 
 
 def main(argv=None) -> int:
@@ -107,7 +117,16 @@ def main(argv=None) -> int:
     p.add_argument("paths", nargs="+", help="experiment directories (experiments/paper.py --out)")
     p.add_argument("--out", default=None, help="also write the report here")
     args = p.parse_args(argv)
-    lines = report(args.paths)
+    not_there = [path for path in args.paths if not os.path.isdir(path)]
+    if not_there:
+        print(f"error: {not_there[0]!r} is not a directory (give the experiment directories experiments/paper.py "
+              f"--out wrote)", file=sys.stderr)
+        return 2
+    try:
+        lines = report(args.paths)
+    except RefusedRuns as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 2
     report_file.write(args.out, lines)
     print("\n".join(lines))
     return 0

@@ -6,8 +6,8 @@
 The positional key=value arguments set the base config as for `python -m pddpg_jax.run`
 (`preset=paper` unless another preset is given). DDPG is `algo=ddpg` (i.i.d. uniform replay),
 PDDPG `algo=pddpg` (proportional PER). All the variants asked for (--variants, default all 8) and
-their --seeds seeds run side by side in one compiled program (train.variants_as_data: a run's noise
-kind and replay are its hyperparameters), so a task costs one compilation and one pass of
+their --seeds seeds run side by side in one compiled program (a grid: pddpg_jax.runs.Grid, each run
+traced with its variant's own noise and replay), so a task costs one compilation and one pass of
 iterations. Seed k of a variant is the same run as `python -m pddpg_jax.run <overrides> algo=..
 noise=.. seed=<seed+k>`, to float rounding (tests/test_variants.py: over a short horizon; PER turns
 rounding into another draw now and then, after which the two part).
@@ -25,6 +25,7 @@ import _this_checkout  # noqa: F401  before pddpg_jax: this checkout's, not anot
 from pddpg_jax.commands import guard  # first: a bad environment (MUJOCO_GL) is one line, not a traceback
 
 import argparse
+import concurrent.futures
 import os
 import shutil
 import signal
@@ -69,8 +70,8 @@ def variant_configs(overrides: list[str], variants: list[str], seeds: int):
 
 
 def one_program(configs: dict) -> pj.Config:
-    """The grid program's config: the variants' configs may differ only in their noise kind, replay kind
-    and traced hyperparameters (a UsageError names the first static field that differs)."""
+    """The grid program's config (the first variant's): the variants' configs may differ only in their noise
+    kind, replay kind and traced hyperparameters (a UsageError names the first static field that differs)."""
     def static(cfg: pj.Config) -> dict:
         flat = {f"{section}.{name}": value for section, fields in cfg.to_dict().items() if isinstance(fields, dict)
                 for name, value in fields.items()}
@@ -83,7 +84,12 @@ def one_program(configs: dict) -> pj.Config:
         if differ:
             raise UsageError(f"{variant} and {first} differ in {differ[0]}, which one program cannot vary; set it "
                              "for every variant")
-    return variants_lib.grid_config(base)
+    return base
+
+
+def grid_trainer(configs: dict, seeds: range) -> pj.Trainer:
+    """The one program of every run, in program_inputs' order (variant-major)."""
+    return pj.make_trainer(one_program(configs), variants=variants_lib.runs_of(list(configs), len(seeds)))
 
 
 def program_inputs(configs: dict, seeds: range):
@@ -95,6 +101,21 @@ def program_inputs(configs: dict, seeds: range):
     hp = variants_lib.stack([pj.hyperparams(c) for c, _ in configs.values() for _ in seeds])
     keys = [run_keys(jax.random.PRNGKey(first.seed + k)) for _ in configs for k in seeds]
     return hp, jax.numpy.stack([k for k, _ in keys]), jax.numpy.stack([k for _, k in keys])
+
+
+def compile_at_once(lowered: list) -> list:
+    """Each lowered program compiled, all at once (XLA compiles without the GIL)."""
+    with concurrent.futures.ThreadPoolExecutor(len(lowered)) as pool:
+        return list(pool.map(lambda program: program.compile(), lowered))
+
+
+def compiled_programs(trainer: pj.Trainer, init_keys, hp, eval_keys):
+    """(init, run_chunk, evaluate) compiled ahead, all three at once: on an H100, compiling them one by one
+    as each is first called took about as long again as their longest."""
+    shapes = jax.eval_shape(trainer.init, init_keys, hp)
+    return tuple(compile_at_once([jax.jit(trainer.init).lower(init_keys, hp),
+                                  jax.jit(trainer.run_chunk, donate_argnums=0).lower(shapes),
+                                  jax.jit(trainer.evaluate).lower(shapes, eval_keys)]))
 
 
 class Experiment:
@@ -139,11 +160,9 @@ class Experiment:
         """Trains every run to the end (True) or until a stop (False, with a checkpoint unless disabled)."""
         cfg = one_program(self.configs)
         names = list(self.configs)
-        trainer = pj.make_trainer(cfg)
+        trainer = grid_trainer(self.configs, self.seeds)
         hp, init_keys, eval_keys = program_inputs(self.configs, self.seeds)
-        init = jax.jit(jax.vmap(trainer.init))
-        run_chunk = jax.jit(jax.vmap(trainer.run_chunk), donate_argnums=0)
-        evaluate = jax.jit(jax.vmap(trainer.evaluate))
+        init, run_chunk, evaluate = compiled_programs(trainer, init_keys, hp, eval_keys)
         runs = self.runs()
         mgr = rundir.checkpoints(os.path.join(self.out, "checkpoints"), keep=2) if self.checkpoint_every else None
         steps_per_chunk = cfg.train.num_envs * cfg.train.iterations_per_chunk
@@ -154,7 +173,7 @@ class Experiment:
             state, start = init(init_keys, hp), 0
             logs = [MetricsLog(where, tensorboard=False, resume_from_step=0) for _, _, where, _ in runs]
         else:
-            state, step, _ = checkpoint.restore(mgr, jax.eval_shape(init, init_keys, hp))
+            state, step, _ = checkpoint.restore(mgr, jax.eval_shape(trainer.init, init_keys, hp))
             start = step // steps_per_chunk
             logs = [MetricsLog(where, tensorboard=False, resume_from_step=step) for _, _, where, _ in runs]
             for _, _, where, _ in runs:

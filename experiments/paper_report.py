@@ -14,50 +14,74 @@ measured by experiments/random_returns.py, and a fixed reference return with its
 from the runs; a task without bounds is an error. MARGIN (0.1) is a tenth of that span.
 
 Seeds. Seed k of every variant is the same start (experiments/paper.py gives it one key in all 8:
-the same initial networks and first env states). A claim that picks something (a best noise among
-gaussian, ou and adaptive; the ant's peak epoch) is cross-fitted: it picks on the even seeds and is
-tested on the odd ones, picks on the odd seeds and is tested on the even ones, and the two halves are
-tested together, so every seed is tested and none under a choice it made. Claims that pick nothing
-use every finished seed; the noise claims compare with every seed of "none".
+the same initial networks and first env states). A claim that picks a best noise among gaussian, ou
+and adaptive is cross-fitted: it picks on the even seeds and is tested on the odd ones, picks on the
+odd seeds and is tested on the even ones, and the two halves are tested together, so every seed is
+tested and none under a choice it made. Claims that pick nothing use every finished seed; the noise
+claims compare with every seed of "none".
 
 Verdicts: held / not held / unclear; "unclear" is never "held", absence of evidence never evidence
-of absence. Directional claims (marked * in the table) have one-sided p-values that the claim holds
-and that it does not, adjusted by Holm's method over the family of 9 of them: held where the first is
-below ALPHA (0.05), not held where the second is, so on grids without any effect the chance that any
-directional claim is held is below 5% (tests/test_paper_report.py measures 1-3%).
+of absence. Every claim, directional (marked * in the table: "A beats B") or equivalence ("within
+MARGIN"), has a one-sided p-value that it holds and one that it does not, and all FAMILY_SIZE (15) are
+one family under Holm's method: held where the first adjusted p is below ALPHA (0.05), not held where
+the second is. So on any grid the chance that any claim is held wrongly is below 5%, at every null
+boundary at once (experiments/results/report_calibration.md measures each claim and the family).
 - "PDDPG learns faster" (per task): exact one-sided Mann-Whitney tests of speed, PDDPG v DDPG without
   noise, every seed.
 - "noise helps PDDPG": P(X > Y) of the cross-fitted best noise's runs over "none"'s, tested by
   permutation (PERMS shuffles of a seed's 4 variants, the whole cross-fitting redone each time: under
   "no variant differs" a seed's variants are exchangeable). Testing the cross-fitted runs as if they
   were independent draws would not keep the level (6-7% at a nominal 5%): each half's choice leans on
-  the other half's runs.
-- ant "DDPG's curve falls": per run, the drop from the peak epoch (chosen on the other half's mean
-  curve) to the final epoch, normalised; one-sided t tests of its mean against MARGIN. When either
-  half's chosen peak is the final epoch, that half's drops are 0 by construction: unclear.
+  the other half's runs. The P printed beside it has a descriptive interval (it ignores the choice).
+- ant "DDPG's curve falls" / "PDDPG's curve holds": the fall D is the mean curve's largest drop from
+  any logged point to the end (curves compared at env steps). "Falls" (D > MARGIN): each run's drop
+  from the peak chosen on the other half's mean curve, one-sided t test against MARGIN; a chosen peak
+  can only miss the true one, so these drops estimate at most D and the test keeps its level.
+  "Holds" (D < MARGIN) is an intersection-union test (Berger 1982): every point's mean drop to the end
+  must be shown below MARGIN by its own one-sided t test (the largest p-value): no peak is chosen, so
+  a peaked curve whose peak a choice would miss cannot pass for a flat one. A rising curve or a
+  plateau is decided by its data (its points' drops are at or below 0: held when precise enough),
+  not called unclear. The printed interval of D runs from the cross-fitted drops' 97.5% lower bound to
+  the largest of the points' 97.5% upper bounds: at least 95% by construction.
 - "ahead on 8 of 10": per task, P(PDDPG with its cross-fitted best noise > DDPG with its), tested by
   permutation of a seed's 6 noisy variants. Held when at least 8 tasks are shown ahead, not held when
-  at least 3 are shown behind, by partial-conjunction tests (Fisher's combination of the 3 (8) largest
-  tasks' p-values, Benjamini & Heller 2008) that keep their level whichever tasks are ahead. (Ahead on
-  2 tasks and level on 8 stays unclear: no test tells "level" from "slightly ahead".)
+  at least 3 are shown behind, by partial-conjunction tests (stats.at_least: twice the smaller of
+  Fisher's and Simes' combinations of the 3 (8) largest tasks' p-values, Benjamini & Heller 2008) that
+  keep their level whichever tasks are ahead. (Ahead on 2 tasks and level on 8 stays unclear: no test
+  tells "level" from "slightly ahead".)
 - "best noise beats best noise, across tasks": the tasks' mean of that P(X > Y), tested by the same
   permutations: it pools the tasks, and has power where each task alone has little.
-The others are equivalence claims, from 95% t intervals (Welch for differences):
-- "no clear difference" (marginal gain): held when the interval of the normalised mean difference lies
-  inside (-MARGIN, MARGIN), not held when it lies wholly outside, unclear otherwise.
-- "noise does not help": held when the interval of the gain (cross-fitted best noise minus none,
-  normalised) lies below +MARGIN, not held when it lies above it.
-- ant "PDDPG's curve holds": held when the interval of the mean cross-fitted drop lies below MARGIN,
-  not held when above; a peak at the final epoch is unclear.
-Too few runs give no test and no interval: unclear. Each directional claim's row says the effect its
-test finds 80% of the time at the runs it had (simulated on normal draws, at Holm's first step,
-alpha / 9), so an "unclear" reads as "below about that, or none"; each equivalence claim's, the
-spread of runs at which it is held 80% of the time when there is no difference at all.
+- "no clear difference" (marginal gain): two one-sided Welch tests (TOST) that the normalised mean
+  difference is above -MARGIN and below MARGIN (held: the larger p); not held: shown outside (the
+  smaller of the two outward tests' p, doubled).
+- "noise does not help": every noise's gain over none (normalised mean difference, every seed, no
+  choice made) shown below MARGIN by its own Welch test (intersection-union: the largest p): a
+  cross-fitted best underestimates the best noise's gain and would hold the claim too often when one
+  noise gains the margin. Not held: some noise's gain shown above MARGIN (the smallest p, times 3).
+Too few runs give no test and no interval: unclear. Each claim's "detectable" cell is computed by
+simulating that claim's own rule (normal runs, at Holm's first step, ALPHA / FAMILY_SIZE): for a
+directional claim the effect it finds 80% of the time at the runs it had, so an "unclear" reads as
+"below about that, or none"; for an equivalence claim the spread of runs at which it is held 80% of
+the time when there is no difference at all. tests/test_paper_report.py checks each by simulating the
+report at that effect.
+
+Measured (experiments/results/report_calibration.md, experiments/report_calibration.py; 10 seeds): on
+400 null grids any directional claim is held on 0.8%; with all six equivalence claims false by a hair
+(1,000 grids) any of them on 0.2% (each on its own 95% interval, as before: 20.5%); "noise does not help"
+with one noise gaining the margin on 0.2% (the cross-fitted gain: 8.8%; 2,000 grids); ant at a fall of
+exactly the margin (2,000 grids a shape), "holds" on 0.0% of flat and peaked curves (the cross-fitted
+drop: 3.2% and 10.4%), "falls" on 0.8% and 0.2%, and the fall's interval covers it on 96.7% and 97.1%
+(the cross-fitted drop's: 93.4% and 87.0%); rising curves are held to hold on 100% (the old rule: 0.1%,
+unclear). Each detectable cell, simulated at its effect (300 grids), is held on 78-89% (target 80%);
+"ahead on 8 of 10" on exactly 8 tasks reaches 80% at no effect up to 4 sd (32-39% there, at Holm's
+first step with 2,000 permutations).
 
 Runs. Only finished runs count (the others are listed as missing); a run whose metrics.jsonl does not
-parse (a line torn by a kill) is listed as unreadable. Runs that must not be pooled are refused in one
-line naming them, exit 2: one (task, algo, noise, seed) found twice, or one task's runs of different
-train.total_steps.
+parse (a line torn by a kill) is listed as unreadable; a finished run without a reward history, or
+whose reward history turned NaN (null) after finite values (diverged), is listed as dropped with why.
+Runs that must not be pooled are refused in one line naming them and the field, exit 2: one (task,
+algo, noise, seed) found twice, a task's runs of different train.total_steps, or configs that differ
+in anything but the seed and the variant (plotting.pooling_refusal).
 """
 from __future__ import annotations
 
@@ -74,23 +98,20 @@ import numpy as np
 import yaml
 
 from pddpg_jax import stats
-from pddpg_jax.plotting import (ACTION_NOISES, NOISES, PAPER_TASKS, curve, final, find_runs, finished_and_missing, groups,
-                            interval_figure, missing_lines, unreadable_lines)
+from pddpg_jax.plotting import (ACTION_NOISES, NOISES, PAPER_TASKS, curve, dropped_lines, final, find_runs,
+                                finished_and_missing, groups, interval_figure, missing_lines, refuse_pooling, RefusedRuns,
+                                unreadable_lines, usable_and_dropped)
 
 BOUNDS = os.path.join(os.path.dirname(os.path.abspath(__file__)), "results", "paper", "bounds.yaml")
 MARGIN = 0.1  # a tenth of a task's random-to-reference span: what "marginal" and "falls" are measured against
 TASKS = PAPER_TASKS
-ALPHA = 0.05   # each directional verdict's one-sided level, for the family of them (Holm)
+ALPHA = 0.05   # the family's level (Holm over every claim)
+FAMILY_SIZE = 15  # the claims claim_decisions makes, directional and equivalence: one Holm family
 PERMS = 2000   # permutations of a cross-fitted test
 
 
 class MissingBounds(ValueError):
     pass
-
-
-class RefusedRuns(ValueError):
-    """Runs that must not be pooled: one (task, algo, noise, seed) twice, or a task's runs of
-    different lengths."""
 
 
 class Claim(NamedTuple):
@@ -147,7 +168,7 @@ class Scores(NamedTuple):
     speed: dict     # {task: (..., 8, seeds)} mean reward history over the epochs
     curves: dict    # {task: (..., 8, seeds, epochs)} reward history at the epochs every run logged (ant)
     seeds: dict     # {task: (seeds,)} the seed numbers of the columns
-    epochs: dict    # {task: (epochs,)}
+    epochs: dict    # {task: (epochs,)}: the env steps of the curves' points
 
 
 def scores_of(by_group: dict, bounds: dict, curve_tasks=("ant",)) -> Scores:
@@ -168,11 +189,11 @@ def scores_of(by_group: dict, bounds: dict, curve_tasks=("ant",)) -> Scores:
         seeds_[task] = np.asarray(seeds)
         if task in curve_tasks:
             everyone = [r for runs in groups_ for r in runs]
-            epochs, _ = curve(everyone, "reward_history")
+            epochs, _ = curve(everyone, "reward_history", x="env_steps")  # env steps: epochs differ by epoch_steps
             values = np.full((len(VARIANTS), len(seeds), len(epochs)), np.nan)
             for v, runs in enumerate(groups_):
                 if runs and len(epochs):
-                    e, vals = curve(runs, "reward_history")
+                    e, vals = curve(runs, "reward_history", x="env_steps")
                     keep = np.isin(e, epochs)
                     values[v, [col[r.seed] for r in runs]] = normalise(vals[:, keep], task, bounds)
             curves_[task], epochs_[task] = values, np.asarray(epochs)
@@ -204,10 +225,12 @@ def crossfit(candidates: np.ndarray, even: np.ndarray) -> tuple[np.ndarray, np.n
 def permuted(stack: np.ndarray, rng, perms: int) -> np.ndarray:
     """`perms` copies of stack (..., variants, seeds), the variants shuffled within each seed:
     (..., perms, variants, seeds). Under "no variant differs" a seed's variants are exchangeable (they
-    share its start), so these are draws of the grid under that null. The same shuffles serve every
-    leading index (a valid test for each; and cheap for many simulated grids)."""
-    idx = rng.random((perms,) + stack.shape[-2:]).argsort(-2)
-    return np.take_along_axis(stack[..., None, :, :], idx.reshape((1,) * (stack.ndim - 2) + idx.shape), -2)
+    share its start), so these are draws of the grid under that null. Each leading index (a simulated
+    grid) gets shuffles of its own: shared ones would make the grids' p-values move together (near
+    the permutations' floor, whether a set of shuffles holds one that keeps the better rows apart
+    decides the p-value more than the data), and a rate measured over grids would mislead."""
+    idx = rng.random(stack.shape[:-2] + (perms,) + stack.shape[-2:]).argsort(-2)
+    return np.take_along_axis(stack[..., None, :, :], idx, -2)
 
 
 def p_values(value: np.ndarray, null: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -241,47 +264,30 @@ def drops(curves: np.ndarray, even: np.ndarray) -> tuple[np.ndarray, np.ndarray,
 # --- verdicts --------------------------------------------------------------------------------------
 
 class Decision(NamedTuple):
-    """One claim's evidence. Directional claims carry one-sided p-values (p_held: that the claim is
-    true, p_not: that it is false), decided together under Holm; the others carry their verdict."""
+    """One claim's evidence: one-sided p-values that it is true (p_held) and that it is false (p_not),
+    decided with every other claim under Holm. Directional claims ("A beats B") are marked * in the
+    table; the others are equivalence claims ("within the margin"), tested as such (TOST, IUT)."""
     claim: str
     task: str
     directional: bool
     p_held: np.ndarray
     p_not: np.ndarray
-    verdict: np.ndarray    # 1 held, -1 not held, 0 unclear: final for non-directional claims
+    verdict: np.ndarray    # unused (0): every verdict comes from decide()
     unclear: np.ndarray    # True: unclear whatever the p-values say (too few runs, no information)
     numbers: str
     detectable: str
 
 
-def within_margin(d: stats.Estimate, margin: float = MARGIN) -> np.ndarray:
-    """'no clear difference' from the interval of a normalised difference: an equivalence test."""
-    inside = (-margin < np.asarray(d.low)) & (np.asarray(d.high) < margin)
-    outside = (np.asarray(d.low) >= margin) | (np.asarray(d.high) <= -margin)
-    return np.where(inside, 1, np.where(outside, -1, 0))
-
-
-def below_margin(d: stats.Estimate, margin: float = MARGIN) -> np.ndarray:
-    """'at most a marginal gain' from the interval of a normalised gain."""
-    return np.where(np.asarray(d.high) < margin, 1, np.where(np.asarray(d.low) >= margin, -1, 0))
-
-
 def decide(decisions: list[Decision], alpha: float = ALPHA) -> tuple[list[np.ndarray], np.ndarray, np.ndarray]:
-    """(verdicts, Holm-adjusted p_held, p_not) of the directional claims as one family: held where
-    the adjusted p_held < alpha, not held where the adjusted p_not < alpha, so the chance that any
-    directional claim is held wrongly (or not held wrongly) stays below alpha."""
-    family = [i for i, d in enumerate(decisions) if d.directional]
-    held = stats.holm(np.stack([np.broadcast_to(decisions[i].p_held, np.shape(decisions[family[0]].p_held))
-                                for i in family], -1)) if family else None
-    not_ = stats.holm(np.stack([np.broadcast_to(decisions[i].p_not, np.shape(decisions[family[0]].p_held))
-                                for i in family], -1)) if family else None
+    """(verdicts, Holm-adjusted p_held, p_not) of every claim as one family: held where the adjusted
+    p_held < alpha, not held where the adjusted p_not < alpha, so the chance that any claim,
+    directional or equivalence, is held wrongly (or not held wrongly) stays below alpha."""
+    shape = np.shape(decisions[0].p_held) if decisions else ()
+    held = stats.holm(np.stack([np.broadcast_to(d.p_held, shape) for d in decisions], -1)) if decisions else None
+    not_ = stats.holm(np.stack([np.broadcast_to(d.p_not, shape) for d in decisions], -1)) if decisions else None
     out = []
-    for i, d in enumerate(decisions):
-        if d.directional:
-            j = family.index(i)
-            word = np.where(held[..., j] < alpha, 1, np.where(not_[..., j] < alpha, -1, 0))
-        else:
-            word = np.asarray(d.verdict)
+    for j, d in enumerate(decisions):
+        word = np.where(held[..., j] < alpha, 1, np.where(not_[..., j] < alpha, -1, 0))
         out.append(np.where(d.unclear, 0, word))
     return out, held, not_
 
@@ -297,79 +303,236 @@ def _fe(e: stats.Estimate) -> str:
     return e.fmt() if np.ndim(e.value) == 0 else "-"
 
 
+# --- the claims' tests -----------------------------------------------------------------------------
+
+def equivalent(x: np.ndarray, y: np.ndarray, margin: float = MARGIN) -> tuple[np.ndarray, np.ndarray]:
+    """(p that |mean(X) - mean(Y)| < margin, p that it is >= margin): two one-sided Welch tests (TOST:
+    the larger of the two p-values), and the smaller of the two tests of being outside, doubled."""
+    above_low, _ = stats.welch_test(x, y, -margin)
+    _, below_high = stats.welch_test(x, y, margin)
+    above_high, _ = stats.welch_test(x, y, margin)
+    _, below_low = stats.welch_test(x, y, -margin)
+    return np.maximum(above_low, below_high), np.minimum(1.0, 2 * np.minimum(above_high, below_low))
+
+
+def all_below(gains: list[tuple[np.ndarray, np.ndarray]], margin: float = MARGIN) -> tuple[np.ndarray, np.ndarray]:
+    """(p that every gain is below margin, p that some gain is above it) from [(X, Y), ...], each gain
+    mean(X) - mean(Y). "The best is below the margin" is an intersection of "each is below": an
+    intersection-union test (Berger 1982) holds it at level alpha when each Welch test rejects at
+    alpha (the largest p-value), with no choice made, so no best is underestimated by choosing it on
+    noise. "Some gain is above" takes the smallest p-value times their number (Bonferroni)."""
+    tests = [stats.welch_test(x, y, margin) for x, y in gains]
+    above, below = np.stack([t[0] for t in tests], -1), np.stack([t[1] for t in tests], -1)
+    return below.max(-1), np.minimum(1.0, len(tests) * above.min(-1))
+
+
+class Fall(NamedTuple):
+    """The evidence on a curve's fall D = max over epochs of (mean curve - its final value)."""
+    p_falls: np.ndarray   # p that D > MARGIN: cross-fitted drops (a choice made on the other half can
+    #                       only miss the peak, so these drops estimate at most D: a valid lower side)
+    p_holds: np.ndarray   # p that D < MARGIN: every epoch's drop to the end shown below it (IUT)
+    interval: stats.Estimate  # of D: low, the cross-fitted 97.5% bound; high, every epoch's 97.5% bound
+    on_even: np.ndarray   # the cross-fitted peaks
+    on_odd: np.ndarray
+
+
+def fall(curves: np.ndarray, even: np.ndarray, margin: float = MARGIN) -> Fall:
+    """A curve's fall from its peak to its end, curves (..., seeds, epochs). "Holds" (D < margin) is an
+    intersection over epochs of "this epoch's mean is less than margin above the end's", held when
+    each one-sided t test rejects (the largest p): a peak that the data cannot locate is no loophole,
+    since every epoch is tested, and a rising curve (its peak at the end) or a plateau is decided by
+    its data like any other. "Falls" (D > margin) tests the cross-fitted drops, which can only
+    underestimate D. The interval's ends are each a 97.5% bound, so it covers D at least 95%."""
+    d, on_even, on_odd = drops(curves, even)
+    p_falls, _ = stats.t_test_above(d, margin)
+    to_end = np.swapaxes(curves[..., :-1] - curves[..., -1:], -1, -2)  # (..., epochs - 1, seeds)
+    _, below = stats.t_test_above(to_end, margin)
+    each = stats.t_interval(to_end.mean(-1), [(to_end, 1.0)])
+    low = stats.t_interval(d.mean(-1), [(d, 1.0)]).low
+    high = np.maximum(np.max(each.high, -1), 0.0)  # the last epoch's drop to itself is 0
+    return Fall(p_falls, below.max(-1), stats.Estimate(d.mean(-1)[()], np.minimum(low, high)[()], high[()]),
+                on_even, on_odd)
+
+
+# --- what a test can find (each by simulating its own rule) ------------------------------------------
+
 def detectable_p(n: int, m: int, alpha: float) -> str:
     """What an exact one-sided Mann-Whitney test at alpha finds 80% of the time at n v m runs."""
     p = stats.detectable_improvement(n, m, alpha)
     return f"P(X > Y) >= {p:.2f} ({n} v {m} runs)" if np.isfinite(p) else f"nothing ({n} v {m} runs)"
 
 
-SHIFTS = np.linspace(0.0, 3.0, 16)  # in sds of a run: where the simulated power is looked at
+SHIFTS = np.linspace(0.0, 4.0, 33)  # in sds of a run (steps of 1/8): where the simulated power is looked at
 
 
-@functools.lru_cache(maxsize=None)
-def detectable_crossfit(kind: str, seeds: int, tasks: int, alpha: float, grids: int = 200, perms: int = 200) -> float:
-    """The P(X > Y) that a cross-fitted permutation test at alpha finds 80% of the time, by simulating
-    it (normal runs; `kind` "noise": every noise shifted above none; "best": every PDDPG noise above
-    every DDPG noise). Over `tasks` > 1 tasks (the statistic averaged over them), each task's
-    simulated statistic, null and shifted, is carried across tasks as a normal mean. The smallest of
-    SHIFTS that gets there, by bisection (the same draws at every shift); NaN when 3 sds are not enough."""
-    from scipy.stats import norm
-    rng = np.random.default_rng(2024)
-    even = np.arange(seeds) % 2 == 0
-    rows, statistic = ((4, noise_gain_auc) if kind == "noise" else (6, best_vs_best_auc))
-    shifted = np.arange(rows) >= 1 if kind == "noise" else np.arange(rows) < 3
-    base = rng.normal(size=(grids, rows, seeds))
-    null = statistic(permuted(base, rng, perms), even)  # (grids, perms): no shift
-
-    def found(d: float) -> bool:
-        value = statistic(base + d * shifted[:, None], even)
-        if tasks == 1:
-            return np.mean(p_values(value, null)[0] < alpha) >= 0.8
-        bar = null.mean() + norm.isf(alpha) * null.std() / np.sqrt(tasks)
-        return norm.sf((bar - value.mean()) / (value.std() / np.sqrt(tasks))) >= 0.8
-
-    if not found(SHIFTS[-1]):
+def at_power(power, shifts=SHIFTS, target: float = 0.8) -> float:
+    """The shift at which power(shift) (a share of simulated grids held, rising with the shift) reaches
+    `target`: bisection over `shifts`, then linear between the two neighbours (the grid's step alone
+    would overstate the effect needed, by up to a step); NaN when the largest shift is not enough."""
+    top = power(shifts[-1])
+    if top < target:
         return float("nan")
-    low, high = 0, len(SHIFTS) - 1  # found(SHIFTS[high]) holds
+    low, high, p_low, p_high = -1, len(shifts) - 1, 0.0, top  # power(shifts[high]) >= target > power(shifts[low])
     while high - low > 1:
         mid = (low + high) // 2
-        low, high = (low, mid) if found(SHIFTS[mid]) else (mid, high)
-    return float(norm.cdf((SHIFTS[high] if not found(SHIFTS[low]) else SHIFTS[low]) / np.sqrt(2)))
+        p = power(shifts[mid])
+        low, high, p_low, p_high = (low, mid, p_low, p) if p >= target else (mid, high, p, p_high)
+    if low < 0:
+        return float(shifts[high])
+    return float(shifts[low] + (target - p_low) / (p_high - p_low) * (shifts[high] - shifts[low]))
 
 
-def detectable_by_simulation(kind: str, seeds: int, tasks: int, alpha: float) -> str:
-    p = detectable_crossfit(kind, seeds, tasks, alpha)
-    what = "each noise over none" if kind == "noise" else "PDDPG's noises over DDPG's" + (
-        f" on each of {tasks} tasks" if tasks > 1 else "")
-    return (f"P(X > Y) >= {p:.2f}, {what} ({seeds} seeds; simulated)" if np.isfinite(p)
-            else f"nothing up to 3 sd ({seeds} seeds)")
+POOLED = 100  # permutations of each simulated grid whose null's centre and spread are its own
+
+def crossfit_p(kind: str, base: np.ndarray, shift: float, perms: int, seed: int = 1) -> np.ndarray:
+    """Permutation p-values of a cross-fitted claim (kind "noise": noise helps PDDPG, rows none and 3
+    noises; "best": PDDPG's best noise over DDPG's, rows 3 + 3) on grids base (grids, rows, seeds) with
+    `shift` added to the rows the claim says are better: the report's own statistic, permutations and
+    p-values, `perms` shuffles of each grid, 100 grids at a time."""
+    statistic, better = (noise_gain_auc, np.arange(4) >= 1) if kind == "noise" else (best_vs_best_auc, np.arange(6) < 3)
+    even = np.arange(base.shape[-1]) % 2 == 0
+    rng = np.random.default_rng(seed)
+    grid = base + shift * better[:, None]
+    return np.concatenate([p_values(statistic(g, even), statistic(permuted(g, rng, perms), even))[0]
+                           for g in np.split(grid, range(100, len(grid), 100))])
 
 
 @functools.lru_cache(maxsize=None)
-def equivalence_spread(n: int, two_sample: bool, two_sided: bool, draws: int = 20000) -> str:
-    """The spread of runs (sd, in the span's units) below which an equivalence claim is held 80% of
-    the time when the truth is no difference at all, at n runs a side, by simulation (normal runs).
-    Held needs the 95% t interval's far end within MARGIN: |estimate| + half-width (two-sided), or
-    estimate + half-width (one-sided), times the sd. That sum, drawn at sd 1, sets the answer: MARGIN
-    over its 80th percentile."""
+def detectable_crossfit(kind: str, seeds: int, alpha: float, perms: int = PERMS, grids: int = 200) -> float:
+    """The P(X > Y) (X: the better rows, shifted; normal runs) at which a cross-fitted permutation test
+    at alpha is held on 80% of simulated grids; NaN when 4 sd are not enough."""
+    from scipy.stats import norm
+    rows = 4 if kind == "noise" else 6
+    base = np.random.default_rng(2024).normal(size=(grids, rows, seeds))
+    shift = at_power(lambda d: np.mean(crossfit_p(kind, base, d, perms) < alpha))
+    return float(norm.cdf(shift / np.sqrt(2)))
+
+
+@functools.lru_cache(maxsize=None)
+def detectable_eight(seeds: int, alpha: float, perms: int = PERMS, grids: int = 200,
+                     draws: int = 4000) -> tuple[float, float]:
+    """The P(X > Y) of PDDPG's best noise over DDPG's on exactly 8 tasks (none on the other 2: the
+    claim at its weakest) at which "ahead on 8 of 10" is held on 80% of simulated grids at alpha: the
+    tasks' permutation p-values simulated at that shift (8 drawn from them, 2 uniform on the
+    permutations' grid) and combined by the report's partial conjunction (stats.at_least). Returns
+    (that P(X > Y), or NaN; the share of grids held at the largest shift, 4 sd)."""
+    from scipy.stats import norm
+    rng = np.random.default_rng(2025)
+    base = rng.normal(size=(grids, 6, seeds))
+    null = rng.integers(1, perms + 2, size=(draws, 2)) / (perms + 1)
+    pick = rng.integers(0, grids, size=(draws, 8))
+
+    def power(d):
+        p = crossfit_p("best", base, d, perms)
+        return float(np.mean(stats.at_least(np.concatenate([p[pick], null], -1), 8) < alpha))
+    return float(norm.cdf(at_power(power) / np.sqrt(2))), power(SHIFTS[-1])
+
+
+@functools.lru_cache(maxsize=None)
+def detectable_across(seeds: int, tasks: int, alpha: float, perms: int = PERMS, grids: int = 100) -> float:
+    """The P(X > Y) on every task at which "best noise beats best noise, across tasks" (the tasks' mean
+    statistic against the mean of their permutations) is held on 80% of simulated grids at alpha. Each
+    grid's own permutation null (POOLED shuffles of each task) gives its centre and spread; the shape of
+    its tail, out where alpha is, comes from all grids' standardised nulls pooled (a grid's own POOLED
+    shuffles cannot reach alpha; alpha stays well above the floor of `perms` permutations)."""
+    from scipy.stats import norm
+    rng = np.random.default_rng(2026)
+    base = rng.normal(size=(grids, tasks, 6, seeds))
+    even = np.arange(seeds) % 2 == 0
+    better = (np.arange(6) < 3)[:, None]
+
+    def power(d):
+        grid = base + d * better
+        value = best_vs_best_auc(grid, even).mean(-1)
+        null = np.mean([best_vs_best_auc(permuted(grid[:, t], np.random.default_rng(t), POOLED), even)
+                        for t in range(tasks)], 0)  # (grids, POOLED)
+        centre, spread = null.mean(-1, keepdims=True), null.std(-1, keepdims=True)
+        shape = np.sort(((null - centre) / spread).ravel())  # the nulls' standardised shape, pooled over grids
+        z = (value - centre[:, 0]) / spread[:, 0]
+        p = (1 + shape.size - np.searchsorted(shape, z - 1e-12)) / (shape.size + 1)
+        return np.mean(np.maximum(p, 1 / (perms + 1)) < alpha)
+    return float(norm.cdf(at_power(power) / np.sqrt(2)))
+
+
+def norm_p(shift: float) -> float:
+    """P(X > Y) of normal runs `shift` sds apart."""
+    from scipy.stats import norm
+    return float(norm.cdf(shift / np.sqrt(2)))
+
+
+def detectable_by_simulation(kind: str, seeds: int, tasks: int, alpha: float, perms: int = PERMS) -> str:
+    if kind == "noise":
+        p, what = detectable_crossfit("noise", seeds, alpha, perms), "each noise over none"
+    elif kind == "eight":
+        p, most = detectable_eight(seeds, alpha, perms)
+        what = "PDDPG's noises over DDPG's on exactly 8 tasks (none on 2)"
+        if not np.isfinite(p):
+            return (f"nothing on exactly 8 tasks (none on 2): at 4 sd, P(X > Y) = {norm_p(4.0):.3f}, held on "
+                    f"{100 * most:.0f}% ({seeds} seeds, {perms} permutations; simulated)")
+    else:
+        p, what = detectable_across(seeds, tasks, alpha, perms), f"PDDPG's noises over DDPG's on each of {tasks} tasks"
+    return (f"P(X > Y) >= {p:.2f}, {what} ({seeds} seeds; simulated)" if np.isfinite(p)
+            else f"nothing up to 4 sd ({seeds} seeds; {perms} permutations)")
+
+
+def flat_curves(rng, draws: int, seeds: int, epochs: int, fall_size: float = 0.0) -> np.ndarray:
+    """Curves (draws, seeds, epochs) that stay level, then fall linearly by fall_size over the second
+    half, each epoch adding N(0, 1/2) (so a run's drop from one epoch to another spreads 1)."""
+    t = np.arange(1, epochs + 1) / epochs
+    return -fall_size * np.clip(2 * t - 1, 0, 1) + rng.normal(0, np.sqrt(0.5), (draws, seeds, epochs))
+
+
+@functools.lru_cache(maxsize=None)
+def detectable_fall(seeds: int, epochs: int, alpha: float, draws: int = 4000) -> float:
+    """The fall beyond MARGIN, in sds of a run's drop, that "DDPG's curve falls" holds on 80% of
+    simulated grids at alpha: flat curves falling over their second half (flat_curves), the report's
+    rule (fall()). Simulated with the margin at 0 sd: a smaller fall leaves more epochs near the peak
+    for the cross-fitted choice to land on wrongly, so this is the hardest case (power >= 80% at any
+    margin)."""
+    rng = np.random.default_rng(2027)
+    noise = flat_curves(rng, draws, seeds, epochs)
+    even = np.arange(seeds) % 2 == 0
+    t = np.arange(1, epochs + 1) / epochs
+    return at_power(lambda k: np.mean(fall(noise - k * np.clip(2 * t - 1, 0, 1), even, 0.0).p_falls < alpha))
+
+
+@functools.lru_cache(maxsize=None)
+def equivalence_spread(kind: str, n: int, alpha: float, epochs: int = 0, draws: int = 4000) -> str:
+    """The spread of runs (sd, in the span's units) below which an equivalence claim is held on 80% of
+    simulated grids at alpha when there is no difference at all, at n runs a side, by its own rule:
+    kind "marginal" (TOST, equivalent()), "noise" (each of 3 noises v none, all_below()), "curve"
+    (every epoch's drop to the end, fall(), on flat curves; sd: of a run's drop). Each rule is scale
+    free, so its p-value at sd 1 and margin m equals its p-value at sd s and margin m s: the answer is
+    MARGIN over the 80th percentile of the margin (in sds) that each draw needs."""
     if n < 2:
         return "-"
+    from scipy import optimize
     rng = np.random.default_rng(7)
-    x = rng.normal(size=(draws, n))
-    parts = [(x, 1.0), (rng.normal(size=(draws, n)), -1.0)] if two_sample else [(x, 1.0)]
-    value = sum(w * a.mean(-1) for a, w in parts)
-    e = stats.t_interval(value, parts)
-    far = (np.abs(value) if two_sided else value) + (e.high - value)
-    return (f"held 80% of the time with no difference if runs spread <= {MARGIN / np.quantile(far, 0.8):.3f} of "
-            f"the span (simulated; {n} runs)")
+
+    def p_held(margin):
+        if kind == "marginal":
+            return equivalent(x, y, margin)[0]
+        if kind == "noise":
+            return all_below([(x[:, k], y) for k in range(3)], margin)[0]
+        return fall(c, np.arange(n) % 2 == 0, margin).p_holds
+    if kind == "marginal":
+        x, y = rng.normal(size=(draws, n)), rng.normal(size=(draws, n))
+    elif kind == "noise":
+        x, y = rng.normal(size=(draws, 3, n)), rng.normal(size=(draws, n))
+    else:
+        c = flat_curves(rng, draws, n, epochs)
+    # the margin (in sds) at which 80% of draws are held: p_held falls as the margin grows
+    need = optimize.brentq(lambda m: np.mean(p_held(m) < alpha) - 0.8, 1e-3, 100.0, xtol=1e-4)
+    what = {"marginal": "runs", "noise": "runs", "curve": "a run's drop from one epoch to the end"}[kind]
+    return (f"held 80% of the time with no difference if {what} spread <= {MARGIN / need:.3f} of the span "
+            f"(simulated; {n} runs)")
 
 
 def claim_decisions(scores: Scores, rng=None, perms: int = PERMS, alpha: float = ALPHA) -> list[Decision]:
     """The paper's claims as Decisions, from a grid's (or many grids') normalised scores."""
     rng = np.random.default_rng(0) if rng is None else rng
     out = []
-    family = 9  # the directional claims below: what Holm's first step divides alpha by
-    strict = alpha / family
+    strict = alpha / FAMILY_SIZE  # Holm's first step: the level a claim's "detectable" is stated at
     nothing = np.zeros((), bool)
 
     def batch_shape():
@@ -398,7 +561,8 @@ def claim_decisions(scores: Scores, rng=None, perms: int = PERMS, alpha: float =
 
     ant, ant_seeds = (scores.curves.get("ant"), scores.seeds.get("ant"))
     for algo, should in (("DDPG", "falls"), ("PDDPG", "holds")):
-        what = f"ant: {algo}'s curve {should} (falls: drop from peak > {MARGIN:g} of the span)"
+        what = (f"ant: {algo}'s curve {should} (its fall: the mean curve's largest drop from a logged point to the "
+                f"end, v {MARGIN:g} of the span)")
         if ant is None or ant.shape[-1] < 2 or ant_seeds is None:
             out.append(Decision(what, "ant", should == "falls", none_p(), none_p(), 0, nothing | True,
                                 "no reward history", "-"))
@@ -409,34 +573,31 @@ def claim_decisions(scores: Scores, rng=None, perms: int = PERMS, alpha: float =
             out.append(Decision(what, "ant", should == "falls", none_p(), none_p(), 0, nothing | True,
                                 f"too few runs ({len(seeds)})", "-"))
             continue
-        d, on_even, on_odd = drops(c, even)
-        last = c.shape[-1] - 1
-        # A peak at the last epoch makes the drop 0 with no spread: no information, not "holds".
-        blind = (on_even == last) | (on_odd == last)
-        n = len(seeds)
-        e = stats.t_interval(d.mean(-1), [(d, 1.0)])
-        peaks = scores.epochs["ant"]
-        numbers = (f"drop {_fe(e)} of the span from the peak epoch (chosen on the other half: {peaks[on_even]:g} on "
-                   f"even seeds, {peaks[on_odd]:g} on odd) to the end; {n} runs" if np.ndim(on_even) == 0 else "-") + (
-                   "; a peak at the last epoch: no information" if np.ndim(blind) == 0 and blind else "")
+        f = fall(c, even)
+        n, epochs = len(seeds), c.shape[-1]
+        steps = scores.epochs["ant"]
+        numbers = (f"fall from the peak to the end: {_fe(f.interval)} of the span (the estimate and the low end: the "
+                   f"drop from the peak chosen on the other half, at {steps[f.on_even]:,g} env steps on even seeds, "
+                   f"{steps[f.on_odd]:,g} on odd; the high end: every logged point's drop to the end, {epochs} "
+                   f"points); {n} runs" if np.ndim(f.on_even) == 0 else "-")
         if should == "falls":
-            pg, pl = stats.t_test_above(d, MARGIN)
-            k = stats.detectable_shift_t(n, strict)
-            out.append(Decision(what, "ant", True, pg, pl, 0, blind, numbers,
-                                f"a mean drop of {MARGIN:g} + {k:.2f} sd ({n} runs)"))
+            k = detectable_fall(n, epochs, strict)
+            out.append(Decision(what, "ant", True, f.p_falls, f.p_holds, 0, nothing, numbers,
+                                f"a fall of {MARGIN:g} + {k:.2f} sd of a run's drop, on a flat curve falling over its "
+                                f"second half ({n} runs; simulated)" if np.isfinite(k) else f"nothing up to 4 sd ({n} runs)"))
         else:
-            out.append(Decision(what, "ant", False, none_p(), none_p(), below_margin(e), blind, numbers,
-                                equivalence_spread(n, two_sample=False, two_sided=False)))
+            out.append(Decision(what, "ant", False, f.p_holds, f.p_falls, 0, nothing, numbers,
+                                equivalence_spread("curve", n, strict, epochs)))
 
     for task in ("reacher", "inverted_double_pendulum", "walker2d"):
         stack, seeds = rows(scores.final, task, [("PDDPG", "none"), ("DDPG", "none")])
         x, y = stack[..., 0, :], stack[..., 1, :]
         d = stats.t_interval(x.mean(-1) - y.mean(-1), [(x, 1.0), (y, -1.0)]) if len(seeds) else None
+        held, not_ = equivalent(x, y) if len(seeds) else (none_p(), none_p())
         out.append(Decision(f"PDDPG's gain over DDPG is marginal (no noise; |difference| < {MARGIN:g} of the span)",
-                            task, False, none_p(), none_p(), 0 if d is None else within_margin(d),
-                            nothing | (len(seeds) < 2),
+                            task, False, held, not_, 0, nothing | (len(seeds) < 2),
                             f"difference {_fe(d)} of the span ({len(seeds)} v {len(seeds)} runs)" if d else "no runs",
-                            equivalence_spread(len(seeds), two_sample=True, two_sided=True)))
+                            equivalence_spread("marginal", len(seeds), strict)))
 
     pddpg_noises = [("PDDPG", n) for n in NOISES]  # none first
     for task, helps in (("humanoidstandup", True), ("walker2d", True), ("inverted_pendulum", False),
@@ -444,28 +605,31 @@ def claim_decisions(scores: Scores, rng=None, perms: int = PERMS, alpha: float =
         what = f"noise {'helps' if helps else 'does not help'} PDDPG"
         stack, seeds = rows(scores.final, task, pddpg_noises)
         even = seeds % 2 == 0
+        n = len(seeds)
         if even.sum() < 2 or (~even).sum() < 2:
             out.append(Decision(what, task, helps, none_p(), none_p(), 0, nothing | True,
-                                f"too few runs ({len(seeds)})", "-"))
+                                f"too few runs ({n})", "-"))
             continue
-        x, on_even, on_odd = crossfit(stack[..., 1:, :], even)
         y = stack[..., 0, :]
-        chosen = (f"best noise chosen on the other half of the seeds ({ACTION_NOISES[on_even]} on even, "
-                  f"{ACTION_NOISES[on_odd]} on odd), vs none on every seed" if np.ndim(on_even) == 0 else "")
-        n = len(seeds)
         if helps:
+            x, on_even, on_odd = crossfit(stack[..., 1:, :], even)
+            chosen = (f"best noise chosen on the other half of the seeds ({ACTION_NOISES[on_even]} on even, "
+                      f"{ACTION_NOISES[on_odd]} on odd), vs none on every seed" if np.ndim(on_even) == 0 else "")
             value = noise_gain_auc(stack, even)
             pg, pl = p_values(value, noise_gain_auc(permuted(stack, rng, perms), even))
             p = stats.probability_of_improvement(x, y) if np.ndim(value) == 0 else None
             out.append(Decision(f"{what} (cross-fitted)", task, True, pg, pl, 0, nothing,
-                                f"P = {_fe(p) if p else '-'}; permutation p = {_f(pg, 4)}; {chosen} ({n} v {n} runs)",
-                                detectable_by_simulation("noise", n, 1, strict)))
+                                f"P = {_fe(p) if p else '-'} (a descriptive interval: it ignores the choice; the "
+                                f"verdict is the permutation test's); permutation p = {_f(pg, 4)}; {chosen} "
+                                f"({n} v {n} runs)", detectable_by_simulation("noise", n, 1, strict, perms)))
         else:
-            d = stats.t_interval(x.mean(-1) - y.mean(-1), [(x, 1.0), (y, -1.0)])
-            out.append(Decision(f"{what} (gain < {MARGIN:g} of the span; cross-fitted)", task, False, none_p(),
-                                none_p(), below_margin(d), nothing,
-                                f"gain {_fe(d)} of the span; {chosen} ({n} v {n} runs)",
-                                equivalence_spread(n, two_sample=True, two_sided=False)))
+            held, not_ = all_below([(stack[..., k, :], y) for k in range(1, 4)])
+            gains = [stats.t_interval(stack[..., k, :].mean(-1) - y.mean(-1), [(stack[..., k, :], 1.0), (y, -1.0)])
+                     for k in range(1, 4)]
+            out.append(Decision(f"{what} (every noise's gain < {MARGIN:g} of the span)", task, False, held, not_, 0,
+                                nothing, "gains over none: " + ", ".join(f"{noise} {_fe(g)}" for noise, g in
+                                                                         zip(ACTION_NOISES, gains))
+                                + f" of the span ({n} v {n} runs)", equivalence_spread("noise", n, strict)))
 
     bvb = [("PDDPG", n) for n in ACTION_NOISES] + [("DDPG", n) for n in ACTION_NOISES]
     per_task, aucs, nulls, sizes = {}, [], [], []
@@ -487,8 +651,7 @@ def claim_decisions(scores: Scores, rng=None, perms: int = PERMS, alpha: float =
                         "cross-fitted)", "all", True, stats.at_least(pg, 8)[()], stats.at_least(pl, 3)[()], 0, nothing,
                         f"held: at least 8 tasks shown ahead, not held: at least 3 shown behind (partial "
                         f"conjunction of the tasks' permutation tests); P per task: {ahead or 'none'}",
-                        (detectable_by_simulation("best", min(sizes), 1, alpha) + " on at least 8 tasks, about")
-                        if sizes else "-"))
+                        detectable_by_simulation("eight", min(sizes), 10, strict, perms) if sizes else "-"))
     if aucs:
         value, null = np.mean(aucs, 0), np.mean(nulls, 0)
         pg, pl = p_values(value, null)
@@ -498,7 +661,8 @@ def claim_decisions(scores: Scores, rng=None, perms: int = PERMS, alpha: float =
         numbers = "no task with runs of every noise"
     out.append(Decision("PDDPG with its best noise beats DDPG with its best noise, across tasks (probability of "
                         "improvement, best noises cross-fitted)", "all", True, pg, pl, 0, nothing | (not aucs), numbers,
-                        detectable_by_simulation("best", min(sizes), len(aucs), strict) if aucs else "-"))
+                        detectable_by_simulation("best", min(sizes), len(aucs), strict, perms) if aucs else "-"))
+    assert len(out) == FAMILY_SIZE, len(out)
     return out
 
 
@@ -506,12 +670,9 @@ def claims(by_group: dict, bounds: dict, perms: int = PERMS, seed: int = 0) -> l
     """The paper's claims, each with its verdict and numbers (by_group: finished runs only)."""
     decisions = claim_decisions(scores_of(by_group, bounds), np.random.default_rng(seed), perms)
     words, held, not_ = decide(decisions)
-    out, j = [], 0
-    for d, w in zip(decisions, words):
-        p = ""
-        if d.directional:
-            p = f"{_f(held[j], 4)} / {_f(not_[j], 4)}"
-            j += 1
+    out = []
+    for j, (d, w) in enumerate(zip(decisions, words)):
+        p = f"{_f(held[j], 4)} / {_f(not_[j], 4)}"
         out.append(Claim(d.claim + (" *" if d.directional else ""), d.task, WORDS[int(w)], d.numbers, p, d.detectable))
     return out
 
@@ -565,29 +726,9 @@ def improvement(by_group: dict, bounds: dict) -> tuple[dict, list[str]]:
         if even.sum() >= 2 and (~even).sum() >= 2:
             pairs.append((crossfit(stack[:3], even)[0], crossfit(stack[3:], even)[0]))
     if pairs:
-        out["PDDPG best noise vs DDPG best noise (cross-fitted)"] = stats.probability_of_improvement(
+        out["PDDPG best noise vs DDPG best noise (cross-fitted; descriptive interval)"] = stats.probability_of_improvement(
             [x for x, _ in pairs], [y for _, y in pairs])
     return out, [t for t in TASKS if t in tasks_used]
-
-
-def refused(runs: list) -> str | None:
-    """One line naming the runs that must not be pooled, or None: a (task, algo, noise, seed) found
-    twice (a rerun beside the first), or one task's runs of different train.total_steps."""
-    seen: dict = {}
-    for r in runs:
-        seen.setdefault((r.env, r.algo, r.noise, r.seed), []).append(r.path)
-    twice = [f"{' and '.join(paths)} (both {env} {algo} {noise} seed {seed})"
-             for (env, algo, noise, seed), paths in seen.items() if len(paths) > 1]
-    if twice:
-        return "the same run twice: " + "; ".join(twice) + "; keep one of each"
-    lengths: dict = {}
-    for r in runs:
-        lengths.setdefault(r.env, {}).setdefault(r.total_steps, []).append(r.path)
-    mixed = [f"{env}: " + ", ".join(f"train.total_steps={t:,} ({', '.join(p)})" for t, p in sorted(by.items()))
-             for env, by in lengths.items() if len(by) > 1]
-    if mixed:
-        return "runs of different lengths in one task: " + "; ".join(mixed)
-    return None
 
 
 PAIRING = ("Seeds are paired across variants: experiments/paper.py gives seed k the same key in all 8 variants "
@@ -602,10 +743,9 @@ def report(paths: list[str], bounds: dict, out: str | None, reps: int = stats.RE
     that must not be pooled."""
     unreadable: list = []
     found = find_runs(paths, unreadable)
-    why = refused(found)
-    if why:
-        raise RefusedRuns(why)
+    refuse_pooling(found)
     runs, missing = finished_and_missing(found)
+    runs, dropped = usable_and_dropped(runs, "reward_history")
     others = sorted({r.env for r in runs + missing} - set(TASKS))
     runs = [r for r in runs if r.env in TASKS]
     by_group = groups(runs)
@@ -621,7 +761,9 @@ def report(paths: list[str], bounds: dict, out: str | None, reps: int = stats.RE
               "| variant | IQM [95% CI] |", "|---|---|", *(f"| {v} | {e.fmt()} |" for v, e in scores.items())]
     chances, chance_tasks = improvement(by_group, bounds)
     lines += ["", "Probability of improvement across tasks (final reward history; 0.5: no difference; score "
-                  f"intervals): {', '.join(chance_tasks) or 'none'}.", "",
+                  f"intervals): {', '.join(chance_tasks) or 'none'}. The cross-fitted row's interval is descriptive: "
+                  "it treats the chosen noises' runs as if no choice had been made (the claims below test that "
+                  "comparison by permutation, which redoes the choice).", "",
               "| comparison | P [95% CI] |", "|---|---|", *(f"| {k} | {e.fmt()} |" for k, e in chances.items())]
     if out:
         os.makedirs(out, exist_ok=True)
@@ -633,16 +775,22 @@ def report(paths: list[str], bounds: dict, out: str | None, reps: int = stats.RE
                             "across tasks, 95% score intervals", reference=0.5)
     rows = claims(by_group, bounds, perms) if by_group else []
     return lines + ["", "## The claims, one by one", "", FAMILY, "", *claims_table(rows), "",
-                    *missing_lines(missing), *unreadable_lines(unreadable)]
+                    *missing_lines(missing), *dropped_lines(dropped), *unreadable_lines(unreadable)]
 
 
-FAMILY = (f"Claims marked * are directional and decided as one family of 9: each has a one-sided p-value that it "
-          f"holds and one that it does not, both adjusted by Holm's method over the family, held where the first is "
-          f"below {ALPHA:g}, not held where the second is; so on grids with no effect the chance that any of them is "
-          f"held is below {ALPHA:g}. \"Detectable\" is the effect the claim's test finds 80% of the time at the runs "
-          f"it had (simulated; at Holm's first step, alpha / 9): an unclear verdict says the effect is below about "
-          f"that, or absent. For the equivalence claims it is the spread of runs at which they are held 80% of the "
-          f"time with no difference at all.")
+FAMILY = (f"Every claim, directional (marked *) or equivalence, is one family of {FAMILY_SIZE} under Holm's method: "
+          f"each has a one-sided p-value that it holds and one that it does not, both adjusted over the family, held "
+          f"where the first is below {ALPHA:g}, not held where the second is; so the chance that any claim is held "
+          f"wrongly, directional or equivalence, is below {ALPHA:g} on any grid. Equivalence claims are tested as "
+          f"such: two one-sided tests for \"marginal\"; for \"noise does not help\" every noise's gain, and for "
+          f"\"PDDPG's curve holds\" every logged point's drop to the end, must be shown below {MARGIN:g} (an "
+          f"intersection-union test: no best noise or peak is chosen, so none is underestimated). \"Detectable\" is "
+          f"computed by simulating the claim's own rule at Holm's first step ({ALPHA:g} / {FAMILY_SIZE}): for a "
+          f"directional claim the effect it finds 80% of the time at the runs it had (an unclear verdict says the "
+          f"effect is below about that, or absent); for an equivalence claim the spread of runs at which it is held "
+          f"80% of the time with no difference at all. Intervals beside cross-fitted P's are descriptive (they ignore "
+          f"the choice; the verdicts come from permutation tests that redo it). Measured: "
+          f"experiments/results/report_calibration.md.")
 
 
 def main(argv=None) -> int:

@@ -57,6 +57,11 @@ def main(argv=None) -> int:
     p.add_argument("--replace", action="store_true", help="drop what a task's directory held before")
     p.add_argument("--into", default=os.path.join(os.path.dirname(os.path.abspath(__file__)), "results", "paper"))
     args = p.parse_args(argv)
+    for archive in args.archives:  # every one before the first is unpacked: a bad input is exit 2, nothing written
+        if not os.path.isfile(archive):
+            p.error(f"archive {archive!r} does not exist")
+        if not tarfile.is_tarfile(archive):
+            p.error(f"{archive!r} is not a tar archive (gpu_suite.sh paper returns paper_<task>.tar.xz)")
     os.makedirs(args.into, exist_ok=True)
     tasks: set = set()
     try:

@@ -43,16 +43,16 @@ DERIVED_LINES = ("XLA Modules", "XLA Ops", "XLA TraceMe", "Framework Name Scope"
                  "Source code")
 
 
-def op_scopes(hlo_text: str) -> dict[str, str]:
-    """{HLO instruction name: the innermost of SCOPES in its op_name metadata, else 'other'}. (A program
-    from a persistent compilation cache keeps the metadata it was compiled with, even if a scope was
-    renamed since.)"""
+def op_scopes(hlo_text: str, names: tuple[str, ...] = SCOPES) -> dict[str, str]:
+    """{HLO instruction name: the innermost of `names` in its op_name metadata, else 'other'}; a scope traced
+    under vmap reads "vmap(critic_step)" there. (A program from a persistent compilation cache keeps the
+    metadata it was compiled with, even if a scope was renamed since.)"""
     scopes = {}
     for line in hlo_text.splitlines():
         m = re.match(r"\s*(?:ROOT )?%?([\w.\-]+) = .*?op_name=\"([^\"]*)\"", line)
         if m:
-            parts = m.group(2).split("/")
-            scopes[m.group(1)] = next((p for p in reversed(parts) if p in SCOPES), "other")
+            parts = [re.sub(r"^(?:vmap\()+|\)+$", "", p) for p in m.group(2).split("/")]
+            scopes[m.group(1)] = next((p for p in reversed(parts) if p in names), "other")
     return scopes
 
 

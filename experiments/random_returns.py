@@ -23,7 +23,7 @@ import numpy as np
 import yaml
 
 from pddpg_jax import envs
-from pddpg_jax.cli_config import parse
+from pddpg_jax.cli_config import group_options, parse
 
 TASKS = ("halfcheetah", "hopper", "walker2d", "ant", "reacher", "inverted_pendulum", "inverted_double_pendulum",
          "humanoidstandup", "humanoid", "swimmer")
@@ -60,6 +60,10 @@ def main(argv=None) -> int:
     p.add_argument("--episodes", type=int, default=100)
     p.add_argument("--seed", type=int, default=0)
     args = p.parse_args(argv)
+    for task in args.tasks:  # all of them before the first rollout (minutes): a typo is one line, exit 2
+        if task not in group_options("env"):
+            p.error(f"--tasks {task!r} is not an env; valid: {', '.join(TASKS)} (the paper's), or any other env= of "
+                    "python -m pddpg_jax.run --help")
     for task in args.tasks:
         returns = random_returns(task, args.episodes, args.seed)
         print(yaml.safe_dump({task: {"random": round(float(returns.mean()), 2), "random_std": round(float(returns.std()), 2),

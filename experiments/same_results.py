@@ -16,6 +16,7 @@ from pddpg_jax.commands import guard  # first: a bad environment (MUJOCO_GL) is 
 
 import argparse
 import json
+import os
 import sys
 
 import numpy as np
@@ -71,9 +72,19 @@ def main(argv=None) -> int:
     p.add_argument("--chunks", type=int, default=8)
     p.add_argument("--seed", type=int, default=0)
     args = p.parse_args(argv)
+    if not (args.compare or args.out):  # else the run's minutes would end in open(None)
+        p.error("give --out FILE (to record a run) or --compare A B (two such files)")
     if args.compare:
-        a, b = (json.load(open(path)) for path in args.compare)
+        for path in args.compare:
+            if not os.path.isfile(path):
+                p.error(f"--compare {path!r} does not exist")
+        try:
+            a, b = (json.load(open(path)) for path in args.compare)
+        except (json.JSONDecodeError, UnicodeDecodeError) as e:
+            p.error(f"--compare: a file is not the JSON that --out writes ({e})")
         return compare(a, b)
+    if not os.path.isdir(os.path.dirname(os.path.abspath(args.out))):
+        p.error(f"--out {args.out!r}: its directory does not exist")
     with open(args.out, "w") as f:
         json.dump(run(args), f)
     print(f"wrote {args.out}")

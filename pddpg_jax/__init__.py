@@ -5,22 +5,25 @@
     train = pj.make_train(cfg)                 # pure: train(key) -> (state, metrics)
     state, metrics = jax.jit(train)(jax.random.PRNGKey(0))
 
-The trainer (and with it Brax and MuJoCo) is imported on first use, so `pddpg_jax.replay`,
-`pddpg_jax.noise`, `pddpg_jax.variants` and the config need only JAX and Flax.
+Every name is imported on first use: the trainer (and with it Brax and MuJoCo) when it is first used, so
+`pddpg_jax.replay`, `pddpg_jax.noise`, `pddpg_jax.variants` and the config need only JAX and Flax; and
+`import pddpg_jax` itself imports nothing, so that an entry point (`python -m pddpg_jax.run`) runs its first
+lines (its stop handler: commands/stopping.py) before the seconds of importing JAX.
 """
 import importlib
 
-from pddpg_jax import noise, replay, variants
-from pddpg_jax.config import (AgentConfig, Config, ConfigError, EnvConfig, Hyperparams, NoiseConfig,
-                              ReplayConfig, TrainConfig, hyperparams)
-
+_FROM_CONFIG = ("AgentConfig", "Config", "ConfigError", "EnvConfig", "Hyperparams", "NoiseConfig", "ReplayConfig",
+                "TrainConfig", "hyperparams")
 _FROM_TRAIN = ("make_train", "make_trainer", "Trainer", "TrainState")
+_MODULES = ("noise", "replay", "variants")
 
-__all__ = ["Config", "ConfigError", "EnvConfig", "NoiseConfig", "ReplayConfig", "AgentConfig", "TrainConfig",
-           "Hyperparams", "hyperparams", *_FROM_TRAIN, "noise", "replay", "variants"]
+__all__ = [*_FROM_CONFIG, *_FROM_TRAIN, *_MODULES]
 
 
 def __getattr__(name):
-    if name in _FROM_TRAIN:
-        return getattr(importlib.import_module("pddpg_jax.train"), name)
+    if name in _MODULES:
+        return importlib.import_module(f"pddpg_jax.{name}")
+    for module, names in (("config", _FROM_CONFIG), ("train", _FROM_TRAIN)):
+        if name in names:
+            return getattr(importlib.import_module(f"pddpg_jax.{module}"), name)
     raise AttributeError(f"module 'pddpg_jax' has no attribute {name!r}")

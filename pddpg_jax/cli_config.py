@@ -19,7 +19,7 @@ GROUPS = ("env", "noise", "algo", "preset")
 
 
 class UsageError(Exception):
-    """A bad command line; the message is one line for the user."""
+    """A bad command line; the message is one line for the user (a bad env= adds the valid ones, a line per source)."""
 
 
 @dataclasses.dataclass(frozen=True)
@@ -67,6 +67,38 @@ def group_options(group: str) -> list[str]:
     return sorted(p.relative_to(root).with_suffix("").as_posix() for p in root.rglob("*.yaml"))
 
 
+# Where an env group's options come from, by their folder under conf/env/ ("": Brax's own).
+ENV_SOURCES = {"": "Brax (MJX)", "dmc/": "DM Control Suite (the dmc extra)", "gymnax/": "gymnax (the gymnax extra)"}
+
+
+def env_lines(indent: str = "  ", width: int = 100) -> list[str]:
+    """The env names grouped by source, a line (wrapped at `width`) per source: 39 names in one line were
+    730 characters."""
+    import textwrap
+
+    by_source: dict[str, list[str]] = {}
+    for name in group_options("env"):
+        folder = name.rpartition("/")[0]
+        by_source.setdefault(f"{folder}/" if folder else "", []).append(name)
+    lines = []
+    for folder, tasks in by_source.items():
+        lines += textwrap.wrap(f"{ENV_SOURCES.get(folder, folder)}: {', '.join(tasks)}", width, initial_indent=indent,
+                               subsequent_indent=indent + "    ", break_on_hyphens=False)
+    return lines
+
+
+def bad_group_option(group: str, value: str) -> str:
+    """The message for an unknown group option: the closest one, and the valid ones (env's by source, a line each)."""
+    import difflib
+
+    options = group_options(group)
+    close = difflib.get_close_matches(value, options, n=1, cutoff=0.75)
+    guess = f" (did you mean {group}={close[0]}?)" if close else ""
+    if group == "env":
+        return "\n".join([f"env={value!r} is not valid{guess}; the valid ones, by source:", *env_lines()])
+    return f"{group}={value!r} is not valid{guess}; valid: {', '.join(options)}"
+
+
 def _store(name: str, node: dict) -> None:
     from hydra.core.config_store import ConfigStore
     ConfigStore.instance().store(name=name, node=node)
@@ -104,7 +136,7 @@ def _check_overrides(overrides: Sequence[str]) -> None:
         if key.startswith(("+", "~")):
             raise UsageError(f"{item!r}: options cannot be added or removed; set an existing one with key=value")
         if key in GROUPS and value not in group_options(key):
-            raise UsageError(f"{key}={value!r} is not valid; valid: {', '.join(group_options(key))}")
+            raise UsageError(bad_group_option(key, value))
 
 
 def _check_noise_options(overrides: Sequence[str], kind: str) -> None:
@@ -121,12 +153,32 @@ def _check_noise_options(overrides: Sequence[str], kind: str) -> None:
                              f"noise={kind} takes {', '.join(f'noise.{f}' for f in used) or 'no options'}")
 
 
+# Options that only prioritized replay reads: given with i.i.d. uniform replay (algo=ddpg) they would do nothing.
+PRIORITIZED_ONLY = ("alpha", "beta0", "eps")
+
+
+def _check_replay_options(overrides: Sequence[str], algo: str, prioritized: bool) -> None:
+    """algo is the one source of the replay kind: replay.prioritized given beside it must agree with it,
+    and prioritized replay's options need prioritized replay (else PER would run under a "ddpg" name,
+    or an alpha would do nothing)."""
+    given = dict(item.split("=", 1) for item in overrides if "=" in item)
+    if "algo" in given and "replay.prioritized" in given and prioritized != (algo == "pddpg"):
+        raise UsageError(f"replay.prioritized={given['replay.prioritized']} contradicts algo={algo}; the replay kind "
+                         "is algo's: algo=pddpg (prioritized replay) or algo=ddpg (i.i.d. uniform replay)")
+    for field in PRIORITIZED_ONLY:
+        if not prioritized and f"replay.{field}" in given:
+            how = f"algo={algo}" if "replay.prioritized" not in given else "replay.prioritized=false"
+            raise UsageError(f"replay.{field} is an option of prioritized replay (algo=pddpg); {how} runs i.i.d. "
+                             f"uniform replay, which has no replay.{field}")
+
+
 def compose(overrides: Sequence[str]) -> dict:
     """The resolved config as a plain dict (with the chosen groups under "choices"), from conf/
     and the overrides."""
     _check_overrides(overrides)
     resolved, choices = _hydra_compose("config", overrides, with_choices=True)
     _check_noise_options(overrides, resolved["noise"]["kind"])
+    _check_replay_options(overrides, choices["algo"], bool(resolved["replay"]["prioritized"]))
     return {"choices": choices, **resolved}
 
 
@@ -150,8 +202,15 @@ def _one_line(e: Exception) -> str:
         if "." in key and section in known:
             fields = ", ".join(f.name for f in dataclasses.fields(known[section]))
             return f"unknown key {key!r}; valid keys of {section}: {fields}"
-        return f"unknown key {key!r}; valid: {', '.join(GROUPS)}, {', '.join(known)}, seed, resume"
+        return f"unknown key {key!r}; valid: {', '.join(dict.fromkeys([*GROUPS, *known]))}, seed, resume"
     return text
+
+
+def resume_of(overrides: Sequence[str]) -> str | None:
+    """The run directory that `resume=DIR` names (the last one given), or None: a resumed run's config is
+    its saved one, so the defaults are not composed (nor validated) with its overrides."""
+    values = [item.split("=", 1)[1] for item in overrides if item.startswith("resume=")]
+    return values[-1] if values and values[-1] not in ("", "null", "None") else None
 
 
 def parse(overrides: Sequence[str]) -> tuple[Config, RunOptions, str | None, dict]:
@@ -183,12 +242,14 @@ def _option_lines(section: str, cls) -> list[str]:
 
 
 def help_text() -> str:
+    import textwrap
+
     lines = ["usage: python -m pddpg_jax.run [key=value ...] [--print-config] [--help]", "",
-             "Train Prioritized DDPG (or DDPG) on a Brax/MJX environment, a DM Control Suite task (env=dmc/<task>: "
-             "MuJoCo Playground on MJX, pip install -e '.[dmc]') or a gymnax task (env=gymnax/<id>: pip install "
-             "-e '.[gymnax]').", "", "Config groups:"]
+             *textwrap.wrap("Train Prioritized DDPG (or DDPG) on a Brax/MJX environment, a DM Control Suite task "
+                            "(env=dmc/<task>: MuJoCo Playground on MJX, pip install -e '.[dmc]') or a gymnax task "
+                            "(env=gymnax/<id>: pip install -e '.[gymnax]').", 100), "", "Config groups:"]
     for g in GROUPS:
-        lines.append(f"  {g}={'|'.join(group_options(g))}")
+        lines += [f"  {g}=, by source:", *env_lines("    ")] if g == "env" else [f"  {g}={'|'.join(group_options(g))}"]
     lines += ["", "Options (section.field=value, with the library's defaults; a group may change some):",
               f"  {'seed=0':<38} the run's seed",
               f"  {'resume=null':<38} a run directory to continue from its latest checkpoint"]

@@ -91,8 +91,6 @@ class NoiseConfig:
     perturbed_copy: bool = knob(False, "each env acts with a perturbed copy theta + sigma eps of the actor, taken when "
                                        "its episode starts and held (baselines); false: the perturbation follows "
                                        "the current actor and sigma at every step", kinds=("adaptive",))
-    copy_refresh_updates: int = knob(0, "with perturbed_copy: also retake every env's copy once this many updates "
-                                        "have passed since the last (0: only at episode starts)", kinds=("adaptive",))
     adapt_batch: str = knob("train", "states sigma's distance is measured on: train (the update's batch) | uniform (a "
                                      "fresh batch drawn uniformly from the buffer, as baselines: the same kind of "
                                      "states for DDPG and PDDPG)", kinds=("adaptive",))
@@ -170,9 +168,6 @@ class TrainConfig:
     num_eval_envs: int = knob(16, "evaluation episodes (one per env) of the deterministic actor")
     eval_every_chunks: int = knob(20, "evaluate every this many chunks (and after the last)")
     epoch_steps: int = knob(2000, "the paper's epoch (env steps), the x axis of its curves")
-    variants_as_data: bool = knob(False, "one program for every noise kind and both replays, chosen per run by "
-                                         "Hyperparams.noise_kind and .prioritized (the paper's grid; each run "
-                                         "computes every kind's exploration and both samplers)")
     unroll_updates: bool = knob(False, "unroll the U updates of an iteration into straight-line code "
                                        "(no device loop between them; a longer compile)")
 
@@ -188,16 +183,11 @@ SECTIONS = {"env": EnvConfig, "noise": NoiseConfig, "replay": ReplayConfig,
 # inside one compiled program, everything else (sizes, U, noise kind...) is static.
 TRACED_FIELDS = {name: f"{section}.{name}" for section, cls in SECTIONS.items() for name in _fields_of(cls, "traced")}
 
-# Which variant a run is, as data: read only by a program built with train.variants_as_data (int32).
-VARIANT_FIELDS = ("noise_kind", "prioritized")
-
 Hyperparams = struct.dataclass(type("Hyperparams", (), {
-    "__annotations__": {name: "jax.Array" for name in (*TRACED_FIELDS, *VARIANT_FIELDS)},
+    "__annotations__": {name: "jax.Array" for name in TRACED_FIELDS},
     "__module__": __name__,
-    "__doc__": "The traced scalars of a Config (one float32 array per field marked traced) and its variant "
-               "(noise_kind: the index of noise.kind in noise.KINDS, prioritized: 0 or 1; int32, read only by a "
-               "train.variants_as_data program): part of the training state, so vmappable and saved. Fields: "
-               + ", ".join((*TRACED_FIELDS, *VARIANT_FIELDS)) + "."}))
+    "__doc__": "The traced scalars of a Config (one float32 array per field marked traced): part of the training "
+               "state, so vmappable and saved. Fields: " + ", ".join(TRACED_FIELDS) + "."}))
 
 
 def noise_fields(kind: str) -> tuple[str, ...]:
@@ -388,7 +378,6 @@ def validate(cfg: Config) -> None:
     _check(n.delta > 0, f"noise.delta={n.delta} must be > 0")
     _check(n.adapt_every > 0, f"noise.adapt_every={n.adapt_every} must be > 0")
     _check(n.adapt_factor > 1, f"noise.adapt_factor={n.adapt_factor} must be > 1")
-    _check(n.copy_refresh_updates >= 0, f"noise.copy_refresh_updates={n.copy_refresh_updates} must be >= 0")
     _one_of("noise.adapt_batch", n.adapt_batch, ADAPT_BATCHES)
     _check(0 <= n.env_scale_min <= 1, f"noise.env_scale_min={n.env_scale_min} must be in [0, 1]")
     _check(0 < r.capacity <= 2**30, f"replay.capacity={r.capacity} must be in [1, {2**30:,}]")
@@ -472,6 +461,4 @@ def hyperparams(cfg: Config) -> Hyperparams:
     values = {name: jnp.asarray(value(path), jnp.float32) for name, path in TRACED_FIELDS.items()}
     if not cfg.replay.prioritized:  # plain DDPG: uniform sampling, whatever replay.alpha says
         values["alpha"] = jnp.zeros((), jnp.float32)
-    values["noise_kind"] = jnp.asarray(NOISE_KINDS.index(cfg.noise.kind), jnp.int32)
-    values["prioritized"] = jnp.asarray(cfg.replay.prioritized, jnp.int32)
     return Hyperparams(**values)

@@ -3,5 +3,7 @@
 import pddpg_jax.commands.guard  # noqa: F401  first: a bad environment (MUJOCO_GL) is one line, not a traceback
 
 if __name__ == "__main__":
+    from pddpg_jax.commands import stopping
+    stopping.stop_at_once_while_starting("stopped; nothing was written")  # never a KeyboardInterrupt in a compile
     from pddpg_jax.commands.evaluate import main
     raise SystemExit(main())

@@ -33,8 +33,9 @@ class Exploration(NamedTuple):
     init(key, actor_params, hp) -> state
     act(state, key, actor_params, obs, hp) -> (actions in [-1, 1] for every env, state)
     on_episode_end(state, key, actor_params, done, hp) -> state   (envs with done > 0 start anew)
-    adapt(state, key, actor_params, obs, hp, update) -> state     (after gradient update number `update`)
-    metrics(state) -> {name: scalar}                              (logged per chunk)
+    adapt(state, key, actor_params, obs, hp) -> state             (the training loop calls it when due:
+                                                                   every noise.adapt_every updates)
+    metrics(state) -> {name: scalar}                              (logged, averaged over each chunk)
     """
     init: Callable
     act: Callable
@@ -45,31 +46,21 @@ class Exploration(NamedTuple):
 
 @struct.dataclass
 class ParamNoiseState:
-    perturbation: Any     # actor-shaped pytree with a leading num_envs axis: eps, or the held copies
-    sigma: jax.Array      # current parameter-noise std
-    distance: jax.Array   # last measured action-space distance
-    since_copy: jax.Array = None  # held copies: updates since every env's copy was last retaken
+    perturbation: Any         # actor-shaped pytree with a leading num_envs axis: eps, or the held copies
+    sigma: jax.Array          # current parameter-noise std
+    distance: jax.Array       # last measured action-space distance (what sigma adapts on)
+    acting_distance: jax.Array  # the same distance between the actions the envs took at the last step
+                                # and the current clean actor's on the same states
 
 
-@struct.dataclass
-class PerRunState:
-    kind: jax.Array       # int32: the index, in the component's list, of the kind this run uses
-    states: tuple         # every kind's own state
-
-
-def make(kind: str, actor_apply: Callable, num_envs: int, action_size: int, adapt_every: int = 50,
-         adapt_factor: float = 1.01, env_scale_min: float = 1.0, perturbed_copy: bool = False,
-         copy_refresh_updates: int = 0) -> Exploration:
-    """The exploration of noise kind `kind` (none | gaussian | ou | adaptive) for `num_envs` envs;
-    kind "per_run" holds all four, each run using KINDS[hp.noise_kind] (`per_run`)."""
-    if kind != "per_run" and kind not in KINDS:
+def make(kind: str, actor_apply: Callable, num_envs: int, action_size: int, adapt_factor: float = 1.01,
+         env_scale_min: float = 1.0, perturbed_copy: bool = False) -> Exploration:
+    """The exploration of noise kind `kind` (none | gaussian | ou | adaptive) for `num_envs` envs."""
+    if kind not in KINDS:
         raise ValueError(f"noise kind {kind!r} is not valid; valid: {', '.join(KINDS)}")
-    options = dict(actor_apply=actor_apply, num_envs=num_envs, action_size=action_size, adapt_every=adapt_every,
-                   adapt_factor=adapt_factor, scales=env_scales(num_envs, env_scale_min),
-                   perturbed_copy=perturbed_copy, copy_refresh_updates=copy_refresh_updates)
-    if kind == "per_run":
-        return per_run(tuple(make_kind(**options) for make_kind in KINDS.values()))
-    return KINDS[kind](**options)
+    return KINDS[kind](actor_apply=actor_apply, num_envs=num_envs, action_size=action_size,
+                       adapt_factor=adapt_factor, scales=env_scales(num_envs, env_scale_min),
+                       perturbed_copy=perturbed_copy)
 
 
 def env_scales(num_envs: int, scale_min: float) -> jax.Array:
@@ -112,89 +103,56 @@ def ou_noise(actor_apply, num_envs, action_size, scales, **_) -> Exploration:
                        adapt=_unchanged, metrics=_no_metrics)
 
 
-def adaptive_parameter_noise(actor_apply, num_envs, adapt_every, adapt_factor, scales, perturbed_copy=False,
-                             copy_refresh_updates=0, **_) -> Exploration:
-    """Per-env perturbed actors (env i's at std sigma s_i); sigma adapts every `adapt_every` updates
+def adaptive_parameter_noise(actor_apply, num_envs, adapt_factor, scales, perturbed_copy=False, **_) -> Exploration:
+    """Per-env perturbed actors (env i's at std sigma s_i); sigma adapts, when the loop calls `adapt`,
     towards distance hp.delta, measured at std sigma.
 
-    By default each env keeps its direction eps_i and acts with the current actor and sigma,
-    theta + sigma s_i eps_i. With `perturbed_copy` each env acts with a copy theta + sigma s_i eps_i
+    By default each env keeps its direction eps_i for its episode and acts with the current actor and
+    sigma, theta + sigma s_i eps_i: the distance it acts at is the one sigma adapts on, however many
+    updates an episode spans. With `perturbed_copy` each env acts with a copy theta + sigma s_i eps_i
     formed when its episode starts and then held, as baselines does (ddpg.py reset() runs
-    perturb_policy_ops at every episode start: a fresh normal draw added to the actor's current
-    non-LayerNorm variables, the LayerNorm ones copied). Baselines makes ~500 updates per
-    1,000-step episode; a vectorised run stretches an episode over far more (80 envs x 40 updates
-    per step: 40,000). `copy_refresh_updates` > 0 retakes every env's copy once that many updates
-    have passed, at the next env step; preset=paper keeps 0, a copy per episode as baselines."""
+    perturb_policy_ops at every episode start). Baselines makes ~500 updates per 1,000-step episode; a
+    vectorised run stretches an episode over far more (80 envs x 40 updates per step: 40,000), and
+    the copy drifts from the current actor by the actor's own change over that span: measured on
+    halfcheetah at preset=paper, 0.73 on average against delta 0.2 (README, "Parameter noise").
+    `acting_distance` in the state (and the metrics) is that distance at the last step."""
     def init(key, params, hp):
         eps = sample_perturbations(key, params, num_envs)
-        if not perturbed_copy:
-            return ParamNoiseState(eps, hp.sigma, jnp.zeros(()))
-        return ParamNoiseState(held_copies(params, eps, hp.sigma * scales), hp.sigma, jnp.zeros(()),
-                               jnp.zeros((), jnp.int32))
+        held = held_copies(params, eps, hp.sigma * scales) if perturbed_copy else eps
+        return ParamNoiseState(held, hp.sigma, jnp.zeros(()), jnp.zeros(()))
 
     def act(state, key, params, obs, hp):
         if perturbed_copy:
-            return jax.vmap(lambda p, o: actor_apply(p, o[None])[0])(state.perturbation, obs), state
-        return perturbed_actions(actor_apply, params, state.perturbation, state.sigma * scales, obs), state
+            noisy = jax.vmap(lambda p, o: actor_apply(p, o[None])[0])(state.perturbation, obs)
+        else:
+            noisy = perturbed_actions(actor_apply, params, state.perturbation, state.sigma * scales, obs)
+        return noisy, state.replace(acting_distance=rms_distance(actor_apply(params, obs), noisy))
 
     def on_episode_end(state, key, params, done, hp):
         if not perturbed_copy:
             return state.replace(perturbation=resample_where(key, state.perturbation, params, done))
-        refresh = (copy_refresh_updates > 0) & (state.since_copy >= copy_refresh_updates)
-        retake = (done > 0) | refresh
 
         def retake_copies(copies):  # env i's fresh eps from fold_in(key, i), as resample_where's
             fresh = held_copies(params, sample_perturbations(key, params, num_envs), state.sigma * scales)
-            pick = lambda new, old: jnp.where(retake.reshape(retake.shape + (1,) * (old.ndim - 1)), new, old)
+            pick = lambda new, old: jnp.where((done > 0).reshape(done.shape + (1,) * (old.ndim - 1)), new, old)
             return jax.tree.map(pick, fresh, copies)
 
-        copies = jax.lax.cond(jnp.any(retake), retake_copies, lambda c: c, state.perturbation)
-        return state.replace(perturbation=copies, since_copy=jnp.where(refresh, 0, state.since_copy))
+        return state.replace(perturbation=jax.lax.cond(jnp.any(done > 0), retake_copies, lambda c: c,
+                                                       state.perturbation))
 
-    def adapt(state, key, params, obs, hp, update):
-        def measure(state):
-            distance = action_distance(actor_apply, params, sample_perturbation(key, params), state.sigma, obs)
-            return state.replace(sigma=adapt_sigma(state.sigma, distance, hp.delta, adapt_factor), distance=distance)
-        if perturbed_copy:
-            state = state.replace(since_copy=state.since_copy + 1)
-        return jax.lax.cond(update % adapt_every == 0, measure, lambda state: state, state)
+    def adapt(state, key, params, obs, hp):
+        distance = action_distance(actor_apply, params, sample_perturbation(key, params), state.sigma, obs)
+        return state.replace(sigma=adapt_sigma(state.sigma, distance, hp.delta, adapt_factor), distance=distance)
 
-    return Exploration(init=init, act=act, on_episode_end=on_episode_end, adapt=adapt,
-                       metrics=lambda state: {"param_noise_sigma": state.sigma, "param_noise_distance": state.distance})
+    def metrics(state):
+        return {"param_noise_sigma": state.sigma, "param_noise_distance": state.distance,
+                "param_noise_acting_distance": state.acting_distance}
+
+    return Exploration(init=init, act=act, on_episode_end=on_episode_end, adapt=adapt, metrics=metrics)
 
 
 KINDS: dict[str, Callable[..., Exploration]] = {
     "none": no_noise, "gaussian": gaussian_noise, "ou": ou_noise, "adaptive": adaptive_parameter_noise}
-
-
-def per_run(kinds: tuple[Exploration, ...]) -> Exploration:
-    """One component for several kinds: a run uses kinds[hp.noise_kind] (may be traced), so runs of
-    every kind vmap in one program (the paper's grid). Every kind's functions run, on the same keys
-    as alone, and the run's kind is kept: its actions and state are exactly those of that kind
-    alone. A metric of another kind than the run's reads NaN."""
-    def init(key, params, hp):
-        return PerRunState(jnp.asarray(hp.noise_kind, jnp.int32), tuple(k.init(key, params, hp) for k in kinds))
-
-    def act(state, key, params, obs, hp):
-        outs = [k.act(s, key, params, obs, hp) for k, s in zip(kinds, state.states)]
-        action = jax.lax.select_n(state.kind, *(a for a, _ in outs))
-        return action, state.replace(states=tuple(s for _, s in outs))
-
-    def on_episode_end(state, key, params, done, hp):
-        states = tuple(k.on_episode_end(s, key, params, done, hp) for k, s in zip(kinds, state.states))
-        return state.replace(states=states)
-
-    def adapt(state, key, params, obs, hp, update):
-        return state.replace(states=tuple(k.adapt(s, key, params, obs, hp, update)
-                                          for k, s in zip(kinds, state.states)))
-
-    def metrics(state):
-        out = {}
-        for i, (k, s) in enumerate(zip(kinds, state.states)):
-            out.update({name: jnp.where(state.kind == i, value, jnp.nan) for name, value in k.metrics(s).items()})
-        return out
-
-    return Exploration(init=init, act=act, on_episode_end=on_episode_end, adapt=adapt, metrics=metrics)
 
 
 # ----------------------------------------------------------------------------
@@ -285,7 +243,8 @@ def resample_few(key, perturbation, params, done, max_starts: int):
 
 
 def resample_all_if_any(key, perturbation, params, done):
-    """`resample_all_where` when any episode starts, else nothing drawn."""
+    """`resample_all_where` when any episode starts, else nothing drawn (what training did before
+    `resample_where`: experiments/bench_noise.py's baseline)."""
     return jax.lax.cond(jnp.any(done > 0), lambda p: resample_all_where(key, p, params, done),
                         lambda p: p, perturbation)
 
@@ -298,42 +257,56 @@ def resample_where(key, perturbation, params, done, batch_sizes: tuple[int, ...]
     or every env's when more start (`resample_all_where`), or nothing when none does. Drawing
     all num_envs x actor-size normals each time cost 13.4 ms per step at 32k envs on an H200,
     against 0.2 ms for a few envs' (experiments/results/noise.md). The result is
-    the same whichever way is taken (`fresh_perturbations`), so under vmap, where each cond would
-    become a select that runs every branch, one draw for all envs is made instead.
+    the same whichever way is taken (`fresh_perturbations`). Under vmap the way is chosen by the
+    most envs starting in any one run, so that each cond stays a cond.
     """
     num_envs = done.shape[0]
     if batch_sizes is None:
         batch_sizes = (num_envs // 256, num_envs // 16)
     sizes = sorted({k for k in batch_sizes if 0 < k < num_envs})
 
-    @jax.custom_batching.custom_vmap
-    def resample(key, perturbation, params, done):
-        starts = jnp.sum(done > 0)
+    def ladder(draw_few, draw_all, starts, perturbation):
         # One cond per batch size, each against an identity branch: a switch, or a cond between
         # two resampling branches, made XLA copy the whole perturbation first (on the CPU: 311 MB,
         # 0.1 s per step at 1,024 ant envs).
         smaller = 0
         for k in sizes + [num_envs]:
-            draw = ((lambda p, k=k: resample_few(key, p, params, done, k)) if k < num_envs
-                    else (lambda p: resample_all_where(key, p, params, done)))
+            draw = functools.partial(draw_few, k=k) if k < num_envs else draw_all
             perturbation = jax.lax.cond((starts > smaller) & (starts <= k), draw, lambda p: p, perturbation)
             smaller = k
         return perturbation
 
+    @jax.custom_batching.custom_vmap
+    def resample(key, perturbation, params, done):
+        return ladder(lambda p, k: resample_few(key, p, params, done, k),
+                      lambda p: resample_all_where(key, p, params, done), jnp.sum(done > 0), perturbation)
+
     @resample.def_vmap
-    def resample_batched(axis_size, in_batched, *args):
-        in_axes = tuple(jax.tree.map(lambda batched: 0 if batched else None, b) for b in in_batched)
-        out = jax.vmap(resample_all_if_any, in_axes=in_axes)(*args)
+    def resample_batched(axis_size, in_batched, key, perturbation, params, done):
+        # Under vmap (seeds, a grid's runs) the ladder's predicate is the most envs starting in any
+        # run: one number for all the runs, so each cond stays a cond (a batched predicate would make
+        # every branch run for every run, and select between them over the whole perturbation).
+        axes = tuple(jax.tree.map(lambda batched: 0 if batched else None, b) for b in in_batched)
+        if not all(jax.tree.leaves(in_batched[1])):  # the cond's branches must agree on the batched shape
+            perturbation = jax.tree.map(lambda x: jnp.broadcast_to(x, (axis_size, *x.shape)), perturbation)
+            axes = (axes[0], 0, *axes[2:])
+        starts = jnp.max(jnp.sum(done > 0, axis=-1)) if in_batched[3] else jnp.sum(done > 0)
+        few = lambda p, k: jax.vmap(lambda *a: resample_few(*a, k), in_axes=axes)(key, p, params, done)
+        every = lambda p: jax.vmap(resample_all_where, in_axes=axes)(key, p, params, done)
+        out = ladder(few, every, starts, perturbation)
         return out, jax.tree.map(lambda _: True, out)
 
     return resample(key, perturbation, params, done)
 
 
+def rms_distance(clean, noisy):
+    """sqrt(mean((clean - noisy)^2)) over a batch of actions: parameter noise's action-space distance."""
+    return jnp.sqrt(jnp.mean(jnp.square(clean - noisy)))
+
+
 def action_distance(apply_fn: Callable, params, eps, sigma, obs):
     """sqrt(mean((mu_theta(s) - mu_{theta + sigma eps}(s))^2)) over a batch of states."""
-    clean = apply_fn(params, obs)
-    noisy = apply_fn(perturb(params, eps, sigma), obs)
-    return jnp.sqrt(jnp.mean(jnp.square(clean - noisy)))
+    return rms_distance(apply_fn(params, obs), apply_fn(perturb(params, eps, sigma), obs))
 
 
 def adapt_sigma(sigma, distance, delta, factor):

@@ -75,12 +75,23 @@ def write(nxt: NextObs, size: jax.Array, positions: jax.Array, obs: jax.Array, n
     dropped = jnp.maximum(needed - rows, 0)  # an add that needs more rows than there are keeps its last ones
     kept = apart & (rank >= dropped)
     row = jnp.mod(nxt.next_row + rank - dropped, rows)
-    # The new transitions' successors are not written yet; then the predecessors get their rows.
-    final_of = nxt.final_of.at[positions].set(-1, unique_indices=True)
+    # final_of and owner are read first, as they came in, then written once each. A row's previous owner
+    # lost it to this add unless the owner is one of the slots being overwritten now (positions: a
+    # contiguous run of the ring).
     previous = nxt.owner[row]
-    overwritten = kept & (previous >= 0) & (final_of[jnp.maximum(previous, 0)] == row)
+    still_pointing = nxt.final_of[jnp.maximum(previous, 0)]
+    being_overwritten = jnp.mod(previous - positions[0], capacity) < count
+    overwritten = kept & (previous >= 0) & (still_pointing == row) & ~being_overwritten
+    # The writes take their slots through what was read (both are >= -1 always), so XLA orders the reads
+    # first and writes both arrays in place: unordered, it copied them whole on every add (s32[capacity]
+    # per run: tests/test_grid_hlo.py).
+    kept = kept & (previous >= -1) & (still_pointing >= -1)
     to_row = jnp.where(kept, row, rows)  # out of range: not written
-    final_of = final_of.at[jnp.where(kept, predecessor, capacity)].set(row, mode="drop")
+    # The new transitions' successors are not written yet (-1), and the predecessors get their rows: the
+    # two sets of slots are apart (a kept predecessor is not overwritten by this add: `stored`).
+    slots = jnp.concatenate([positions, jnp.where(kept, predecessor, capacity)])
+    values = jnp.concatenate([jnp.full((count,), -1, jnp.int32), row.astype(jnp.int32)])
+    final_of = nxt.final_of.at[slots].set(values, mode="drop")
     return NextObs(
         pending=chain[count:], finals=nxt.finals.at[to_row].set(before, mode="drop"),
         owner=nxt.owner.at[to_row].set(predecessor, mode="drop"), final_of=final_of,

@@ -15,8 +15,11 @@ deterministic actor's), one figure with one panel per env, as the paper's:
 return against the epoch (of train.epoch_steps env steps, as configured), the mean over seeds and its
 95% bootstrap band. Fig. 3's best noise is chosen on the selection seeds and drawn on the test seeds
 (`split_seeds`), so a lucky noise is not shown at its luckiest. summary.md holds per group the final
-reward history and eval return as mean and IQM with 95% intervals, per env and noise the
-probability that PDDPG improves on DDPG (pddpg_jax.stats), and the missing runs.
+reward history and eval return as median (order-statistic interval) and IQM with 95% intervals, per env
+and noise the probability that PDDPG improves on DDPG (pddpg_jax.stats), the missing runs, and the
+finished runs left out of a score and why (no rows of it, or it went NaN: diverged). Runs that must not
+be pooled (pooling_refusal: one seed twice, configs that differ beyond the seed and the variant) are
+refused in one line.
 """
 from __future__ import annotations
 
@@ -73,6 +76,7 @@ class Run(NamedTuple):
     path: str
     epoch_steps: int   # the config's train.epoch_steps: the x axis's unit
     total_steps: int   # the config's train.total_steps: a run has finished when it logged this many
+    config: dict | None = None  # the resolved config.yaml, flattened ("train.total_steps": 2000000, ...)
 
     @property
     def last_step(self) -> int:
@@ -96,7 +100,8 @@ def find_runs(paths: list[str], unreadable: list | None = None) -> list[Run]:
     for path in paths:
         for here, _, files in sorted(os.walk(path)):
             if "config.yaml" in files:
-                cfg = split(saved_config(here))[0]
+                resolved = saved_config(here)
+                cfg = split(resolved)[0]
                 try:
                     rows = read_rows(here)
                 except json.JSONDecodeError as e:
@@ -107,8 +112,124 @@ def find_runs(paths: list[str], unreadable: list | None = None) -> list[Run]:
                 e = cfg.train.epoch_steps
                 runs.append(Run(str(cfg.env.name), "PDDPG" if cfg.replay.prioritized else "DDPG", cfg.noise.kind,
                                 int(cfg.seed), [{**r, "epoch": r.get("epoch", r["env_steps"] / e)} for r in rows],
-                                here, e, cfg.train.total_steps))
+                                here, e, cfg.train.total_steps, flat_config(resolved)))
     return runs
+
+
+def flat_config(resolved: dict, prefix: str = "") -> dict:
+    """A resolved config as {"section.field": value} (lists as tuples), without Hydra's group choices."""
+    out = {}
+    for key, value in resolved.items():
+        if not prefix and key == "choices":
+            continue
+        if isinstance(value, dict):
+            out.update(flat_config(value, f"{prefix}{key}."))
+        else:
+            out[prefix + key] = tuple(value) if isinstance(value, list) else value
+    return out
+
+
+# Fields in which a task's runs may differ: the seed, what makes a variant (its replay and noise kind), and
+# how a run was operated (its directory, checkpoints, logging), which changes no number it logs.
+SEED_FIELDS = ("seed",)
+VARIANT_FIELDS = ("replay.prioritized", "noise.kind")
+OPERATIONAL = ("resume", "run.")
+
+
+def _differing(runs: list[Run], free: tuple[str, ...]) -> tuple[str, dict] | None:
+    """(the first config field, {value: run paths}, fewest runs first) in which `runs` differ,
+    ignoring fields starting with any of `free`; None when they agree (or carry no config)."""
+    configs = [(r, r.config) for r in runs if r.config is not None]
+    fields = sorted({k for _, c in configs for k in c if not k.startswith(free)})
+    for field in fields:
+        by: dict = {}
+        for r, c in configs:
+            by.setdefault(repr(c.get(field)), []).append(r)
+        if len(by) > 1:  # the odd ones out (fewest runs) first
+            return field, {rs[0].config.get(field): [r.path for r in rs] for rs in sorted(by.values(), key=len)}
+    return None
+
+
+def _value(v) -> str:
+    return f"{v:,}" if isinstance(v, int) and not isinstance(v, bool) else str(v)
+
+
+def pooling_refusal(runs: list[Run]) -> str | None:
+    """One line naming runs that must not be pooled, or None: one (task, algo, noise, seed) found
+    twice (a rerun beside the first); a task's runs whose configs differ in anything but the seed and
+    the variant (replay.prioritized, noise.kind; operational run.* fields aside); a variant's seeds
+    whose configs differ in anything but the seed (five seeds at replay.alpha=0 among the rest)."""
+    seen: dict = {}
+    for r in runs:
+        seen.setdefault((r.env, r.algo, r.noise, r.seed), []).append(r.path)
+    twice = [f"{' and '.join(paths)} (both {env} {algo} {noise} seed {seed})"
+             for (env, algo, noise, seed), paths in seen.items() if len(paths) > 1]
+    if twice:
+        return "the same run twice: " + "; ".join(twice) + "; keep one of each"
+    by_task: dict = {}
+    for r in runs:
+        by_task.setdefault(r.env, []).append(r)
+    for env, task_runs in sorted(by_task.items()):
+        lengths = {r.total_steps for r in task_runs}
+        if len(lengths) > 1:  # also without configs (runs built in memory)
+            paths = {t: [r.path for r in task_runs if r.total_steps == t] for t in sorted(lengths)}
+            return f"runs of different lengths in one task: {env}: " + ", ".join(
+                f"train.total_steps={t:,} ({', '.join(p)})" for t, p in paths.items())
+        # a variant's own seeds first (the narrowest line), then the task's variants against each other
+        for who, members, free in [
+                (f"{env} {a} {n}", [r for r in task_runs if (r.algo, r.noise) == (a, n)], SEED_FIELDS + OPERATIONAL)
+                for a, n in sorted({(r.algo, r.noise) for r in task_runs})] + [
+                (env, task_runs, SEED_FIELDS + VARIANT_FIELDS + OPERATIONAL)]:
+            found = _differing(members, free)
+            if found:
+                field, paths = found
+                return (f"runs of {who} differ in {field}: " + ", ".join(
+                    f"{field}={_value(v)} ({', '.join(p)})" for v, p in paths.items())
+                        + "; pool only runs that differ in the seed (and the variant)")
+    return None
+
+
+class RefusedRuns(ValueError):
+    """Runs that must not be pooled (pooling_refusal says which and why)."""
+
+
+def refuse_pooling(runs: list[Run]) -> None:
+    """Raises RefusedRuns with pooling_refusal's line when `runs` must not be pooled."""
+    why = pooling_refusal(runs)
+    if why:
+        raise RefusedRuns(why)
+
+
+def unusable(run: Run, key: str) -> str | None:
+    """Why `run` gives no final `key`, or None: it logged none ("no <key> rows"), or its `key` went
+    NaN or null after a finite value (a diverged run: metrics_log writes a NaN reward history as null,
+    and reading its last finite value would score the run before it diverged)."""
+    values = [(r["env_steps"], r.get(key)) for r in run.rows]
+    seen = False
+    for step, v in values:
+        finite = v is not None and np.isfinite(v)
+        if seen and not finite and (key != "eval_return" or v is not None):  # eval_return is null between evaluations
+            return f"diverged: {key} {'NaN' if v is not None else 'null'} from env step {step:,} on"
+        seen |= finite
+    if not seen:
+        return f"no {key} rows" if all(v is None for _, v in values) else f"diverged: {key} never finite"
+    return None
+
+
+def usable_and_dropped(runs: list[Run], key: str) -> tuple[list[Run], list[tuple[Run, str]]]:
+    """(runs with a final `key`, [(run, why) for the others]): a report scores the first and lists the rest."""
+    why = [(r, unusable(r, key)) for r in runs]
+    return [r for r, w in why if w is None], [(r, w) for r, w in why if w is not None]
+
+
+def dropped_lines(dropped: list[tuple[Run, str]], what: str = "") -> list[str]:
+    """Markdown: the finished runs left out because they give no score, each with why."""
+    if not dropped:
+        return []
+    return ["", f"Dropped runs{what}: {len(dropped)} finished but without a score, left out of every number:", "",
+            "| env | algorithm | noise | seed | why | run directory |", "|---|---|---|---|---|---|",
+            *(f"| {r.env} | {r.algo} | {r.noise} | {r.seed} | {w} | {r.path} |"
+              for r, w in sorted(dropped, key=lambda d: (d[0].env, d[0].algo, d[0].noise, d[0].seed)))]
 
 
 def finished_and_missing(runs: list[Run]) -> tuple[list[Run], list[Run]]:
@@ -154,9 +275,10 @@ def ordered_envs(envs) -> list[str]:
     return [t for t in PAPER_TASKS if t in envs] + sorted(envs - set(PAPER_TASKS))
 
 
-def curve(runs: list[Run], key: str) -> tuple[np.ndarray, np.ndarray]:
-    """(epochs, values (runs, epochs)) at the epochs every run logged `key` at."""
-    per_run = [{r["epoch"]: r[key] for r in run.rows if r.get(key) is not None} for run in runs]
+def curve(runs: list[Run], key: str, x: str = "epoch") -> tuple[np.ndarray, np.ndarray]:
+    """(xs, values (runs, xs)) at the points every run logged `key` at; x: "epoch" (a figure's axis)
+    or "env_steps" (comparing runs: an epoch number means other env steps under another epoch_steps)."""
+    per_run = [{r[x]: r[key] for r in run.rows if r.get(key) is not None} for run in runs]
     epochs = sorted(set.intersection(*(set(p) for p in per_run))) if per_run else []
     return np.asarray(epochs), np.asarray([[p[e] for e in epochs] for p in per_run], np.float64)
 
@@ -300,27 +422,30 @@ def trained_on(runs: list[Run]) -> str:
 
 
 def summary(by_group: dict, missing: list[Run]) -> list[str]:
-    """Markdown: where the runs trained, per group the final scores with intervals, per env and noise
-    PDDPG's improvement on DDPG, and the missing runs (by_group holds finished runs only)."""
+    """Markdown: where the runs trained, per group the final scores (median with its order-statistic
+    interval, IQM with its bootstrap interval), per env and noise PDDPG's improvement on DDPG, the
+    missing runs, and per score the finished runs dropped from it and why (by_group: finished runs)."""
     from pddpg_jax import stats
 
     lines = [trained_on([r for runs in by_group.values() for r in runs] + list(missing)), "",
-             "| env | algorithm | noise | seeds | final reward history: mean [95% CI] | IQM [95% CI] | "
-             "final eval return: mean [95% CI] | IQM [95% CI] |", "|---|---|---|---|---|---|---|---|"]
+             "| env | algorithm | noise | seeds | final reward history: median [95% CI] | IQM [95% CI] | "
+             "final eval return: median [95% CI] | IQM [95% CI] |", "|---|---|---|---|---|---|---|---|"]
+    dropped: dict = {key: [] for key in ("reward_history", "eval_return")}
     for (env, algo, noise), runs in sorted(by_group.items()):
         cells = []
-        for key in ("reward_history", "eval_return"):
-            scores = final(runs, key)
-            scores = scores[np.isfinite(scores)]
-            cells += [str(stats.mean(scores)), str(stats.iqm(scores))] if len(scores) > 1 else \
-                     [f"{scores[0]:.1f}" if len(scores) else "-", "-"]
+        for key in dropped:
+            usable, left_out = usable_and_dropped(runs, key)
+            dropped[key] += left_out
+            scores = final(usable, key)
+            cells += [str(stats.median(scores)), str(stats.iqm(scores))] if len(scores) > 1 else \
+                     [f"{scores[0]:.1f} (1 seed)" if len(scores) else "-", "-"]
         lines.append(f"| {env} | {algo} | {noise} | {len(runs)} | " + " | ".join(cells) + " |")
     lines += ["", "Probability that a PDDPG run's final reward history beats a DDPG run's, same env and noise "
-              "(0.5: no difference), with its 95% score interval (all finished seeds):", "",
+              "(0.5: no difference), with its 95% score interval (all finished seeds with a reward history):", "",
               "| env | noise | P(PDDPG > DDPG) [95% CI] |", "|---|---|---|"]
     for env, algo, noise in sorted(by_group):
         if algo == "PDDPG" and (env, "DDPG", noise) in by_group:
-            p = stats.probability_of_improvement(final(by_group[(env, "PDDPG", noise)]),
-                                                 final(by_group[(env, "DDPG", noise)]))
-            lines.append(f"| {env} | {noise} | {p.fmt()} |")
-    return lines + [""] + missing_lines(missing)
+            x, y = (final(usable_and_dropped(by_group[(env, a, noise)], "reward_history")[0]) for a in ("PDDPG", "DDPG"))
+            lines.append(f"| {env} | {noise} | {stats.probability_of_improvement(x, y).fmt()} |")
+    return (lines + [""] + missing_lines(missing) + dropped_lines(dropped["reward_history"], " (final reward history)")
+            + dropped_lines(dropped["eval_return"], " (final eval return)"))

@@ -13,10 +13,15 @@ from rich.progress import BarColumn, MofNCompleteColumn, Progress as RichProgres
 
 
 class Progress:
-    def __init__(self, total_steps: int, start_steps: int = 0, quiet: bool = False, terminal: bool | None = None):
+    def __init__(self, total_steps: int, start_steps: int = 0, quiet: bool = False, terminal: bool | None = None,
+                 floor_seconds: float | None = None):
         self.total = total_steps
         self.quiet = quiet
         self.since = None  # (time, steps) at the end of the first chunk that trained throughout
+        # A floor on the whole run's time (cpu_cost): the ETA until a rate is measured ("ETA >11h", not "?").
+        self.floor = floor_seconds
+        self.started = time.perf_counter()  # the first chunk's time includes its compiling
+        self.first = True
         self.bar = None
         if not quiet and (sys.stdout.isatty() if terminal is None else terminal):
             self.bar = RichProgress(
@@ -24,7 +29,8 @@ class Progress:
                 TextColumn("{task.fields[rate]}"), TextColumn("ETA {task.fields[eta]}"),
                 TextColumn("{task.fields[info]}"), transient=False)
             self.task = self.bar.add_task("train", total=total_steps, completed=start_steps,
-                                          rate="compiling the first chunk...", eta="?", info="")
+                                          rate="compiling the first chunk...", eta=self.floor_eta(start_steps),
+                                          info="")
 
     def __enter__(self):
         if self.bar is not None:
@@ -37,6 +43,12 @@ class Progress:
     def stop(self):
         if self.bar is not None:
             self.bar.stop()
+
+    def floor_eta(self, steps: int) -> str:
+        """The ETA before a rate is known: more than the floor's share of the steps left, or "?"."""
+        if self.floor is None:
+            return "?"
+        return f">{hms(self.floor * (self.total - steps) / self.total)}"
 
     def remaining_seconds(self, steps: int, chunk_rate: float, trained: bool = True) -> float:
         """Seconds left at the average rate since the first chunk that trained throughout (with
@@ -59,15 +71,19 @@ class Progress:
             info += f"  train {row['train_return']:.1f}"
         if not trained:
             info += "  (warm-up: random actions)"
+        first, self.first = self.first, False
+        if first:  # said once, as soon as known (a CPU run's first chunk may take minutes)
+            info += f"  first chunk {hms(time.perf_counter() - self.started)}, compiling included"
+        eta = hms(remaining) if remaining == remaining else self.floor_eta(steps)
         if self.bar is not None:
-            self.bar.update(self.task, completed=steps, rate=f"{rate:,.0f} steps/s", eta=_hms(remaining), info=info.strip())
+            self.bar.update(self.task, completed=steps, rate=f"{rate:,.0f} steps/s", eta=eta, info=info.strip())
             return
-        if not self.quiet or row.get("eval_return") is not None or steps >= self.total:
-            print(f"step {steps:,}/{self.total:,}  {rate:,.0f} steps/s  ETA {_hms(remaining)}  {info.strip()}",
+        if first or not self.quiet or row.get("eval_return") is not None or steps >= self.total:
+            print(f"step {steps:,}/{self.total:,}  {rate:,.0f} steps/s  ETA {eta}  {info.strip()}",
                   file=sys.stdout, flush=True)
 
 
-def _hms(seconds: float) -> str:
+def hms(seconds: float) -> str:
     """A duration as "19h57m", "4m05s" or "9s" (a clock time like 19:56:53 reads as a time of day)."""
     if seconds != seconds:
         return "?"

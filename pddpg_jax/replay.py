@@ -11,7 +11,6 @@ functions, in the style of Optax and Flashbax)::
     probs = buf.probabilities(state)          # (capacity,), 0 on empty slots
 
     uni = replay.uniform(capacity=1_000_000)  # same interface, no prioritization
-    mixed = replay.either(capacity, is_prioritized, alpha=0.6)  # either, per run (may be traced)
 
 Nothing is jitted here: jit at the call site (``jax.jit(buf.add,
 donate_argnums=0)``, or inside one big ``lax.scan``). ``batch_size`` is static;
@@ -361,6 +360,11 @@ class _PriorityIndex(NamedTuple):
     all_leaves: Callable[[Any], jax.Array]  # (capacity,)
     min_leaf: Callable[[Any], jax.Array]  # smallest positive leaf (+inf if none)
     sample_slots: Callable[[Any, jax.Array, int], jax.Array]  # (prio, key, n)
+    # (prio, key, n) -> (slots, their leaves): blocks reads the leaves for the IS weights off the rows its draw
+    # gathered (None: sample_slots, then `get`), so that nothing reads the leaves after the draw (an update's
+    # write then waits for no other read, and XLA writes in place instead of copying the leaves:
+    # tests/test_grid_hlo.py).
+    drawn_leaves: Callable | None = None
 
 
 def _below(values: jax.Array, limit: jax.Array) -> jax.Array:
@@ -520,7 +524,8 @@ def _blocks_index(capacity: int) -> _PriorityIndex:
         # The row's prefixes are sorted, so the first one above `inner` is at the count of those
         # at or below it: one reduction instead of a binary search's log2(block) gathers.
         offset = jnp.sum(local <= inner[:, None], axis=1, dtype=jnp.int32)
-        return (blocks * block + offset).astype(jnp.int32)
+        chosen = jnp.take_along_axis(rows, jnp.minimum(offset, block - 1)[:, None], axis=1)[:, 0]
+        return (blocks * block + offset).astype(jnp.int32), chosen
 
     return _PriorityIndex(
         init=lambda: BlockLeaves(jnp.zeros((num_blocks * block,), jnp.float32),
@@ -529,7 +534,8 @@ def _blocks_index(capacity: int) -> _PriorityIndex:
         get=lambda prio, slots: prio.leaves[slots],
         all_leaves=lambda prio: prio.leaves[:capacity],
         min_leaf=lambda prio: jnp.min(prio.mins),
-        sample_slots=sample_slots,
+        sample_slots=lambda prio, key, batch_size: sample_slots(prio, key, batch_size)[0],
+        drawn_leaves=sample_slots,
     )
 
 
@@ -546,8 +552,12 @@ def _proportional_draw(index: _PriorityIndex, capacity: int, state, key, batch_s
     _check_unit_interval("beta", beta)
     # Clamp only matters for an empty buffer, where sampling is meaningless;
     # it keeps the gathers in range.
-    slots = jnp.clip(index.sample_slots(state.priorities, key, batch_size), 0, capacity - 1)
-    leaves = index.get(state.priorities, slots)
+    if index.drawn_leaves is None:
+        slots = jnp.clip(index.sample_slots(state.priorities, key, batch_size), 0, capacity - 1)
+        leaves = index.get(state.priorities, slots)
+    else:
+        slots, leaves = index.drawn_leaves(state.priorities, key, batch_size)
+        slots = jnp.clip(slots, 0, capacity - 1)
     # Stored items are exactly the positive leaves, since eps > 0.
     min_leaf = index.min_leaf(state.priorities)
     # (N P_i)^-beta / (N P_min)^-beta == (leaf_i / leaf_min)^-beta: N and the
@@ -559,6 +569,11 @@ def _proportional_draw(index: _PriorityIndex, capacity: int, state, key, batch_s
 def _uniform_slots(size, key, batch_size: int):
     """batch_size i.i.d. uniform draws from the stored slots [0, size)."""
     return jax.random.randint(key, (batch_size,), 0, jnp.maximum(size, 1), dtype=jnp.int32)
+
+
+def uniform_draw(size, key: jax.Array, batch_size: int) -> jax.Array:
+    """batch_size i.i.d. uniform slots of [0, size): what `uniform_slots` draws, from a count alone."""
+    return _uniform_slots(size, key, batch_size)
 
 
 def uniform_slots(state: UniformState | PrioritizedState, key: jax.Array, batch_size: int) -> jax.Array:
@@ -669,35 +684,3 @@ def uniform(capacity: int, stride: int | None = None, final_rows: int | None = N
         return jnp.where(stored, 1.0 / jnp.maximum(state.size, 1).astype(jnp.float32), 0.0)
 
     return ReplayBuffer(init, add, sample, update, probabilities, capacity)
-
-
-def either(
-    capacity: int, is_prioritized, alpha=0.6, eps=1e-6, method: str = "cumsum", stride: int | None = None,
-    final_rows: int | None = None,
-) -> ReplayBuffer:
-    """Proportional prioritized or i.i.d. uniform replay, chosen per run by
-    ``is_prioritized`` (a bool that may be traced), so that one vmapped program
-    holds PDDPG and DDPG runs side by side (the paper's grid).
-
-    The state is the prioritized buffer's. A prioritized run samples, updates
-    and weights exactly as ``prioritized(capacity, alpha, eps, method)``; a
-    uniform run draws exactly what ``uniform(capacity)`` draws from the same key
-    (i.i.d. uniform slots, weights 1): both draws are made and one is kept. Its
-    priorities are still written, and never read.
-    """
-    per = prioritized(capacity, alpha, eps, method, stride, final_rows)
-    index = _INDEXES[method](capacity)
-    use_priorities = jnp.asarray(is_prioritized, bool)
-
-    def sample(state: PrioritizedState, key: jax.Array, batch_size: int, beta):
-        per_slots, per_weights = _proportional_draw(index, capacity, state, key, batch_size, beta)
-        slots = jnp.where(use_priorities, per_slots, _uniform_slots(state.size, key, batch_size))
-        weights = jnp.where(use_priorities, per_weights, 1.0)
-        return _gather(state, slots), slots, weights
-
-    def probabilities(state: PrioritizedState) -> jax.Array:
-        stored = _stored_mask(state.size, capacity)
-        uniform_p = jnp.where(stored, 1.0 / jnp.maximum(state.size, 1).astype(jnp.float32), 0.0)
-        return jnp.where(use_priorities, per.probabilities(state), uniform_p)
-
-    return ReplayBuffer(per.init, per.add, sample, per.update, probabilities, capacity)

@@ -2,5 +2,7 @@
 import pddpg_jax.commands.guard  # noqa: F401  first: a bad environment (MUJOCO_GL) is one line, not a traceback
 
 if __name__ == "__main__":
+    from pddpg_jax.commands import stopping
+    stopping.stop_at_once_while_starting()  # a Ctrl-C during the imports below: one line, exit 130
     from pddpg_jax.commands.run import main
     raise SystemExit(main())

@@ -17,12 +17,13 @@ import contextlib
 import fcntl
 import json
 import os
+import shutil
 import sys
 import tempfile
 
 import yaml
 
-from pddpg_jax import checkpoint, provenance
+from pddpg_jax import provenance  # checkpoint (orbax: a second of imports) where a checkpoint is read or written
 from pddpg_jax.cli_config import GROUPS, RunOptions, UsageError, compose_onto, split
 from pddpg_jax.config import Config
 
@@ -99,6 +100,26 @@ def create(path: str, resolved: dict):
         return held
     except OSError as e:
         raise RunDirError(f"cannot write run directory {path!r}: {e.strerror or e}; choose run.dir=...", 2) from None
+
+
+# What a run writes into its directory (besides checkpoints/<step>.damaged, which only resume makes).
+LAYOUT = (CONFIG, SESSIONS, METRICS, "metrics.csv", "tensorboard", CHECKPOINTS, "learning_curve.png", LOCK)
+
+
+def remove_unstarted(path: str, made: bool) -> None:
+    """Removes what a new run wrote into `path` before its first chunk ended (a stop while starting), so
+    that the same run.dir is accepted again: the whole directory if this run made it, else (it was
+    empty, or held a stale .lock) the names of LAYOUT only."""
+    if made:
+        shutil.rmtree(path, ignore_errors=True)
+        return
+    for name in LAYOUT:
+        target = os.path.join(path, name)
+        if os.path.isdir(target):
+            shutil.rmtree(target, ignore_errors=True)
+        else:
+            with contextlib.suppress(FileNotFoundError):
+                os.remove(target)
 
 
 def record_session(path: str) -> None:
@@ -178,15 +199,28 @@ def _same_file(f, path: str) -> bool:
 
 
 def saved_config(path: str) -> dict:
-    """The resolved config a run directory was started with (its config.yaml)."""
+    """The resolved config a run directory was started with (its config.yaml). FileNotFoundError if it has
+    none; a RunDirError (exit 2) naming the file and the place if it does not parse as a config."""
     file = os.path.join(path, CONFIG)
     if not os.path.isfile(file):
         raise FileNotFoundError(f"{path!r} is not a run directory (no {CONFIG})")
-    with open(file) as f:
-        return yaml.safe_load(f)
+    try:
+        with open(file) as f:
+            saved = yaml.safe_load(f)
+    except yaml.YAMLError as e:
+        mark = getattr(e, "problem_mark", None)
+        where = f", line {mark.line + 1}" if mark is not None else ""
+        raise RunDirError(f"{file} is damaged: not valid YAML ({getattr(e, 'problem', None) or 'unreadable'}{where})",
+                          2) from None
+    except (OSError, UnicodeDecodeError) as e:
+        raise RunDirError(f"{file} cannot be read ({getattr(e, 'strerror', None) or e})", 2) from None
+    if not isinstance(saved, dict):
+        raise RunDirError(f"{file} is damaged: it holds {type(saved).__name__}, not a run's config", 2)
+    return saved
 
 
 def checkpoints(path: str, keep: int = 10**9):
+    from pddpg_jax import checkpoint
     return checkpoint.manager(os.path.join(path, CHECKPOINTS), keep)
 
 
@@ -202,24 +236,29 @@ def resume_config(path: str, overrides: list[str]) -> tuple[Config, RunOptions, 
         saved = saved_config(path)
     except FileNotFoundError as e:
         raise UsageError(f"resume={e}") from None
+    except RunDirError as e:
+        raise UsageError(str(e)) from None
     overrides = [o for o in overrides if not o.startswith("resume=")]
     groups = [o.split("=", 1) for o in overrides if o.split("=", 1)[0] in GROUPS]
     choices = saved.get("choices") or {}
     conflicts = [group for group, value in groups if choices.get(group) != value]
     resolved = compose_onto(saved, [o for o in overrides if o.split("=", 1)[0] not in GROUPS])
-    saved_cfg, opts, _ = split(saved)
-    new_cfg, opts, _ = split(resolved)
-    conflicts += _changed_keys(saved_cfg, new_cfg)
+    # What changed first, before the new values are validated: a changed train.total_steps is named as a
+    # change, not as the learning_starts it would no longer exceed.
+    conflicts += _changed_keys(saved, resolved)
     if conflicts:
         raise UsageError(f"cannot resume {path!r} with a different config ({', '.join(sorted(set(conflicts)))}); "
                          "only run.* options may change on resume")
+    saved_cfg, _, _ = split(saved)
     resolved = {**resolved, "run": {**resolved["run"], "dir": path}, "resume": path}
     return saved_cfg, split(resolved)[1], resolved
 
 
-def _changed_keys(a: Config, b: Config) -> list[str]:
-    flat_a, flat_b = _flat(a.to_dict()), _flat(b.to_dict())
-    return [k for k in flat_a if flat_a[k] != flat_b[k]]
+def _changed_keys(saved: dict, resolved: dict) -> list[str]:
+    """The keys outside run.* (and the resume and choices entries) whose value differs."""
+    what = lambda d: _flat({k: v for k, v in d.items() if k not in ("run", "resume", "choices")})
+    flat_a, flat_b = what(saved), what(resolved)
+    return [k for k in flat_b if flat_a.get(k) != flat_b[k]]
 
 
 def _flat(d: dict, prefix: str = "") -> dict:
@@ -251,6 +290,7 @@ def newest_intact(path: str, mgr, abstract_state, move_aside: bool = False):
     """checkpoint.restore_newest_intact for a run directory: one line (stderr) per newer checkpoint that
     cannot be read (with move_aside, which resume uses, that one is renamed: see set_aside), and a
     RunDirError (exit 2) saying how to start over if none can be read."""
+    from pddpg_jax import checkpoint
     try:
         state, step, has_buffer, unreadable = checkpoint.restore_newest_intact(mgr, abstract_state)
     except checkpoint.NoIntactCheckpoint as e:
@@ -265,6 +305,7 @@ def newest_intact(path: str, mgr, abstract_state, move_aside: bool = False):
 def restore(path: str, step: int | None = None):
     """(config, trainer, state, step) of a run directory's newest intact (or the given) checkpoint."""
     import jax
+    from pddpg_jax import checkpoint
     from pddpg_jax.train import make_trainer
 
     cfg, _, _ = split(saved_config(path))
@@ -288,7 +329,7 @@ def restore_or_exit(path: str, step: int | None = None):
     is one line and exit 2."""
     try:
         return restore(path, step)
-    except (FileNotFoundError, RunDirError) as e:
+    except (FileNotFoundError, RunDirError, UsageError) as e:  # UsageError: a config.yaml edited into nonsense
         print(f"error: {e}", file=sys.stderr)
         raise SystemExit(2) from None
 

@@ -5,7 +5,11 @@ paper report's verdicts come from.
 Scores are one array of run scores (one task), a list of such arrays (one per task: a stratum each,
 lengths may differ) or a (runs, tasks) matrix.
 
-Intervals. Means and mean differences: t intervals (Welch-Satterthwaite degrees of freedom).
+Intervals. Means and mean differences: t intervals (Welch-Satterthwaite degrees of freedom): they
+cover 95% on normal returns, not on skewed or bimodal ones (82-89% on lognormal(0, 1) returns, or 20% of
+seeds failing far from the rest, at 5-10 seeds: experiments/results/report_calibration.md). Medians: an
+interpolated order-statistic interval (median()), 94.6-95.1% on all three at 6 and 10 seeds (5 seeds:
+the range, 93.8% whatever the returns), what the reports give where returns may be bimodal.
 P(X > Y): a score interval (Newcombe 2006), never zero-width. IQM and curve bands: a stratified
 bootstrap (the runs of each task resampled independently, with replacement) read at *expanded*
 percentiles (Hesterberg, "What teachers should know about the bootstrap", 2015, section 5): the
@@ -13,10 +17,11 @@ plain percentile interval covers too rarely at a few runs, because the bootstrap
 sqrt((n-1)/n) as wide as the sampling distribution and ignores that the spread itself is estimated;
 the expansion reads the percentiles where a normal interval would be as wide as Student's t
 interval, n being the smallest stratum. Fewer than 2 runs in any stratum give no interval
-(low = -inf, high = +inf), which reads as "unclear". tests/test_stats.py measures the coverage.
+(low = -inf, high = +inf), which reads as "unclear" and prints as "n/a (why)". tests/test_stats.py and
+experiments/report_calibration.py measure the coverage (the IQM's: 92.6-96.8% on those returns).
 
-Tests. One-sided exact Mann-Whitney rank tests, one-sided t tests, Holm's adjustment of a family,
-and the partial-conjunction test of "at least u of n". The point estimates equal rliable's
+Tests. One-sided exact Mann-Whitney rank tests, one-sided t and Welch tests, Holm's adjustment of a
+family, and the partial-conjunction test of "at least u of n". The point estimates equal rliable's
 (tests/test_stats.py checks them).
 """
 from __future__ import annotations
@@ -32,14 +37,26 @@ LEVEL = 0.95
 
 class Estimate(NamedTuple):
     value: float
-    low: float     # the 95% confidence interval
+    low: float     # the 95% confidence interval (-inf, inf: none could be computed)
     high: float
+    why: str = ""  # why there is no interval ("1 seed", "no spread"), printed in its place
 
     def __str__(self) -> str:
-        return f"{self.value:.1f} [{self.low:.1f}, {self.high:.1f}]"
+        return self.fmt(1)
 
     def fmt(self, digits: int = 2) -> str:
-        return f"{self.value:.{digits}f} [{self.low:.{digits}f}, {self.high:.{digits}f}]"
+        """'value [low, high]', or 'value [n/a (why)]' where no interval could be computed."""
+        if not np.isfinite(self.value):
+            return f"n/a ({self.why or 'no runs'})"
+        if not (np.isfinite(self.low) and np.isfinite(self.high)):
+            return f"{self.value:.{digits}f} [n/a ({self.why or 'too few runs'})]"
+        note = f" ({self.why})" if self.why else ""
+        return f"{self.value:.{digits}f} [{self.low:.{digits}f}, {self.high:.{digits}f}]{note}"
+
+
+def _too_few(n: int) -> str:
+    """Why a sample of n runs has no interval."""
+    return "no runs" if n == 0 else f"{n} seed" if n == 1 else "no spread"
 
 
 def strata(scores) -> list[np.ndarray]:
@@ -74,7 +91,7 @@ def bootstrap(samples: Sequence[np.ndarray], statistic: Callable, reps: int = RE
     value = float(statistic(samples))
     n = min(len(s) for s in samples)
     if n < 2:
-        return Estimate(value, -np.inf, np.inf)
+        return Estimate(value, -np.inf, np.inf, _too_few(n))
     rng = np.random.default_rng(seed)
     resampled = [s[rng.integers(0, len(s), size=(reps, len(s)))] for s in samples]
     replicates = np.asarray(statistic(resampled), np.float64)
@@ -118,7 +135,7 @@ def mean_difference(x, y) -> Estimate:
     xs, ys = _two_sample(x, y)
     k = len(xs)
     if not all(len(a) for a in xs + ys):
-        return Estimate(float("nan"), -np.inf, np.inf)
+        return Estimate(float("nan"), -np.inf, np.inf, "no runs")
     value = float(np.mean([a.mean() - b.mean() for a, b in zip(xs, ys)]))
     return t_interval(value, [(a, 1.0 / k) for a in xs] + [(b, -1.0 / k) for b in ys])
 
@@ -135,14 +152,16 @@ def t_interval(value, parts, level: float = LEVEL) -> Estimate:
     from scipy import stats as st
     value = np.asarray(value, np.float64)
     if any(np.shape(x)[-1] < 2 for x, _ in parts):
-        return Estimate(value[()], -np.inf + 0 * value, np.inf + 0 * value)
+        return Estimate(value[()], -np.inf + 0 * value, np.inf + 0 * value,
+                        _too_few(min(np.shape(x)[-1] for x, _ in parts)) + (" a side" if len(parts) > 1 else ""))
     v = np.stack([w * w * np.var(x, ddof=1, axis=-1) / np.shape(x)[-1] for x, w in parts])
     dof = np.array([np.shape(x)[-1] - 1 for x, _ in parts], np.float64).reshape((-1,) + (1,) * (v.ndim - 1))
     total = v.sum(0)
     with np.errstate(divide="ignore", invalid="ignore"):
         df = total ** 2 / np.sum(v ** 2 / dof, 0)
         half = np.where(total > 0, st.t.ppf(0.5 + level / 2, np.where(total > 0, df, 1.0)) * np.sqrt(total), np.inf)
-    return Estimate(value[()], (value - half)[()], (value + half)[()])
+    return Estimate(value[()], (value - half)[()], (value + half)[()], "" if value.ndim else
+                    ("" if np.isfinite(half) else "no spread"))
 
 
 def _hanley_mcneil(theta: np.ndarray, n: int, m: int) -> np.ndarray:
@@ -167,10 +186,10 @@ def probability_of_improvement(x, y, level: float = LEVEL) -> Estimate:
     checks this one's coverage: 94-96%."""
     xs, ys = _two_sample(x, y)
     if not all(len(a) for a in xs + ys):
-        return Estimate(float("nan"), -np.inf, np.inf)
+        return Estimate(float("nan"), -np.inf, np.inf, "no runs")
     value = float(np.mean([_improvement(a, b) for a, b in zip(xs, ys)]))
     if min(len(a) for a in xs + ys) < 2:
-        return Estimate(value, -np.inf, np.inf)
+        return Estimate(value, -np.inf, np.inf, "1 seed a side" if max(len(a) for a in xs + ys) < 2 else "1 seed on a side")
     variance = np.mean([_hanley_mcneil(THETAS, len(a), len(b)) for a, b in zip(xs, ys)], 0) / len(xs)
     low, high = score_interval(value, variance, level)
     return Estimate(value, float(low), float(high))
@@ -219,6 +238,63 @@ def t_test_above(x, margin: float) -> tuple[np.ndarray, np.ndarray]:
     return (np.where(ok, st.t.sf(t, n - 1), 1.0)[()], np.where(ok, st.t.cdf(t, n - 1), 1.0)[()])
 
 
+def welch_test(x, y, shift: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
+    """(p that mean(X) - mean(Y) > shift, p that it is < shift): one-sided Welch t tests over the last
+    axis (leading axes broadcast). Fewer than 2 runs a side or no spread: p = 1 both ways."""
+    from scipy import stats as st
+    x, y = np.asarray(x, np.float64), np.asarray(y, np.float64)
+    n, m = x.shape[-1], y.shape[-1]
+    shape = np.broadcast_shapes(x.shape[:-1], y.shape[:-1])
+    if n < 2 or m < 2:
+        return np.ones(shape)[()], np.ones(shape)[()]
+    vx, vy = x.var(ddof=1, axis=-1) / n, y.var(ddof=1, axis=-1) / m
+    total = vx + vy
+    ok = total > 0
+    with np.errstate(divide="ignore", invalid="ignore"):
+        t = (x.mean(-1) - y.mean(-1) - shift) / np.sqrt(total)
+        df = np.where(ok, total ** 2 / (vx ** 2 / (n - 1) + vy ** 2 / (m - 1)), 1.0)
+    return np.where(ok, st.t.sf(t, df), 1.0)[()], np.where(ok, st.t.cdf(t, df), 1.0)[()]
+
+
+def median(scores, level: float = LEVEL) -> Estimate:
+    """The median run score with an order-statistic interval for the median, interpolated between
+    neighbouring order statistics (Hettmansperger & Sheather 1986): it needs no shape of the returns,
+    so it covers on skewed and bimodal returns (a share of seeds failing) where a mean's t interval
+    does not (report_calibration.md). Below 6 runs no pair of order statistics reaches 95% (5 runs:
+    the range covers 93.8%): the range is given with that coverage in `why`, as a cell's note."""
+    x = np.sort(strata(scores)[0])
+    n = len(x)
+    if n == 0:
+        return Estimate(float("nan"), -np.inf, np.inf, "no runs")
+    value = float(np.median(x))
+    low, high, note = median_interval(x, level)
+    return Estimate(value, float(low), float(high), note) if n >= 2 else Estimate(value, -np.inf, np.inf, "1 seed")
+
+
+def order_coverage(n: int, k: int) -> float:
+    """P(x_(k) <= median <= x_(n+1-k)) for n continuous draws (k counted from 1): 1 - 2 Binom(k - 1; n, 1/2)."""
+    from scipy.stats import binom
+    return float(1 - 2 * binom.cdf(k - 1, n, 0.5))
+
+
+def median_interval(x: np.ndarray, level: float = LEVEL) -> tuple[np.ndarray, np.ndarray, str]:
+    """(low, high, note) of the median's interpolated order-statistic interval; x sorted along its last
+    axis (leading axes broadcast); note: '' or the coverage when even the range falls short of level."""
+    n = x.shape[-1]
+    if n < 2:
+        return np.full(x.shape[:-1], -np.inf)[()], np.full(x.shape[:-1], np.inf)[()], "1 seed"
+    cover = [order_coverage(n, k) for k in range(1, n // 2 + 1)]
+    k = max([i + 1 for i, c in enumerate(cover) if c >= level] or [1])
+    if cover[k - 1] < level or k == len(cover):  # the range falls short, or no pair further in
+        note = "" if cover[k - 1] >= level else f"the range: {100 * cover[k - 1]:.1f}% coverage"
+        return x[..., k - 1][()], x[..., n - k][()], note
+    gap = (cover[k - 1] - level) / (cover[k - 1] - cover[k])  # interpolate towards the next pair in
+    lam = (n - k) * gap / (k + (n - 2 * k) * gap)
+    low = (1 - lam) * x[..., k - 1] + lam * x[..., k]
+    high = (1 - lam) * x[..., n - k] + lam * x[..., n - k - 1]
+    return low[()], high[()], ""
+
+
 def holm(pvalues) -> np.ndarray:
     """Holm's step-down adjusted p-values (last axis: the family): rejecting where adjusted p < alpha
     keeps the chance of any false rejection in the family below alpha, whatever the dependence."""
@@ -234,15 +310,21 @@ def holm(pvalues) -> np.ndarray:
 
 def at_least(pvalues, u: int) -> np.ndarray:
     """The p-value of "at least u of these hypotheses are false" from independent p-values, one per
-    hypothesis (last axis): Fisher's combination of the n - u + 1 largest (Benjamini & Heller 2008's
-    partial conjunction test), valid whichever u - 1 hypotheses are false."""
+    hypothesis (last axis), valid whichever u - 1 hypotheses are false (Benjamini & Heller 2008's
+    partial conjunction): twice the smaller of Fisher's and Simes' combinations of the k = n - u + 1
+    largest (Bonferroni over the two). Fisher's alone sums the u - 1 true hypotheses' uniform p-values
+    into its statistic when exactly u are false, and then holds the claim on at most a third of grids
+    however large the effect; Simes' alone, min over i of k p_(u-1+i) / i, is weak when every
+    hypothesis is false by a little (report_calibration.md has both)."""
     from scipy import stats as st
     p = np.sort(np.asarray(pvalues, np.float64), axis=-1)
     k = p.shape[-1] - u + 1
     if k < 1:
         return np.ones(p.shape[:-1])
-    fisher = -2 * np.log(np.maximum(p[..., -k:], 1e-300)).sum(-1)
-    return st.chi2.sf(fisher, 2 * k)
+    largest = p[..., -k:]
+    fisher = st.chi2.sf(-2 * np.log(np.maximum(largest, 1e-300)).sum(-1), 2 * k)
+    simes = (largest * k / np.arange(1, k + 1)).min(-1)
+    return np.minimum(1.0, 2 * np.minimum(fisher, simes))
 
 
 def band(curves, reps: int = REPS, seed: int = 0) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -267,7 +349,8 @@ def band(curves, reps: int = REPS, seed: int = 0) -> tuple[np.ndarray, np.ndarra
 def detectable_improvement(n: int, m: int, alpha: float, power: float = 0.8, draws: int = 1000) -> float:
     """The P(X > Y) that a one-sided exact Mann-Whitney test at `alpha` finds with `power` at n v m
     runs, by simulation (normal draws, X shifted; the same draws at every shift, so power rises with
-    it); NaN when no shift up to 5 sd gets there (at 5 v 5 no p-value is below 1/252)."""
+    it), read between the two shifts around it; NaN when no shift up to 5 sd gets there (at 5 v 5 no
+    p-value is below 1/252)."""
     return _detectable_improvement(int(n), int(m), float(alpha), float(power), int(draws))
 
 
@@ -278,8 +361,13 @@ def _detectable_improvement(n, m, alpha, power, draws):
     shifts = np.linspace(0.0, 5.0, 51)
     x, y = rng.normal(size=(draws, n)), rng.normal(size=(draws, m))
     p = mannwhitneyu(x[None] + shifts[:, None, None], y[None], alternative="greater", method="exact", axis=-1).pvalue
-    found = (p < alpha).mean(-1) >= power
-    return float(norm.cdf(shifts[found.argmax()] / np.sqrt(2))) if found.any() else float("nan")
+    rate = (p < alpha).mean(-1)
+    found = rate >= power
+    if not found.any():
+        return float("nan")
+    i = int(found.argmax())  # the first shift at `power`: read between it and the one before (the step overstates)
+    shift = shifts[i] if i == 0 else np.interp(power, rate[i - 1:i + 1], shifts[i - 1:i + 1])
+    return float(norm.cdf(shift / np.sqrt(2)))
 
 
 def detectable_shift_t(n: int, alpha: float, power: float = 0.8) -> float:

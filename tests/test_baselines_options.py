@@ -7,7 +7,7 @@ import pddpg_jax as pj
 from helpers import small_config
 from pddpg_jax import networks, noise, normalization, replay, variants
 from pddpg_jax.cli_config import compose, split
-from pddpg_jax.train import adaptation_states, buffer_layout, iteration, make_parts
+from pddpg_jax.train import adaptation_states, buffer_layout, iteration, make_parts, stored_obs
 
 PAPER = split(compose(["env=hopper", "preset=paper"]))[0]  # preset=paper's options, read from the preset itself
 
@@ -30,9 +30,9 @@ def _actor():
     return actor, actor.init(jax.random.PRNGKey(0), jnp.zeros((1, 3)))
 
 
-def test_a_held_copy_acts_until_its_env_starts_anew_or_the_refresh_comes():
+def test_a_held_copy_acts_until_its_env_starts_anew():
     actor, params = _actor()
-    explore = noise.make("adaptive", actor.apply, 4, 2, perturbed_copy=True, copy_refresh_updates=3)
+    explore = noise.make("adaptive", actor.apply, 4, 2, perturbed_copy=True)
     hp = pj.hyperparams(pj.Config(noise="adaptive"))
     state = explore.init(jax.random.PRNGKey(1), params, hp)
     obs = jax.random.normal(jax.random.PRNGKey(2), (4, 3))
@@ -53,13 +53,10 @@ def test_a_held_copy_acts_until_its_env_starts_anew_or_the_refresh_comes():
     # LayerNorm parameters are copied, not perturbed.
     np.testing.assert_array_equal(fresh["params"]["MLP_0"]["LayerNorm_0"]["scale"][1],
                                   newer["params"]["MLP_0"]["LayerNorm_0"]["scale"])
-    # After 3 updates every env's copy is retaken at the next step.
-    for u in range(3):
-        state = explore.adapt(state, jax.random.PRNGKey(10 + u), newer, obs, hp, u + 1)
+    # Adapting sigma leaves the held copies alone: they change only where an episode starts.
+    state = explore.adapt(state, jax.random.PRNGKey(10), newer, obs, hp)
     state = explore.on_episode_end(state, jax.random.PRNGKey(4), newer, jnp.zeros(4), hp)
-    refreshed, _ = explore.act(state, None, newer, obs, hp)
-    assert not np.allclose(np.asarray(refreshed)[[0, 2, 3]], np.asarray(first)[[0, 2, 3]], atol=1e-3)
-    assert int(state.since_copy) == 0
+    np.testing.assert_allclose(explore.act(state, None, newer, obs, hp)[0], after, rtol=1e-6)
 
 
 def test_sigma_is_adapted_on_a_uniform_batch_whatever_the_priorities():
@@ -73,11 +70,13 @@ def test_sigma_is_adapted_on_a_uniform_batch_whatever_the_priorities():
     stored = buffer.update(stored, jnp.arange(512), jnp.where(jnp.arange(512) == 0, 1e6, 0.0))  # slot 0 holds all
     state = state.replace(replay=stored)
     batch_obs = jnp.zeros((16, parts.obs_size))
-    _, states = adaptation_states(parts, state, jax.random.PRNGKey(1), batch_obs)
+    states = adaptation_states(parts, stored_obs(parts, state), state.normalizer, state.hparams,
+                               jax.random.PRNGKey(1), batch_obs)
     rows = np.asarray(states[:, 0])
     assert len(set(rows)) > 10 and rows.max() > 100  # drawn over the whole buffer, not by priority
     train_parts = parts._replace(cfg=cfg.replace(noise={"adapt_batch": "train"}))
-    assert adaptation_states(train_parts, state, jax.random.PRNGKey(1), batch_obs)[1] is batch_obs
+    assert adaptation_states(train_parts, None, state.normalizer, state.hparams, jax.random.PRNGKey(1),
+                             batch_obs) is batch_obs
 
 
 def test_the_std_floor_keeps_a_still_feature_from_being_blown_up():
@@ -100,13 +99,11 @@ def test_tf_initializers_are_baselines():
     assert np.abs(flax_final["bias"]).max() > 0  # the library's default keeps its small random final bias
 
 
-def test_under_preset_paper_a_copy_is_held_for_its_whole_episode_and_retaken_at_the_next():
-    # preset=paper's copy options on the `fast` env (12-step episodes, all 8 envs in step) with 4 updates
-    # per env step: 48 updates per episode, so any refresh in updates would retake a copy mid-episode.
-    n = PAPER.noise
+def test_a_held_copy_is_held_for_its_whole_episode_and_retaken_at_the_next():
+    # noise.perturbed_copy on the `fast` env (12-step episodes, all 8 envs in step) with 4 updates per env
+    # step: 48 updates per episode, so a copy retaken by the updates would change mid-episode.
     cfg = small_config("adaptive", updates_per_iteration=4, learning_starts=16).replace(
-        noise={"perturbed_copy": n.perturbed_copy, "copy_refresh_updates": n.copy_refresh_updates})
-    assert cfg.noise.perturbed_copy
+        noise={"perturbed_copy": True})
     parts = make_parts(cfg)
     step = jax.jit(lambda s: iteration(parts, s, None)[0])
     state = jax.jit(pj.make_trainer(cfg).init)(jax.random.PRNGKey(0))
@@ -118,7 +115,7 @@ def test_under_preset_paper_a_copy_is_held_for_its_whole_episode_and_retaken_at_
                for x, y in zip(copies, copies[1:])]
     # copies[k] acts at env step k + 1; episodes end at env steps 12 and 24 (each env's), and only then
     assert [k + 1 for k, c in enumerate(changed) if c] == [12, 24]
-    assert int(state.updates) > 48  # the actor learned all along, so a refresh would have shown
+    assert int(state.updates) > 48  # the actor learned all along, so a copy that followed it would have shown
     kernel = lambda c: np.asarray(c["params"]["MLP_0"]["Dense_0"]["kernel"])
     assert not np.allclose(kernel(copies[12]), kernel(copies[11]))  # every env's copy was retaken
 
@@ -133,14 +130,12 @@ def test_one_switch_sets_the_precision_of_every_matrix_product_of_the_program():
     # The grid program runs every noise kind's acting, both samplers, parameter noise's distance and
     # the updates; evaluation and init are the trainer's other functions.
     def precisions(precision):
-        cfg = variants.grid_config(small_config("adaptive")).replace(
-            agent={"matmul_precision": precision}, noise={"perturbed_copy": True, "adapt_batch": "uniform"})
-        trainer = pj.make_trainer(cfg)
-        hp = pj.hyperparams(cfg)
-        key = jax.random.PRNGKey(0)
-        state = jax.eval_shape(trainer.init, key, hp)
-        lowered = [jax.jit(trainer.init).lower(key, hp), jax.jit(trainer.run_chunk).lower(state),
-                   jax.jit(trainer.evaluate).lower(state, key)]
+        cfg = small_config("adaptive").replace(agent={"matmul_precision": precision}, noise={"adapt_batch": "uniform"})
+        trainer = pj.make_trainer(cfg, variants=variants.runs_of(variants.VARIANTS, 1))
+        keys = jax.random.split(jax.random.PRNGKey(0), len(variants.VARIANTS))
+        state = jax.eval_shape(trainer.init, keys)
+        lowered = [jax.jit(trainer.init).lower(keys), jax.jit(trainer.run_chunk).lower(state),
+                   jax.jit(trainer.evaluate).lower(state, keys)]
         return [_dot_precisions(x.as_text()) for x in lowered]
     assert PAPER.agent.matmul_precision == "float32"
     init, run_chunk, evaluate = precisions(PAPER.agent.matmul_precision)

@@ -94,68 +94,7 @@ def test_evaluate_a_saved_run(full_run):
     assert missing.returncode == 2 and "no checkpoint at step 7" in missing.stderr
 
 
-@pytest.mark.parametrize("args, message", [
-    (["env=antt"], "env='antt' is not valid; valid: ant,"),
-    (["noise=loud"], "noise='loud' is not valid; valid: adaptive, gaussian, none, ou"),
-    (["algo=ppo"], "algo='ppo' is not valid; valid: ddpg, pddpg"),
-    (["train.bogus=1"], "unknown key 'train.bogus'; valid keys of train: total_steps,"),
-    (["nokey=1"], "unknown key 'nokey'"),
-    (["train.num_envs=many"], "train.num_envs='many' is not an integer"),
-    (["train.total_steps=-5"], "train.total_steps=-5 must be > 0"),
-    (["replay.alpha=1.5"], "replay.alpha=1.5 must be in [0, 1]"),
-    (["replay.beta0=-0.1"], "replay.beta0=-0.1 must be in [0, 1]"),
-    (["agent.tau=0"], "agent.tau=0.0 must be in (0, 1]"),
-    (["agent.gamma=1"], "agent.gamma=1.0 must be in [0, 1)"),
-    (["train.batch_size=4096", "replay.capacity=1000"], "train.batch_size=4096 must be <= replay.capacity=1000"),
-    (["train.num_envs=0"], "train.num_envs=0 must be > 0"),
-    (["train.total_steps=1e5", "train.learning_starts=1e5"],
-     "train.learning_starts=100000 must be < train.total_steps=100000 (the warm-up of random actions would last"),
-    (["train.total_steps"], "argument 'train.total_steps' is not key=value"),
-    (["train.total_steps=1e30"], "train.total_steps=1e+30 is too large (at most 2,147,483,647)"),
-    (["train.total_steps=1e30", "--print-config"], "train.total_steps=1e+30 is too large"),
-    (["train.total_steps=2.1e9", "train.num_envs=1000000", "train.iterations_per_chunk=1000", "replay.capacity=2e6"],
-     "train.total_steps=2100000000 is too large: the run's 3,000,000,000 env steps (whole chunks)"),
-    (["replay.capacity=1e12"], "replay.capacity=1000000000000.0 is too large (at most 2,147,483,647)"),
-    (["replay.capacity=2e9"], "replay.capacity=2000000000 must be in [1, 1,073,741,824]"),
-    (["seed=1e30"], "seed=1e+30 is too large (at most 2,147,483,647)"),
-    (["hydra.run.dir=x"], "hydra.run.dir: Hydra's own options are not used here"),
-    (["+train.extra=1"], "'+train.extra=1': options cannot be added or removed"),
-    (["noise=gaussian", "noise.delta=0.1"],
-     "noise.delta is an option of noise=adaptive, not of noise=gaussian; noise=gaussian takes noise.sigma"),
-    (["noise=none", "noise.sigma=0.1"], "noise.sigma is an option of noise=gaussian|ou|adaptive, not of noise=none"),
-    (["preset=fast"], "preset='fast' is not valid; valid: mjx, paper"),
-    (["env=dmc/cheetah_rn"], "env='dmc/cheetah_rn' is not valid; valid: ant, dmc/acrobot_swingup, "),
-    (["env=gymnax/Pendulum-v0"], "env='gymnax/Pendulum-v0' is not valid; valid: ant, dmc/acrobot_swingup, "),
-    (["env=dmc/cheetah_run", "env.ls_iterations=4"], "env.solver_iterations / env.ls_iterations set the MJX solver; "
-                                                     "env='dmc/cheetah_run' with backend='mjx' has none"),
-    (["run.save_buffer=some"], "run.save_buffer='some' is not valid; valid: all, last, none"),
-    (["env.reset=last"], "env.reset='last' is not valid; valid: fresh, first"),
-    (["noise.env_scale_min=1.5"], "noise.env_scale_min=1.5 must be in [0, 1]"),
-    (["agent.matmul_precision=fp8"],
-     "agent.matmul_precision='fp8' is not valid; valid: default, float32, tensorfloat32, bfloat16"),
-])
-def test_bad_input_is_one_line_exit_2_and_writes_nothing(tmp_path, args, message):
-    proc = cli(*args, cwd=tmp_path, timeout=120)
-    assert proc.returncode == 2
-    lines = proc.stderr.strip().splitlines()
-    assert len(lines) == 1 and lines[0].startswith("error: ") and message in lines[0], proc.stderr
-    assert "Traceback" not in proc.stderr and not list(tmp_path.iterdir())
-
-
-def test_an_unknown_mujoco_gl_is_one_line_exit_2_and_writes_nothing(tmp_path):
-    proc = subprocess.run([sys.executable, "-m", "pddpg_jax.run", "env=fast"], capture_output=True, text=True,
-                          cwd=tmp_path, timeout=300, env={**os.environ, "MUJOCO_GL": "bogus"})
-    lines = proc.stderr.strip().splitlines()
-    assert proc.returncode == 2 and len(lines) == 1 and "Traceback" not in proc.stderr, proc.stderr
-    assert "MUJOCO_GL: bogus (unset it, or set egl, osmesa or glfw)" in lines[0] and not list(tmp_path.iterdir())
-
-
-def test_a_replay_buffer_larger_than_the_memory_is_refused_before_anything_is_written(tmp_path):
-    proc = cli("env=ant", "replay.capacity=5e8", cwd=tmp_path)
-    lines = proc.stderr.strip().splitlines()
-    assert proc.returncode == 2 and len(lines) == 1 and "Traceback" not in proc.stderr, proc.stderr
-    assert lines[0].startswith("error: the training state needs ") and "replay.capacity=500,000,000" in lines[0]
-    assert "available; lower replay.capacity or train.num_envs" in lines[0] and not list(tmp_path.iterdir())
+# Bad input (options, run directories, resume, every command and script): tests/test_bad_inputs.py's table.
 
 
 def test_help_and_print_config_do_not_train(tmp_path):
@@ -167,8 +106,8 @@ def test_help_and_print_config_do_not_train(tmp_path):
     for section, cls in {**SECTIONS, "run": RunOptions}.items():  # every option, with its default
         for f in dataclasses.fields(cls):
             assert f"  {section}.{f.name}=" in h.stdout, f"{section}.{f.name}"
-    p = cli("env=hopper", "algo=ddpg", "replay.alpha=0.5", "env.solver_iterations=1", "--print-config", cwd=tmp_path)
-    assert p.returncode == 0 and "name: hopper" in p.stdout and "prioritized: false" in p.stdout and "alpha: 0.5" in p.stdout
+    p = cli("env=hopper", "algo=ddpg", "replay.capacity=5000", "env.solver_iterations=1", "--print-config", cwd=tmp_path)
+    assert p.returncode == 0 and "name: hopper" in p.stdout and "prioritized: false" in p.stdout and "capacity: 5000" in p.stdout
     assert "solver_iterations: 1" in p.stdout, p.stderr
     assert not list(tmp_path.iterdir())
 
@@ -203,7 +142,7 @@ def test_a_second_run_or_resume_of_a_directory_in_use_is_refused(tmp_path):
     finally:
         proc.send_signal(signal.SIGTERM)
         proc.communicate(timeout=120)
-    assert proc.returncode == 130  # the first run went on and stopped with its checkpoint
+    assert proc.returncode == 143  # the first run went on and stopped with its checkpoint (128 + SIGTERM)
 
 
 class Built(Exception):
@@ -223,11 +162,6 @@ def test_an_unwritable_run_dir_is_refused_before_anything_is_built(tmp_path, cap
     err = capsys.readouterr().err.strip()
     assert err.startswith(f"error: cannot write run directory {d!r}: ") and why in err and len(err.splitlines()) == 1
     assert sorted(p.name for p in tmp_path.iterdir()) == ["file"]
-
-
-def test_an_unwritable_run_dir_is_one_line_and_exit_2_from_the_command_line():
-    proc = cli(*TINY, "run.dir=/proc/pddpg_cannot_write_here", timeout=120)
-    assert proc.returncode == 2 and proc.stderr.startswith("error: cannot write run directory") and "Traceback" not in proc.stderr
 
 
 def test_a_run_of_less_than_one_chunk_says_at_start_how_it_is_rounded(tmp_path, capsys):

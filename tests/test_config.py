@@ -92,9 +92,13 @@ def test_preset_paper_is_baselines_ddpg_on_every_env():
     for env, cfg in configs.items():
         assert cfg.env.episode_length == lengths.get(env, 1000), env
         # Nothing an env group sets survives the preset: all else is the same for every env, but the line
-        # search of the envs whose trajectories 4 steps leave unchanged.
-        same = cfg.replace(env={"name": "ant", "episode_length": 1000, "ls_iterations": 0})
-        assert same == configs["ant"], env
+        # search of the envs whose trajectories 4 steps leave unchanged, and the envs per run a task's grid
+        # was timed at (the same 0.5 updates per env step, one chunk one epoch: only how they are batched).
+        t = cfg.train
+        assert t.updates_per_iteration * 2 == t.num_envs and t.num_envs * t.iterations_per_chunk == 2000, env
+        batching = {"num_envs": 80, "updates_per_iteration": 40, "iterations_per_chunk": 25}
+        same = cfg.replace(env={"name": "ant", "episode_length": 1000, "ls_iterations": 0}, train=batching)
+        assert same == configs["ant"].replace(train=batching), env
     a, t, r, n = (getattr(configs["ant"], k) for k in ("agent", "train", "replay", "noise"))
     assert (a.actor_hidden, a.critic_hidden, a.critic_action_layer, a.layer_norm) == ((64, 64), (64, 64), 1, True)
     assert (a.gamma, a.tau, a.actor_lr, a.critic_lr, a.critic_l2) == (0.99, 0.01, 1e-4, 1e-3, 1e-2)
@@ -106,7 +110,7 @@ def test_preset_paper_is_baselines_ddpg_on_every_env():
     assert split(compose(["env=hopper", "preset=paper", "algo=ddpg"]))[0].replay.prioritized is False
     # Closer to baselines where it changes the comparison (issue 22 item 3).
     assert (a.bootstrap_time_limits, a.obs_var_floor, a.initializers, a.matmul_precision) == (False, 1e-2, "tf", "float32")
-    assert (n.perturbed_copy, n.copy_refresh_updates, n.adapt_batch, r.method) == (True, 0, "uniform", "blocks")
+    assert (n.perturbed_copy, n.adapt_batch, r.method) == (False, "uniform", "blocks")
 
 
 def test_the_costly_solvers_cut_only_the_line_search_in_both_presets():

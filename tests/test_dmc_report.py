@@ -90,3 +90,17 @@ def test_measured_peers_sit_beside_ours_at_sacs_env_steps_over_their_seeds(tmp_p
     assert f"- {peers / 'curves.jsonl'}: bench_peers: 2026-12-22 00:10 UTC, commit abc1234; device: H100; command: `x`" in lines
     assert dmc_report.main([str(tmp_path), "--peers", str(tmp_path / "nope.jsonl")]) == 2
     assert capsys.readouterr().err.strip().endswith(f"error: --peers {tmp_path / 'nope.jsonl'}: no such file")
+
+
+def test_every_seed_left_out_is_listed_with_why(tmp_path):
+    """A peer's seed stopped by a time limit (left out of the measured table) and a seed of ours whose
+    eval return is NaN at an evaluation (left out of its interval): each listed, with why (the old
+    report left both out without a line)."""
+    fake_sweep(tmp_path / "cheetah_run", [(0, 0.0, [1, 2, 3]), (102_400, 50.0, [10, 20, float("nan")])])
+    rows = [{"env": "dmc/cheetah_run", "agent": "sac", "seed": s, "env_steps": steps, "seconds": 5, "eval_return": 7.0}
+            for s, steps in ((0, 0), (0, 100_000), (1, 0), (1, 50_000))]
+    peers = dmc_report.load_peers([]) or {"cheetah_run": {"SAC": rows}}
+    lines = dmc_report.report(str(tmp_path), ["cheetah_run"], peers=peers)
+    assert "Dropped seeds: 2, left out of the numbers they would enter:" in lines
+    assert "| cheetah_run | SAC | 1 | stopped at 50,000 of 100,000 env steps (a time limit) |" in lines
+    assert "| cheetah_run | ours | 2 | diverged: eval return NaN at env step 102,400 |" in lines

@@ -121,13 +121,13 @@ def test_every_noise_kinds_actor_acts_the_same_after_a_fused_update(kind):
     assert_updates_close(got, want, state)
     got, want = got[0], want[0]
 
-    exploration = noise.make(kind, nets.actor.apply, num_envs=4, action_size=ACT, adapt_every=1)
+    exploration = noise.make(kind, nets.actor.apply, num_envs=4, action_size=ACT)
     obs, key = jnp.asarray(batch["obs"][:4]), jax.random.PRNGKey(1)
 
     def explore(actor):
         noise_state = exploration.init(key, actor, hp)
         actions, noise_state = exploration.act(noise_state, key, actor, obs, hp)
-        return actions, exploration.adapt(noise_state, key, actor, jnp.asarray(batch["obs"]), hp, 0)
+        return actions, exploration.adapt(noise_state, key, actor, jnp.asarray(batch["obs"]), hp)
     assert_trees_close(jax.jit(explore)(got.actor), jax.jit(explore)(want.actor))
 
 

@@ -61,3 +61,27 @@ def test_on_null_grids_the_family_holds_a_claim_at_most_five_percent_of_the_time
             claims += laptop_report.claims_of(task, scores)
         held += any(v != "unclear" for _, v, _ in laptop_report.verdicts(claims))
     assert held / 400 <= 0.05
+
+
+def test_a_missing_directory_is_one_line_exit_2_and_nothing_written(tmp_path, capsys):
+    out = tmp_path / "claims.md"
+    assert laptop_report.main([str(tmp_path / "nonexistent_dir"), "--out", str(out)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith(f"error: '{tmp_path / 'nonexistent_dir'}' is not a directory"), err
+    assert not out.exists()
+
+
+def test_a_run_without_eval_rows_is_listed_as_dropped(tmp_path):
+    """A finished run that never evaluated, and one whose last evaluation is NaN (diverged): listed with
+    why beside "Missing runs: none" (the old report dropped both silently), and the table's score is the
+    median of the rest with its order-statistic interval."""
+    for seed in range(6):
+        fake_run(tmp_path / f"pddpg-adaptive/seed{seed}", "pddpg", "adaptive", seed, 90.0 + seed)
+    fake_run(tmp_path / "pddpg-adaptive/seed6", "pddpg", "adaptive", 6, 0.0)
+    (tmp_path / "pddpg-adaptive/seed6/metrics.jsonl").write_text(
+        json.dumps({"env_steps": 2000}) + "\n" + json.dumps({"env_steps": 4000}) + "\n")
+    fake_run(tmp_path / "pddpg-adaptive/seed7", "pddpg", "adaptive", 7, float("nan"))
+    text = "\n".join(laptop_report.report([str(tmp_path)]))
+    assert "Missing runs: none" in text and "Dropped runs: 2 finished but without a score" in text
+    assert "| 6 | no eval_return rows |" in text and "| 7 | diverged: eval_return NaN from env step 4,000 on |" in text
+    assert "| PDDPG | adaptive | 6 | 6 of 6 | 92.5 [90.4, 94.6] |" in text  # 6 runs: the median, interpolated

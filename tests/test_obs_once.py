@@ -14,7 +14,7 @@ from helpers import small_config
 from pddpg_jax import checkpoint, obs_once, replay
 from pddpg_jax import train as train_lib
 
-KINDS = ["uniform", "tree", "cumsum", "blocks", "either"]
+KINDS = ["uniform", "tree", "cumsum", "blocks"]
 NUM_ENVS, CAPACITY, OBS = 3, 20, 2  # 20 is not a multiple of 3: a stream's slots move round the ring
 EXAMPLE = {"obs": np.zeros(OBS, np.float32), "action": np.zeros(1, np.float32), "reward": np.zeros((), np.float32),
            "next_obs": np.zeros(OBS, np.float32), "terminated": np.zeros((), np.float32)}
@@ -24,8 +24,6 @@ EXAMPLE = {"obs": np.zeros(OBS, np.float32), "action": np.zeros(1, np.float32), 
 def jitted(kind, **layout):
     if kind == "uniform":
         buf = replay.uniform(CAPACITY, **layout)
-    elif kind == "either":  # a PER run of the grid's buffer: its uniform draws are what uniform's are
-        buf = replay.either(CAPACITY, True, method="blocks", **layout)
     else:
         buf = replay.prioritized(CAPACITY, method=kind, **layout)
     return buf._replace(init=jax.jit(buf.init), add=jax.jit(buf.add), update=jax.jit(buf.update),
@@ -159,7 +157,6 @@ def test_trainer_runs_bitwise_as_with_next_obs_in_every_slot(monkeypatch):
 @pytest.mark.parametrize("make, match", [
     (lambda: replay.uniform(8, stride=0), r"stride must be None or an int in \[1, 8\], got 0"),
     (lambda: replay.prioritized(8, stride=9), r"stride must be None or an int in \[1, 8\], got 9"),
-    (lambda: replay.either(8, True, stride=2, final_rows=0), r"final_rows must be None or an int in \[1, \d+\], got 0"),
     (lambda: replay.uniform(8, final_rows=3), r"final_rows=3 needs a stride"),
     (lambda: replay.uniform(8, stride=2).init({"obs": np.zeros(2)}), r"'obs' and 'next_obs' of one shape"),
 ])

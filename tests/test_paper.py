@@ -87,7 +87,7 @@ def test_an_experiment_of_part_of_a_chunk_says_first_how_it_is_rounded_as_run_do
     monkeypatch.syspath_prepend(str(ROOT / "experiments"))
     import paper as paper_script
 
-    def build(cfg):
+    def build(cfg, **_):
         raise Built
     monkeypatch.setattr(pj, "make_trainer", build)
     short = [a for a in TINY if not a.startswith("train.total_steps")]

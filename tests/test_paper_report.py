@@ -23,7 +23,7 @@ sys.path.insert(0, str(ROOT / "experiments"))
 import paper_report  # noqa: E402
 
 REPS = 400  # bootstrap replications (IQM) in these tests (the report's default is 2,000)
-PERMS = 200  # permutations of a cross-fitted test (the report's 2,000); above 9 / 0.05, so Holm can reach 0.05 / 9
+PERMS = 999  # permutations of a cross-fitted test (the report's 2,000): their p-values reach 1 / 1,000, below Holm's 0.05 / 15
 EPOCHS = 20
 SPAN = 1000.0
 # Every task on [random, random + 1000]; ant's returns are all negative, as a falling ant's can be.
@@ -56,7 +56,8 @@ def grid(rng, sd, effect=lambda task, algo, noise, seed: 0.0, fall=lambda task, 
 
 
 def verdicts(by_group):
-    return {(c.claim.split(" (")[0], c.task): c.verdict for c in paper_report.claims(by_group, BOUNDS, perms=PERMS)}
+    return {(c.claim.split(" (")[0].rstrip(" *"), c.task): c.verdict
+            for c in paper_report.claims(by_group, BOUNDS, perms=PERMS)}
 
 
 def test_precise_grids_with_no_effect_show_the_absence():
@@ -140,13 +141,14 @@ def test_unfinished_runs_are_missing_not_final():
     assert "10 unfinished" in lines[0] and "| hopper | DDPG | none | 3 | 20,000 | 40,000 |" in "\n".join(lines)
 
 
-def fake_run_dir(path, env, algo, noise, seed, values, total):
+def fake_run_dir(path, env, algo, noise, seed, values, total, *overrides):
     from pddpg_jax.cli_config import compose
     path.mkdir(parents=True)
     cfg = compose([f"env={env}", "preset=paper", f"algo={algo}", f"noise={noise}", f"seed={seed}",
-                   f"train.total_steps={total}"])
+                   f"train.total_steps={total}", *overrides])
     (path / "config.yaml").write_text(yaml.safe_dump(cfg))
-    rows = [{"env_steps": 2000 * (i + 1), "reward_history": float(v)} for i, v in enumerate(values)]
+    rows = [{"env_steps": 2000 * (i + 1), "reward_history": None if v is None else float(v)}
+            for i, v in enumerate(values)]
     (path / "metrics.jsonl").write_text("".join(json.dumps(r) + "\n" for r in rows))
 
 
@@ -191,6 +193,42 @@ def test_runs_of_one_seed_twice_or_of_different_lengths_are_refused(tmp_path):
         paper_report.report([str(tmp_path)], BOUNDS, out=None, reps=REPS, perms=PERMS)
 
 
+def test_runs_whose_configs_differ_beyond_the_seed_are_refused_naming_the_field(tmp_path):
+    """Two PDDPG seeds at replay.alpha=0 among PDDPG seeds at 0.6 (pooled, they would move a verdict:
+    the old report pooled them): one line naming the field, its values and the runs, exit 2. Runs of
+    another train.epoch_steps in the task likewise (their epochs are other env steps)."""
+    for seed in range(4):
+        fake_run_dir(tmp_path / f"hopper/pddpg-none/seed{seed}", "hopper", "pddpg", "none", seed, [10, 20, 30], 6000,
+                     *(["replay.alpha=0"] if seed >= 2 else []))
+        fake_run_dir(tmp_path / f"hopper/ddpg-none/seed{seed}", "hopper", "ddpg", "none", seed, [10, 20, 30], 6000)
+    proc = report_cli(tmp_path, "--bounds", ROOT / "experiments/results/paper/bounds.yaml")
+    assert proc.returncode == 2 and len(proc.stderr.splitlines()) == 1, proc.stderr
+    assert "runs of hopper PDDPG none differ in replay.alpha: replay.alpha=0" in proc.stderr, proc.stderr
+    assert "pddpg-none/seed2" in proc.stderr and "replay.alpha=0.6" in proc.stderr and "pddpg-none/seed0" in proc.stderr
+    import shutil
+    shutil.rmtree(tmp_path / "hopper/pddpg-none")
+    fake_run_dir(tmp_path / "hopper/pddpg-none/seed0", "hopper", "pddpg", "none", 0, [10, 20, 30], 6000,
+                 "train.epoch_steps=1000")
+    with pytest.raises(paper_report.RefusedRuns, match="runs of hopper differ in train.epoch_steps: "
+                                                       "train.epoch_steps=1,000 .*pddpg-none/seed0"):
+        paper_report.report([str(tmp_path)], BOUNDS, out=None, reps=REPS, perms=PERMS)
+
+
+def test_runs_without_a_score_are_listed_as_dropped_not_read(tmp_path):
+    """A finished run that logged no reward history, and one whose reward history turned null (NaN,
+    diverged) after finite values: each listed with why, neither scored (the old report dropped the
+    first silently and read the second at its last finite value)."""
+    fake_run_dir(tmp_path / "hopper/pddpg-none/seed0", "hopper", "pddpg", "none", 0, [10, 20, 30], 6000)
+    fake_run_dir(tmp_path / "hopper/pddpg-none/seed3", "hopper", "pddpg", "none", 3, [10, 20, 50], 6000)
+    fake_run_dir(tmp_path / "hopper/pddpg-none/seed1", "hopper", "pddpg", "none", 1, [None, None, None], 6000)
+    fake_run_dir(tmp_path / "hopper/pddpg-none/seed2", "hopper", "pddpg", "none", 2, [10, 900, None], 6000)
+    report = "\n".join(paper_report.report([str(tmp_path)], BOUNDS, out=None, reps=REPS, perms=PERMS))
+    assert "Dropped runs: 2 finished but without a score" in report, report
+    assert "| hopper | PDDPG | none | 1 | no reward_history rows |" in report
+    assert "| hopper | PDDPG | none | 2 | diverged: reward_history null from env step 6,000 on |" in report
+    assert "| PDDPG none | 0.04 [" in report  # the IQM of seeds 0 and 3 (30 and 50 of the span), not of 900 too
+
+
 def test_a_torn_metrics_line_is_listed_as_unreadable(tmp_path):
     """A run killed mid-write leaves half a JSON line: that run is listed as unreadable, the rest reported."""
     fake_run_dir(tmp_path / "hopper/pddpg-none/seed0", "hopper", "pddpg", "none", 0, [10, 20, 30], 6000)
@@ -220,66 +258,27 @@ def test_the_committed_bounds_cover_the_ten_tasks():
     assert all(reference > random for random, reference in bounds.values())
 
 
-# --- many grids at once, as arrays ----------------------------------------------------------------
+# --- many grids at once, as arrays (experiments/report_simulation.py) --------------------------------
 
-def simulated(rng, grids, seeds=10, epochs=EPOCHS, sd=0.3, rho=0.3, wobble=None, effect=None, fall=None):
-    """Normalised Scores of `grids` grids at once: each run's level 0.5 + effect(task, algo, noise) +
-    sd * N(0, 1), a seed's variants correlated by rho (they share a start); ant's curves at the level,
-    falling by fall[algo] over the second half, each epoch adding N(0, wobble) (default sd / 3)."""
-    variants = paper_report.VARIANTS
-    wobble = sd / 3 if wobble is None else wobble
-    eff = np.array([[0.0 if effect is None else effect(t, a, n) for a, n in variants] for t in PAPER_TASKS])
-
-    def draw():
-        shared = rng.normal(size=(grids, len(PAPER_TASKS), 1, seeds))
-        own = rng.normal(size=(grids, len(PAPER_TASKS), len(variants), seeds))
-        return 0.5 + eff[None, :, :, None] + sd * (np.sqrt(rho) * shared + np.sqrt(1 - rho) * own)
-
-    final, speed = draw(), draw()
-    t = np.arange(1, epochs + 1) / epochs
-    f = np.array([(fall or {}).get(a, 0.0) for a, _ in variants])
-    curves = (final[:, PAPER_TASKS.index("ant"), :, :, None] - f[None, :, None, None] * np.clip(2 * t - 1, 0, 1)
-              + rng.normal(0, wobble, (grids, len(variants), seeds, epochs)))
-    every = {k: np.arange(seeds) for k in PAPER_TASKS}
-    return paper_report.Scores({k: final[:, i] for i, k in enumerate(PAPER_TASKS)},
-                               {k: speed[:, i] for i, k in enumerate(PAPER_TASKS)}, {"ant": curves}, every,
-                               {"ant": np.arange(1.0, epochs + 1)})
-
-
-def decided(scores, seed=0, perms=PERMS):
-    """{(claim, task): (held, not held, raw p_held)} over the grids."""
-    decisions = paper_report.claim_decisions(scores, np.random.default_rng(seed), perms=perms)
-    words, _, _ = paper_report.decide(decisions)
-    return {(d.claim.split(" (")[0], d.task): (w == 1, w == -1, np.asarray(d.p_held)) for d, w in zip(decisions, words)}
-
-
-def allowance(rate, grids):
-    return 3 * np.sqrt(rate * (1 - rate) / grids)
-
-
-def test_null_grids_hold_no_directional_claim_and_the_family_at_most_5_percent():
-    """400 grids without any effect (spread 0.3 of the span, a seed's variants correlated 0.3): each
-    directional claim, and any of the 9 (Holm), is held on at most 5%. Here any one is held on 1-3%;
-    without Holm (a planted bug) on about 20%; the old report held one on 6-8%."""
-    grids = 400
-    words = decided(simulated(np.random.default_rng(0), grids))
-    directional = {k: v for k, v in words.items() if k[0] in FAMILY}
-    assert len(directional) == 9
-    for key, (held, _, _) in directional.items():
-        assert held.mean() <= 0.05, key
-    assert np.mean(np.any([held for held, _, _ in directional.values()], 0)) <= 0.05
-
+from report_simulation import (EQUIVALENCE, EQUIVALENCE_TASKS, allowance, at_the_margins, decided, only,  # noqa: E402
+                               simulated, true_fall)
 
 FAMILY = ("PDDPG learns faster than DDPG", "ant: DDPG's curve falls", "noise helps PDDPG",
           "PDDPG with its best noise is ahead of DDPG with its best noise on 8 of 10 tasks",
           "PDDPG with its best noise beats DDPG with its best noise, across tasks")
 
 
-def only(tasks, scores):
-    """scores restricted to some tasks (the claims on other tasks read "too few runs")."""
-    return scores._replace(final={t: scores.final[t] for t in tasks}, speed={t: scores.speed[t] for t in tasks},
-                           seeds={t: scores.seeds[t] for t in tasks},
-                           curves={t: c for t, c in scores.curves.items() if t in tasks})
+def test_null_grids_hold_no_directional_claim_and_the_family_at_most_5_percent():
+    """200 grids without any effect (spread 0.3 of the span, a seed's variants correlated 0.3): each
+    directional claim, and any of the 9 (Holm), is held on at most 5%. Without Holm (a planted bug)
+    any one is held on about 20%; the old report held one on 6-8%."""
+    grids = 200
+    words = decided(simulated(np.random.default_rng(0), grids), perms=PERMS)
+    directional = {k: v for k, v in words.items() if k[0] in FAMILY}
+    assert len(directional) == 9
+    for key, (held, _, _) in directional.items():
+        assert held.mean() <= 0.05, key
+    assert np.mean(np.any([held for held, _, _ in directional.values()], 0)) <= 0.05
 
 
 def test_the_cross_fitted_tests_keep_their_level():
@@ -299,81 +298,164 @@ def test_the_cross_fitted_tests_keep_their_level():
         assert np.mean(r) <= 0.05 + allowance(0.05, grids), kind
 
 
+def stated(claim, task, scores=None, perms=PERMS):
+    """The "detectable" entry the report writes for a claim on a 10-seed grid."""
+    scores = simulated(np.random.default_rng(2), 2) if scores is None else scores
+    return next(d for d in paper_report.claim_decisions(scores, perms=perms)
+                if d.claim.startswith(claim) and d.task == task).detectable
+
+
+def stated_p(text):
+    assert "nothing" not in text, text  # a claim whose test can find no effect up to 4 sd
+    return float(text.split(">= ")[1].split()[0].rstrip(","))
+
+
 def test_known_effects_are_found_at_the_stated_power():
     """Each claim's table entry says what it finds 80% of the time; grids with exactly that effect
-    (and none elsewhere, so Holm's first step applies) find it on at least 80% (- 3 Monte-Carlo sds);
-    likewise an equivalence claim at the spread of runs it states, with no difference.
+    (and none elsewhere, so Holm's first step applies) find it on at least 80% (- 3 Monte-Carlo sds).
     Selecting on even seeds and testing on odd (a planted bug: half the runs tested) finds nothing up to
-    3 sd at Holm's first step for "noise helps" (5 v 5 runs after choosing among 3 noises)."""
+    4 sd at Holm's first step for "noise helps" (5 v 5 runs after choosing among 3 noises)."""
     grids = 300
     for task, claim, effect in (
             ("halfcheetah", "PDDPG learns faster than DDPG",
              lambda p: lambda t, a, n: p * (t == "halfcheetah" and a == "PDDPG")),
             ("walker2d", "noise helps PDDPG",
              lambda p: lambda t, a, n: p * (t == "walker2d" and a == "PDDPG" and n != "none"))):
-        stated = next(d for d in paper_report.claim_decisions(simulated(np.random.default_rng(2), 2), perms=PERMS)
-                      if d.claim.startswith(claim) and d.task == task).detectable
-        assert "nothing" not in stated, (claim, stated)  # a claim whose test can find no effect up to 3 sd
-        p = float(stated.split(">= ")[1].split()[0].rstrip(","))
+        p = stated_p(stated(claim, task))
         shift = 0.3 * np.sqrt(2) * norm.ppf(p)  # in the span's units: sd 0.3
-        held = decided(simulated(np.random.default_rng(3), grids, rho=0.0, effect=effect(shift)))[(claim, task)][0]
+        held = decided(only([task], simulated(np.random.default_rng(3), grids, rho=0.0, effect=effect(shift))),
+                       perms=PERMS)[(claim, task)][0]
         assert held.mean() >= 0.8 - allowance(0.8, grids), (claim, stated, held.mean())
-    # The equivalence claims state the spread of runs at which they are held 80% of the time with no difference.
-    stated = next(d for d in paper_report.claim_decisions(simulated(np.random.default_rng(2), 2), perms=PERMS)
-                  if d.claim.startswith("PDDPG's gain over DDPG is marginal") and d.task == "reacher").detectable
-    sd = float(stated.split("<= ")[1].split()[0])
-    held = decided(only(["reacher"], simulated(np.random.default_rng(4), grids, sd=sd, rho=0.0)))[
-        ("PDDPG's gain over DDPG is marginal", "reacher")][0]
-    assert held.mean() >= 0.8 - allowance(0.8, grids), (stated, held.mean())
+
+
+def test_the_ant_fall_is_found_at_the_stated_power():
+    """"DDPG's curve falls" states the fall beyond the margin, in sds of a run's drop, that it finds
+    80% of the time; on flat-topped curves falling by that much (a run's drop spreads sqrt(2) times
+    the wobble between epochs) it is held on at least 80% (- 3 Monte-Carlo sds) of 400 grids. The old
+    column (a noncentral t's "0.1 + 1.31 sd", a planted bug) held it on 67-72%."""
+    grids, wobble = 400, 0.03
+    text = stated("ant: DDPG's curve falls", "ant")
+    k = float(text.split(" + ")[1].split()[0])
+    fall = paper_report.MARGIN + k * np.sqrt(2) * wobble
+    held = decided(only(["ant"], simulated(np.random.default_rng(9), grids, sd=0.05, wobble=wobble,
+                                           fall={"DDPG": fall})), perms=PERMS)[("ant: DDPG's curve falls", "ant")][0]
+    assert held.mean() >= 0.8 - allowance(0.8, grids), (text, held.mean())
+
+
+def test_ahead_on_8_of_10_on_exactly_8_tasks_is_held_as_often_as_stated():
+    """The column states what "ahead on 8 of 10" finds on exactly 8 tasks (none on the other 2, the
+    claim at its weakest) at Holm's first step (0.05 / 15): with these tests' 999 permutations nothing
+    reaches 80%, and at 4 sd (P(X > Y) = 0.998) it states the share of simulated grids held (the
+    report's 2,000: report_calibration.md). 100 grids with that effect, decided by the report, hold it
+    as often (+- 3 Monte-Carlo sds). The old column (P >= 0.87 "on at least 8 tasks", a planted bug)
+    promised 80% where 1.3% were held; a pooled permutation null (another: it ignores each grid's own
+    floor of permutations) stated 80% at P = 0.99, where 10-14% were held."""
+    claim, grids = ("PDDPG with its best noise is ahead of DDPG with its best noise on 8 of 10 tasks", "all"), 100
+    text = paper_report.detectable_by_simulation("eight", 10, 10, paper_report.ALPHA / paper_report.FAMILY_SIZE, PERMS)
+    assert text.startswith("nothing on exactly 8 tasks"), text
+    share = float(text.split("held on ")[1].split("%")[0]) / 100
+    level = ("hopper", "ant")  # no effect on these two; DDPG's noises moved down, so that no other claim moves
+    held = decided(simulated(np.random.default_rng(10), grids, rho=0.0,
+                             effect=lambda t, a, n: -0.3 * 4.0 * (a == "DDPG" and n != "none" and t not in level)),
+                   perms=PERMS)[claim][0]
+    assert abs(held.mean() - share) <= allowance(max(share, 0.05), grids), (text, held.mean())
+
+
+def test_the_equivalence_claims_are_held_at_the_spread_they_state():
+    """An equivalence claim states the spread of runs at which it is held 80% of the time with no
+    difference at all; grids at that spread hold it on at least 80% (- 3 Monte-Carlo sds)."""
+    grids = 300
+    for claim, task, kind in (("PDDPG's gain over DDPG is marginal", "reacher", "runs"),
+                              ("noise does not help PDDPG", "inverted_pendulum", "runs"),
+                              ("ant: PDDPG's curve holds", "ant", "drop")):
+        sd = float(stated(claim, task).split("<= ")[1].split()[0])
+        scores = (simulated(np.random.default_rng(4), grids, sd=sd, rho=0.0) if kind == "runs" else
+                  simulated(np.random.default_rng(4), grids, sd=0.05, wobble=sd / np.sqrt(2)))
+        held = decided(only([task], scores), perms=99)[(claim, task)][0]
+        assert held.mean() >= 0.8 - allowance(0.8, grids), (claim, sd, held.mean())
 
 
 def test_ahead_on_8_of_10_can_be_held_and_not_held():
-    """PDDPG 1.5 sd ahead on all ten tasks: held on 47% of grids here (the old rule: 0-1%); ahead on 2 and
-    1.5 sd behind on 8: not held on 96% (the old rule: unclear on every grid); with no effect: neither
-    (ahead on 2 and level on the other 8 stays unclear: no test can tell "level" from "slightly ahead")."""
+    """PDDPG 1.5 sd ahead on all ten tasks: held on 19% of 120 grids here (Fisher's combination alone in a
+    family of 9 claims: 47%; the first rule: 0-1%); ahead
+    on 2 and 1.5 sd behind on 8: not held on 96% (the first rule: unclear on every grid); with no
+    effect: neither (ahead on 2 and level on the other 8 stays unclear: no test can tell "level" from
+    "slightly ahead")."""
     claim = ("PDDPG with its best noise is ahead of DDPG with its best noise on 8 of 10 tasks", "all")
-    grids = 200
-    ahead = decided(simulated(np.random.default_rng(4), grids, rho=0.0, effect=lambda t, a, n: 0.45 * (a == "PDDPG")))
-    assert ahead[claim][0].mean() >= 0.35 and not ahead[claim][1].any()
-    behind = decided(simulated(np.random.default_rng(5), grids, rho=0.0,
-                               effect=lambda t, a, n: 0.45 * (a == "PDDPG") * (1 if t in ("hopper", "ant") else -1)))
+    grids = 120
+    ahead = decided(simulated(np.random.default_rng(4), grids, rho=0.0, effect=lambda t, a, n: 0.45 * (a == "PDDPG")),
+                    perms=PERMS)
+    assert ahead[claim][0].mean() >= 0.12 and not ahead[claim][1].any()
+    behind = decided(simulated(np.random.default_rng(5), grids // 2, rho=0.0,
+                               effect=lambda t, a, n: 0.45 * (a == "PDDPG") * (1 if t in ("hopper", "ant") else -1)),
+                     perms=PERMS)
     assert behind[claim][1].mean() >= 0.9 and not behind[claim][0].any()
 
 
-def test_the_ant_rule_at_the_margin_and_without_information():
+@pytest.mark.parametrize("shape", ["flat", "peaked"])
+def test_the_ant_rule_at_the_margin(shape):
     """True falls of exactly the margin (0.1 of the span; spread 0.05 between runs, 0.03 between
-    epochs): "falls" and "holds" each held on at most 5% of 400 grids. And a grid whose even seeds peak
-    at the last epoch: half the drops are 0 by construction; that is no information, so "holds" is
-    unclear (without the rule, a planted bug, it is held)."""
-    grids = 400
-    words = decided(simulated(np.random.default_rng(6), grids, sd=0.05, wobble=0.03,
-                              fall={"DDPG": paper_report.MARGIN, "PDDPG": paper_report.MARGIN}))
-    assert words[("ant: DDPG's curve falls", "ant")][0].mean() <= 0.05
-    assert words[("ant: PDDPG's curve holds", "ant")][0].mean() <= 0.05
-    scores = simulated(np.random.default_rng(7), 1, sd=0.05, wobble=0.001)
-    curves = scores.curves["ant"].copy()
-    pddpg = paper_report.row("PDDPG", "none")
-    curves[0, pddpg, 0::2, -1] += 0.05  # the even seeds' mean curve peaks at the end
-    curves[0, pddpg, 1::2, 5] += 0.05   # the odd seeds' at epoch 6, 0.05 above their end: within the margin
-    words = decided(scores._replace(curves={"ant": curves[0]}, final={t: v[0] for t, v in scores.final.items()},
-                                    speed={t: v[0] for t, v in scores.speed.items()}))
-    assert not words[("ant: PDDPG's curve holds", "ant")][0] and not words[("ant: PDDPG's curve holds", "ant")][1]
+    epochs), on flat-topped and on peaked curves: "falls" and "holds" each held on at most 5% of 400
+    grids, in the report's family, and each test alone (p below 0.05) on at most 5% (+ 3 Monte-Carlo
+    sds). On peaked curves the old rule (the drop from a peak chosen on the other half, a planted bug)
+    held "holds" on 8%: a chosen peak misses the true one and the drop comes out low."""
+    grids, m = 400, paper_report.MARGIN
+    words = decided(only(["ant"], simulated(np.random.default_rng(6), grids, sd=0.05, wobble=0.03,
+                                            fall={"DDPG": m, "PDDPG": m}, shape=shape)), perms=99)
+    for claim in ("ant: DDPG's curve falls", "ant: PDDPG's curve holds"):
+        held, _, p = words[(claim, "ant")]
+        assert held.mean() <= 0.05, claim
+        assert np.mean(p < 0.05) <= 0.05 + allowance(0.05, grids), claim  # each test alone keeps its level
 
 
-def test_equivalence_claims_at_the_margin_are_held_at_most_5_percent():
-    """True differences of exactly the margin (PDDPG 0.1 of the span above DDPG on reacher,
-    inverted_double_pendulum and walker2d; every noise 0.1 above none on inverted_pendulum and
-    inverted_double_pendulum; spread 0.1): "marginal" and "noise does not help" are false by a hair and
-    held on at most 5% of 800 grids (2.5% for an exact 95% interval; on 2,000 grids 1.7% and, cross-fitted,
-    2.8-3.5%). Judged by the point estimate alone (a planted bug), they are held on about half."""
-    margin, grids = paper_report.MARGIN, 800
+def test_a_rising_curve_is_decided_not_unclear():
+    """Curves that rise to their last epoch (the peak is the end: nothing fell) measured precisely:
+    "holds" is held and "falls" not held on nearly every grid. The old rule (a planted bug) called any
+    grid whose chosen peak was the last epoch unclear, here most grids."""
+    words = decided(only(["ant"], simulated(np.random.default_rng(7), 100, sd=0.05, wobble=0.01,
+                                            fall={"DDPG": 0.3, "PDDPG": 0.3}, shape="rising")), perms=99)
+    assert words[("ant: PDDPG's curve holds", "ant")][0].mean() >= 0.95
+    assert words[("ant: DDPG's curve falls", "ant")][1].mean() >= 0.95
 
-    def effect(t, a, n):
-        return margin * (a == "PDDPG") * ((t in ("reacher", "inverted_double_pendulum", "walker2d"))
-                                          + (n != "none" and t in ("inverted_pendulum", "inverted_double_pendulum")))
-    tasks = ["reacher", "inverted_double_pendulum", "walker2d", "inverted_pendulum"]
-    words = decided(only(tasks, simulated(np.random.default_rng(8), grids, sd=0.1, rho=0.0, effect=effect)))
-    for task in ("reacher", "inverted_double_pendulum", "walker2d"):
-        assert words[("PDDPG's gain over DDPG is marginal", task)][0].mean() <= 0.05, task
-    for task in ("inverted_pendulum", "inverted_double_pendulum"):
-        assert words[("noise does not help PDDPG", task)][0].mean() <= 0.05, task
+
+@pytest.mark.parametrize("shape", ["flat", "peaked"])
+def test_the_fall_interval_covers_the_true_fall(shape):
+    """The printed 95% interval of ant's fall (its low end from the cross-fitted drops, its high end
+    every epoch's bound) covers the true fall on at least 95% (- 3 Monte-Carlo sds) of 2,000 grids;
+    here 96% on flat and 98% on peaked curves (each end a 97.5% bound, and the maximum over epochs
+    can only widen it). The old interval (the cross-fitted drops' t interval, a planted bug) covered
+    92% and 90%."""
+    grids, m = 2000, paper_report.MARGIN
+    scores = simulated(np.random.default_rng(11), grids, sd=0.05, wobble=0.03, fall={"PDDPG": m}, shape=shape)
+    curves = scores.curves["ant"][:, paper_report.row("PDDPG", "none")]
+    e = paper_report.fall(curves, np.arange(10) % 2 == 0).interval
+    truth = true_fall(shape, curves.shape[-1], m)
+    assert np.mean((e.low <= truth) & (truth <= e.high)) >= 0.95 - allowance(0.95, grids)
+
+
+def test_equivalence_claims_at_the_margin_are_held_at_most_5_percent_each_and_together():
+    """True differences of exactly the margin on all six equivalence claims at once (PDDPG 0.1 of the
+    span above DDPG on reacher, inverted_double_pendulum and walker2d; every noise 0.1 above none on
+    inverted_pendulum and inverted_double_pendulum; ant's PDDPG falling by 0.1 from a peak; spread 0.1):
+    each is false by a hair, held on at most 5% of 800 grids, and any of them on at most 5% (one Holm
+    family with the directional claims). Before, each was decided on its own interval (a planted bug):
+    at least one held on 15-18%."""
+    grids, m = 800, paper_report.MARGIN
+    scores = simulated(np.random.default_rng(8), grids, sd=0.1, rho=0.0, effect=at_the_margins(),
+                       fall={"PDDPG": m}, wobble=0.03, shape="peaked")
+    words = decided(only(EQUIVALENCE_TASKS, scores), perms=99)
+    for key in EQUIVALENCE:
+        assert words[key][0].mean() <= 0.05, key
+    assert np.mean(np.any([words[key][0] for key in EQUIVALENCE], 0)) <= 0.05
+
+
+def test_noise_does_not_help_when_one_noise_gains_the_margin():
+    """Adaptive noise alone 0.1 of the span above none, the others level: "noise does not help" is
+    false, held on at most 5% of 800 grids, and its test alone (p below 0.05) too: every noise's gain
+    must be shown below the margin. The cross-fitted best noise's gain (the old rule, a planted bug)
+    underestimates the best's and held it on 8-9%."""
+    grids = 800
+    scores = simulated(np.random.default_rng(12), grids, sd=0.1, rho=0.0, effect=at_the_margins(one_noise=True))
+    words = decided(only(["inverted_pendulum"], scores), perms=99)
+    held, _, p = words[("noise does not help PDDPG", "inverted_pendulum")]
+    assert held.mean() <= 0.05 and np.mean(p < 0.05) <= 0.05 + allowance(0.05, grids)  # alone too

@@ -44,3 +44,57 @@ def test_the_figures_are_written(tmp_path):
 def plot_estimate(v):
     from pddpg_jax.stats import Estimate
     return Estimate(v, v - 0.1, v + 0.1)
+
+
+def test_curves_are_compared_at_env_steps_not_epoch_numbers():
+    """Two runs of 1,000 and 2,000 env steps an epoch: by epoch number, their epoch 2 is 2,000 and 4,000
+    env steps (the old comparison matched those); by env steps only the points both logged meet."""
+    short, long_ = run("ant", "PDDPG", "none", 0, 1.0, epoch_steps=1000), run("ant", "PDDPG", "none", 1, 2.0)
+    steps, values = plot.curve([short, long_], "reward_history", x="env_steps")
+    assert list(steps) == [2000, 4000] and values.shape == (2, 2)
+    assert list(plot.curve([short, long_], "reward_history")[0]) == [1.0, 2.0, 3.0, 4.0]  # epochs: not comparable
+
+
+def test_a_run_without_a_score_is_dropped_with_why():
+    """No reward history at all; a reward history that turns null after finite values (a NaN written as
+    null: diverged); an eval return that goes NaN; eval returns null between evaluations (not dropped)."""
+    ok = run("hopper", "PDDPG", "none", 0, 1.0)
+    empty = ok._replace(rows=[{**r, "reward_history": None} for r in ok.rows], seed=1)
+    diverged = ok._replace(rows=[{**r, "reward_history": None if r["env_steps"] >= 6000 else 1.0} for r in ok.rows],
+                           seed=2)
+    evals = ok._replace(rows=[{**r, "eval_return": [None, 5.0, None, float("nan")][i]} for i, r in enumerate(ok.rows)])
+    usable, dropped = plot.usable_and_dropped([ok, empty, diverged], "reward_history")
+    assert usable == [ok] and [(r.seed, why) for r, why in dropped] == [
+        (1, "no reward_history rows"), (2, "diverged: reward_history null from env step 6,000 on")]
+    assert plot.unusable(evals, "eval_return") == "diverged: eval_return NaN from env step 8,000 on"
+    assert plot.unusable(evals._replace(rows=evals.rows[:3]), "eval_return") is None
+    lines = "\n".join(plot.summary(plot.groups([ok, empty, diverged]), []))
+    assert "Dropped runs (final reward history): 2 finished" in lines and "| hopper | PDDPG | none | 2 | diverged" in lines
+
+
+def test_the_summary_says_why_an_interval_is_missing():
+    """One seed a side: the P(PDDPG > DDPG) cell reads 'n/a (1 seed a side)', not '[-inf, inf]'."""
+    runs = [run("hopper", algo, "none", 0, level) for algo, level in (("PDDPG", 2.0), ("DDPG", 1.0))]
+    text = "\n".join(plot.summary(plot.groups(runs), []))
+    assert "| hopper | none | 1.00 [n/a (1 seed a side)] |" in text and "inf" not in text
+
+
+def test_runs_whose_configs_differ_are_refused_in_one_line(tmp_path, capsys):
+    """python -m pddpg_jax.plot on two seeds of one variant whose replay.alpha differ: one line naming the
+    field and the runs, exit 2, nothing written."""
+    import json
+
+    import yaml
+    from pddpg_jax.cli_config import compose
+    from pddpg_jax.commands import plot as command
+    for seed, alpha in ((0, 0.6), (1, 0.0)):
+        path = tmp_path / f"hopper/pddpg-none/seed{seed}"
+        path.mkdir(parents=True)
+        cfg = compose(["env=hopper", "preset=paper", "algo=pddpg", "noise=none", f"seed={seed}", "train.total_steps=2000",
+                       f"replay.alpha={alpha}"])
+        (path / "config.yaml").write_text(yaml.safe_dump(cfg))
+        (path / "metrics.jsonl").write_text(json.dumps({"env_steps": 2000, "reward_history": 1.0}) + "\n")
+    assert command.main([str(tmp_path), "--out", str(tmp_path / "figures")]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("error: runs of hopper PDDPG none differ in replay.alpha: "), err
+    assert "seed1" in err[0] and "seed0" in err[0] and not (tmp_path / "figures").exists()

@@ -143,7 +143,8 @@ def test_the_command_line_lists_and_takes_every_source_name():
     assert resolved["choices"]["env"] == "dmc/cheetah_run"
     cfg = cli_config.parse(["env=gymnax/Pendulum-v1", "preset=paper"])[0]
     assert cfg.env.episode_length == 200  # the paper's gym time limits: Pendulum-v1's is 200
-    with pytest.raises(cli_config.UsageError, match=r"^env='dmc/cheetah_rn' is not valid; valid: .*dmc/cheetah_run, "):
+    with pytest.raises(cli_config.UsageError, match=r"^env='dmc/cheetah_rn' is not valid \(did you mean "
+                                                    r"env=dmc/cheetah_run\?\); the valid ones, by source:\n"):
         cli_config.parse(["env=dmc/cheetah_rn"])
 
 

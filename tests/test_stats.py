@@ -130,3 +130,61 @@ def test_the_band_is_the_mean_curve_within_its_interval():
     mean, low, high = stats.band(curves, reps=500)
     np.testing.assert_allclose(mean, curves.mean(0))
     assert (low < mean).all() and (mean < high).all()
+
+
+FAR_FAILING = (lambda rng, s: np.where(rng.random(s) < 0.2, rng.normal(0.0, 0.5, s), rng.normal(3.0, 0.5, s)))
+
+
+def mixture_median(p_fail=0.2):
+    from scipy.optimize import brentq
+    return brentq(lambda m: p_fail * norm.cdf(m, 0, 0.5) + (1 - p_fail) * norm.cdf(m, 3, 0.5) - 0.5, -5, 10)
+
+
+@pytest.mark.parametrize("n", [6, 10])
+def test_the_median_interval_covers_on_normal_skewed_and_bimodal_returns(n):
+    """The median's interpolated order-statistic interval covers the true median 95% +- 1.5 points on
+    normal, lognormal(0, 1) and bimodal returns (20% of seeds failing far from the rest: N(0, 0.5) among
+    N(3, 0.5)); here 94.6-95.4%. On those bimodal returns the mean's t interval covers 89% at n=10 (and
+    a 5-seed range 93.8% whatever the returns). Without the interpolation (a planted bug: the widest
+    pair at or above 95%) it covers 97.9% at n=10."""
+    rng = np.random.default_rng(40 + n)
+    for draw, truth in ((lambda s: rng.normal(3.0, 2.0, s), 3.0), (lambda s: rng.lognormal(0.0, 1.0, s), 1.0),
+                        (lambda s: FAR_FAILING(rng, s), mixture_median())):
+        x = np.sort(draw((20000, n)), -1)
+        low, high, note = stats.median_interval(x)
+        assert note == "" and abs(np.mean((low <= truth) & (truth <= high)) - 0.95) <= 0.015, truth
+
+
+def test_the_mean_t_interval_misses_on_far_failures_where_the_median_covers():
+    """Why the reports give medians: 10 seeds, 20% failing far from the rest, the t interval of the
+    mean covers 89% (outside 95 +- 1.5), the median's 94.8%."""
+    x = FAR_FAILING(np.random.default_rng(77), (20000, 10))
+    assert t_coverage(x, 0.2 * 0.0 + 0.8 * 3.0) < 0.92
+    low, high, _ = stats.median_interval(np.sort(x, -1))
+    assert abs(np.mean((low <= mixture_median()) & (mixture_median() <= high)) - 0.95) <= 0.015
+
+
+def test_an_interval_that_cannot_be_computed_says_why():
+    assert stats.mean([1.0]).fmt() == "1.00 [n/a (1 seed)]"
+    assert str(stats.mean([2.0, 2.0, 2.0])) == "2.0 [n/a (no spread)]"
+    assert stats.probability_of_improvement([1.0], [0.0]).fmt() == "1.00 [n/a (1 seed a side)]"
+    assert stats.mean_difference([], [1.0]).fmt() == "n/a (no runs)"
+    assert str(stats.median([1.0, 2.0, 3.0, 4.0, 5.0])) == "3.0 [1.0, 5.0] (the range: 93.8% coverage)"
+
+
+def test_at_least_holds_when_exactly_u_are_false():
+    """'At least 8 of 10' with exactly 8 false, each at a permutation test's floor (1 / 2,001), the other
+    2 true (uniform p), at Holm's first step of a family of 15 (0.05 / 15): held on every draw. Fisher's
+    combination alone (a planted bug) sums the 2 true ones' p-values into its statistic and holds it on
+    about a third."""
+    rng = np.random.default_rng(12)
+    p = np.concatenate([np.full((20000, 8), 1 / 2001), rng.random((20000, 2))], -1)
+    assert np.mean(stats.at_least(p, 8) < 0.05 / 15) > 0.99
+
+
+def test_the_welch_test_keeps_its_level_at_the_shift():
+    rng = np.random.default_rng(13)
+    x, y = rng.normal(0.1, 0.3, (20000, 10)), rng.normal(0.0, 0.6, (20000, 6))
+    above, below = stats.welch_test(x, y, 0.1)
+    for p in (above, below):
+        assert abs(np.mean(p < 0.05) - 0.05) <= mc_allowance(0.05, 20000)

@@ -208,6 +208,7 @@ def test_evaluation_ignores_what_an_env_reports_after_its_episode_ended():
     state = jax.jit(trainer.init)(jax.random.PRNGKey(0))
     result = jax.jit(trainer.evaluate)(state, jax.random.PRNGKey(1))
     assert float(result["eval_return"]) == 3.0 and float(result["eval_return_std"]) == 0.0
+    assert int(result["eval_steps"]) == 3  # it stops once every episode has ended, not at the 12-step limit
 
 
 @pytest.mark.parametrize("mode, kept", [("fresh", "reset_key"), ("first", "first_obs")])

@@ -4,13 +4,12 @@ import pathlib
 import sys
 
 import jax
-import jax.numpy as jnp
 import numpy as np
 import pytest
 
 import pddpg_jax as pj
 from helpers import leaves_close, small_config
-from pddpg_jax import replay, variants
+from pddpg_jax import variants
 
 sys.path.insert(0, str(pathlib.Path(__file__).parents[1] / "experiments"))
 import paper  # noqa: E402  (the grid's configs, hyperparameters and keys, as the experiment makes them)
@@ -19,20 +18,19 @@ import paper  # noqa: E402  (the grid's configs, hyperparameters and keys, as th
 def test_variant_names_and_their_configs():
     assert len(variants.VARIANTS) == 8
     cfg = variants.variant_config(small_config(), "ddpg:ou")
-    assert cfg.noise.kind == "ou" and not cfg.replay.prioritized and not cfg.train.variants_as_data
+    assert cfg.noise.kind == "ou" and not cfg.replay.prioritized
+    assert variants.runs_of(["ddpg:none", "pddpg:adaptive"], seeds=2) == ["ddpg:none"] * 2 + ["pddpg:adaptive"] * 2
     hp = variants.grid_hyperparams(small_config(), ["ddpg:none", "pddpg:adaptive"], seeds=3)
-    np.testing.assert_array_equal(hp.noise_kind, [0, 0, 0, 3, 3, 3])
-    np.testing.assert_array_equal(hp.prioritized, [0, 0, 0, 1, 1, 1])
     np.testing.assert_allclose(hp.alpha, [0, 0, 0, 0.6, 0.6, 0.6], rtol=1e-6)
     with pytest.raises(ValueError, match="ddpg:bogus.*valid"):
         variants.variant_config(small_config(), "ddpg:bogus")
 
 
-# preset=paper, every loop option as the preset sets it (held perturbed copies, sigma adapted on a uniform
+# preset=paper, every loop option as the preset sets it (per-episode perturbations, sigma adapted on a uniform
 # batch, time limits stored as terminal, the std floor, TF initialisers, the blocks sampler, ...), at a toy
 # size: 8 envs of `fast` with 4-step episodes, one update of batch 16 per iteration (env step), 16-16 nets,
 # and sigma adapted every 4 updates (the preset's 50 would come after the horizon), so that the horizon
-# holds episode ends (copies retaken) and adaptations.
+# holds episode ends (perturbations redrawn) and adaptations.
 TOY = ["env=fast", "env.episode_length=4", "train.num_envs=8", "train.updates_per_iteration=1", "train.batch_size=16",
        "replay.capacity=512", "agent.actor_hidden=[16,16]", "agent.critic_hidden=[16,16]", "train.num_eval_envs=2"]
 ADAPT_EVERY = 4
@@ -49,17 +47,17 @@ def grid_run():
     configs = {v: (cfg.replace(noise={"adapt_every": ADAPT_EVERY}), resolved)
                for v, (cfg, resolved) in paper.variant_configs(toy, names, seeds=1).items()}
     hp, init_keys, _ = paper.program_inputs(configs, range(1))
-    grid = pj.make_trainer(paper.one_program(configs))
-    starts = jax.jit(jax.vmap(grid.init))(init_keys, hp)
-    states, metrics = jax.jit(jax.vmap(grid.run_chunk))(starts)
-    return names, configs, init_keys, starts, states, metrics
+    grid = paper.grid_trainer(configs, range(1))
+    starts = jax.jit(grid.init)(init_keys, hp)
+    states, metrics = jax.jit(grid.run_chunk)(starts)
+    return names, configs, init_keys, grid, starts, states, metrics
 
 
 def test_the_grid_runs_the_papers_loop_and_pairs_its_seeds(grid_run):
-    names, configs, init_keys, starts, _, _ = grid_run
+    names, configs, init_keys, _, starts, _, _ = grid_run
     cfg = configs[names[0]][0]
     # The preset's loop options reach the toy config (TOY overrides none of them).
-    assert cfg.noise.perturbed_copy and cfg.noise.adapt_batch == "uniform" and not cfg.agent.bootstrap_time_limits
+    assert not cfg.noise.perturbed_copy and cfg.noise.adapt_batch == "uniform" and not cfg.agent.bootstrap_time_limits
     assert (cfg.agent.initializers, cfg.replay.method, cfg.train.learning_starts) == ("tf", "blocks", 0)
     for name in names:  # a variant's config is variants.variant_config of any other's
         assert variants.variant_config(cfg, name) == configs[name][0], name
@@ -75,19 +73,19 @@ def test_the_grid_runs_the_papers_loop_and_pairs_its_seeds(grid_run):
 def test_every_variant_in_the_grid_program_is_its_own_program(grid_run, name):
     """Run i of the grid program equals variant i's own lean program (variants.variant_config: the program
     `python -m pddpg_jax.run algo=.. noise=..` compiles) from the same key, to rtol 1e-5, after HORIZON = 6
-    updates (6 env steps per env: each env's first episode ends at step 4 and its held copy is retaken; sigma
+    updates (6 env steps per env: each env's first episode ends at step 4 and its perturbation is redrawn; sigma
     adapted once, at update 4). Why 6: the two programs round differently (ddpg:none alone is bit for bit),
     and with PER a rounding difference can become another draw (priorities steer it), after which the runs
     part. Measured on a CPU, as the largest |grid - own| / (1e-6 + 1e-5 |own|) over the networks, optimiser states, buffer and
     priorities (the share of this tolerance used), after u updates: the DDPG runs stay at most 1.7e-2 up
     to u = 24, pddpg:none 3.4e-2, pddpg:adaptive 3.2e-2; pddpg:gaussian is at 9.4e-3 (u = 4), 5.5e-2 (5, 6),
     0.37 (8), 1.2 (15), pddpg:ou at 1.1e-2 (10), 0.25 (14), 1.4 (17). At 6 the worst run uses 5.5e-2 of it."""
-    names, configs, init_keys, _, states, metrics = grid_run
+    names, configs, init_keys, grid, _, states, metrics = grid_run
     i = names.index(name)
     single = pj.make_trainer(configs[name][0])
     state, m = jax.jit(lambda k: single.run_chunk(single.init(k)))(init_keys[i])
     assert int(state.updates) == HORIZON
-    mine = jax.tree.map(lambda x: x[i], states)
+    mine = grid.run_state(states, i)
     for part in ("agent", "normalizer", "episode_return", "episodes"):
         leaves_close(getattr(mine, part), getattr(state, part), rtol=1e-5, atol=1e-6)
     leaves_close(mine.env_state.obs, state.env_state.obs, rtol=1e-5, atol=1e-6)
@@ -101,26 +99,15 @@ def test_every_variant_in_the_grid_program_is_its_own_program(grid_run, name):
         assert np.all(np.isnan(metrics[k][i])), (name, k)
 
 
-def test_uniform_runs_in_a_mixed_program_draw_iid_with_unit_weights():
-    size, batch = 64, 64
-    def sample(flag, key):
-        buf = replay.either(capacity=size, is_prioritized=flag, alpha=1.0)
-        state = buf.add(buf.init({"x": jnp.zeros(())}), {"x": jnp.arange(size, dtype=jnp.float32)})
-        # Slot 0 gets almost all the mass: a prioritized draw takes it nearly always.
-        state = buf.update(state, jnp.arange(size), jnp.where(jnp.arange(size) == 0, 1e4, 1.0))
-        return buf.sample(state, key, batch, 0.4)
-    keys = jax.random.split(jax.random.PRNGKey(0), 200)
-    flags = jnp.array([True, False])
-    (_, slots, weights) = jax.jit(jax.vmap(lambda k: jax.vmap(sample, in_axes=(0, None))(flags, k)))(keys)
-    per, uni = np.asarray(slots[:, 0]), np.asarray(slots[:, 1])
-    assert (per == 0).mean() > 0.9                       # the prioritized run follows the priorities
-    np.testing.assert_array_equal(weights[:, 1], 1.0)    # the uniform run's weights are exactly 1
-    assert abs((uni == 0).mean() - 1 / size) < 0.01      # ... and it ignores the priorities
-    # i.i.d.: a batch of 64 from 64 slots repeats slots (64 (1 - (63/64)^64) = 40.7 distinct expected);
-    # stratified draws would take each slot once.
-    distinct = np.mean([len(set(row)) for row in uni])
-    assert 37 < distinct < 44, distinct
-    # The same slots as the uniform buffer draws from the same key.
-    ubuf = replay.uniform(size)
-    ustate = ubuf.add(ubuf.init({"x": jnp.zeros(())}), {"x": jnp.arange(size, dtype=jnp.float32)})
-    np.testing.assert_array_equal(uni[0], ubuf.sample(ustate, keys[0], batch)[1])
+def test_each_run_holds_only_its_own_variants_noise_and_replay(grid_run):
+    """The grid keeps each group's state apart, in the order of first appearance (none, gaussian, ou,
+    adaptive; uniform, prioritized): perturbations for the two adaptive runs alone, OU processes for the two
+    OU runs, priorities for the four PDDPG runs."""
+    _, _, _, _, starts, _, _ = grid_run
+    assert len(starts.noise) == 4 and len(starts.replay) == 2
+    none, gaussian, ou, adaptive = starts.noise
+    assert none == () and gaussian == () and ou.shape[0] == 2
+    assert jax.tree.leaves(adaptive.perturbation)[0].shape[0] == 2
+    uniform, prioritized = starts.replay
+    assert not hasattr(uniform, "priorities") and uniform.size.shape == (4,)
+    assert prioritized.priorities.leaves.shape[0] == 4

@@ -8,8 +8,10 @@ import argparse
 import os
 import sys
 
-from pddpg_jax import plotting
-from pddpg_jax.plotting import find_runs, finished_and_missing, groups, paper_figures, summary, unreadable_lines
+from pddpg_jax import plotting, rundir
+from pddpg_jax.cli_config import UsageError
+from pddpg_jax.plotting import (find_runs, finished_and_missing, groups, paper_figures, pooling_refusal, summary,
+                                unreadable_lines)
 
 
 def main(argv=None) -> int:
@@ -22,13 +24,26 @@ def main(argv=None) -> int:
     if missing_paths:
         print(f"error: {missing_paths[0]!r} is not a directory", file=sys.stderr)
         return 2
+    out = args.out or args.paths[0]
+    problem = rundir.why_unwritable(out)  # before the seconds of reading and drawing
+    if problem:
+        print(f"error: --out {out!r} cannot be written: {problem}; choose --out DIR", file=sys.stderr)
+        return 2
     unreadable: list = []  # runs whose metrics.jsonl does not parse (a line torn by a kill): listed, not fatal
-    runs, missing = finished_and_missing(find_runs(args.paths, unreadable))
+    try:
+        found = find_runs(args.paths, unreadable)
+        why = pooling_refusal(found)
+        runs, missing = finished_and_missing(found)
+    except (rundir.RunDirError, UsageError) as e:  # a run's config.yaml damaged, or edited into nonsense
+        print(f"error: {e}", file=sys.stderr)
+        return 2
+    if why:
+        print(f"error: {why}", file=sys.stderr)
+        return 2
     if not runs:
         print(f"error: no finished run (config.yaml, and metrics.jsonl up to train.total_steps) under "
               f"{', '.join(args.paths)}" + (f"; {len(missing)} unfinished" if missing else ""), file=sys.stderr)
         return 2
-    out = args.out or args.paths[0]
     os.makedirs(out, exist_ok=True)
     by_group = groups(runs)
     written = paper_figures(by_group, out)

@@ -158,9 +158,12 @@ def render_frames(renderer, mj_model, trajectory) -> list:
 
 
 def write_gif(frames, path: str, frame_ms: int) -> None:
+    """Written beside `path` and renamed into place: a stop (at once: stopping.py) leaves no half-written GIF."""
     from PIL import Image
     images = [Image.fromarray(f) for f in frames]
-    images[0].save(path, save_all=True, append_images=images[1:], duration=frame_ms, loop=0)
+    partial = f"{path}.partial"
+    images[0].save(partial, format="GIF", save_all=True, append_images=images[1:], duration=frame_ms, loop=0)
+    os.replace(partial, path)
 
 
 def main(argv=None, *, rerun_with_fallback: bool = False) -> int:

@@ -3,10 +3,13 @@
 Lifecycle: resolve and validate the config (bad input: one line, exit 2, nothing written), build
 the programs and check that the training state fits the device's memory, create the run directory
 (or reopen it with `resume=<run dir>`), then loop `run_chunk` on device and, between chunks, log
-metrics, evaluate, checkpoint and update the progress display. The first SIGINT/SIGTERM says at
-once that the run stops after the current chunk with a checkpoint (exit 130); a second one stops at
-once, without a checkpoint (exit 130; resume continues from the last one). A non-finite loss or
-parameter stops the run keeping the last good checkpoint (exit 3).
+metrics, evaluate, checkpoint and update the progress display. A SIGINT/SIGTERM before the first
+chunk has ended stops at once (building and compiling are all it loses), removing what a new run
+wrote; after it, the first one says at once that the run stops after the current chunk with a
+checkpoint, and a second one stops at once, without a checkpoint (resume continues from the last
+one). Each exits with 128 + the signal's number: 130 for SIGINT, 143 for SIGTERM (stopping.py says
+why never by KeyboardInterrupt). A non-finite loss or parameter stops the run keeping the last good
+checkpoint (exit 3).
 """
 from __future__ import annotations
 
@@ -23,11 +26,13 @@ import time
 import jax
 import yaml
 
-from pddpg_jax import fused, rundir
-from pddpg_jax.cli_config import RunOptions, UsageError, help_text, parse
+from pddpg_jax import rundir  # the rest (fused, checkpoint, train: seconds of imports) once the input is good
+from pddpg_jax.cli_config import RunOptions, UsageError, help_text, parse, resume_of
+from pddpg_jax.commands import stopping
+from pddpg_jax.commands.stopping import Deliveries  # noqa: F401  (tests use run.Deliveries)
 from pddpg_jax.config import Config
 
-EXIT_USAGE, EXIT_NONFINITE, EXIT_INTERRUPTED, EXIT_IO = 2, 3, 130, 1
+EXIT_USAGE, EXIT_NONFINITE, EXIT_INTERRUPTED, EXIT_IO = 2, 3, 130, 1  # EXIT_INTERRUPTED: SIGINT's (SIGTERM: 143)
 
 
 class RunError(Exception):
@@ -43,19 +48,26 @@ def main(argv: list[str] | None = None, trainer_hook=None) -> int:
     if "--help" in argv or "-h" in argv:
         print(help_text())
         return 0
+    with stopping.Stops() as stops:  # from the first moment: a stop while starting is one line, never a crash
+        return _main(argv, trainer_hook, stops)
+
+
+def _main(argv: list[str], trainer_hook, stops: stopping.Stops) -> int:
     print_only = "--print-config" in argv
     overrides = [a for a in argv if a != "--print-config"]
     try:
-        cfg, run_opts, resume, resolved = parse(overrides)
+        resume = resume_of(overrides)
         if resume:
             cfg, run_opts, resolved = rundir.resume_config(resume, overrides)
+        else:
+            cfg, run_opts, _, resolved = parse(overrides)
     except UsageError as e:
         print(f"error: {e}", file=sys.stderr)
         return EXIT_USAGE
     if print_only:
         print(yaml.safe_dump(resolved, sort_keys=False), end="")
         return 0
-    session = Session(cfg, run_opts, resolved, resume, trainer_hook)
+    session = Session(cfg, run_opts, resolved, resume, stops, trainer_hook)
     try:
         rundir.check_usable(session.dir, new=not resume)  # before the seconds of building below
     except rundir.RunDirError as e:
@@ -69,9 +81,6 @@ def main(argv: list[str] | None = None, trainer_hook=None) -> int:
     except (RunError, rundir.RunDirError) as e:
         print(f"error: {e}", file=sys.stderr)
         return e.code
-    except KeyboardInterrupt:  # before the run's own handler is in place: while building or compiling
-        print("interrupted while starting, before the first chunk", file=sys.stderr)
-        return EXIT_INTERRUPTED
 
 
 def rounding_note(cfg: Config) -> str | None:
@@ -88,43 +97,68 @@ def rounding_note(cfg: Config) -> str | None:
 class Session:
     """One invocation: start or resume a run, loop over its chunks, finish."""
 
-    def __init__(self, cfg: Config, opts: RunOptions, resolved: dict, resume: str | None, trainer_hook=None):
+    def __init__(self, cfg: Config, opts: RunOptions, resolved: dict, resume: str | None, stops: stopping.Stops,
+                 trainer_hook=None):
         self.cfg, self.opts, self.resolved, self.resume = cfg, opts, resolved, resume
         self.trainer_hook = trainer_hook  # tests wrap the trainer (e.g. to inject a NaN)
         now = datetime.datetime.now().strftime("%Y%m%d-%H%M%S")
         self.dir = resume or opts.dir or rundir.default_path(cfg, now)
         self.steps_per_chunk = cfg.train.num_envs * cfg.train.iterations_per_chunk
-        self.stop_signal = None
+        self.stop_signal = self.stop_signum = None
         self.chunks_done = False  # then a stop signal stops at once: the last checkpoint is saved
+        self.made_dir = self.owns_dir = False  # what a stop while starting removes (new runs only)
+        self.stops, self.deliveries = stops, stops.deliveries
+        stops.on_stop = self.stop_while_starting  # until the first chunk has ended (then on_signal)
 
     def run(self) -> int:
         self.build()
         # Only now: bad input above must leave nothing behind.
-        self.lock = rundir.lock(self.dir) if self.resume else rundir.create(self.dir, self.resolved)
-        with self.lock:  # no other run may write this directory until this one ends (.lock removed at the end)
-            if self.resume:
-                rundir.record_session(self.dir)  # a new run's create recorded its first
-            state, start_chunk = self.start_or_resume()
-            # Until the very end: a Ctrl-C during the plot or the summary is acted on too.
-            previous = {sig: signal.signal(sig, self.on_signal) for sig in STOP_SIGNALS}
-            self.deliveries = Deliveries()
+        if self.resume:
+            self.lock = rundir.lock(self.dir)
+        else:
+            self.made_dir = not os.path.isdir(self.dir)
+            self.owns_dir = True
             try:
-                try:
-                    state, code = self.loop(state, start_chunk)
-                except OSError as e:
-                    raise RunError(f"writing to {self.dir!r} failed: {e.strerror or e}") from None
-                finally:
-                    self.log.close()
-                self.chunks_done = True
-                if code in (0, EXIT_INTERRUPTED):
-                    self.plot()
-                if code == 0:
-                    self.finish(state)
-                return code
+                self.lock = rundir.create(self.dir, self.resolved)
+            except BaseException:
+                self.owns_dir = False  # refused (someone's directory) or unwritable: not ours to remove
+                raise
+        with self.lock:  # no other run may write this directory until this one ends (.lock removed at the end)
+            state, start_chunk = self.start_or_resume()
+            try:
+                state, code = self.loop(state, start_chunk)
+            except OSError as e:
+                raise RunError(f"writing to {self.dir!r} failed: {e.strerror or e}") from None
             finally:
-                for sig, handler in previous.items():
-                    signal.signal(sig, handler)
-                self.deliveries.close()
+                self.log.close()
+            self.chunks_done = True
+            if code == 0 or self.stop_signal:
+                self.plot()
+            if code == 0:
+                self.finish(state)
+            return code
+
+    def stop_while_starting(self, signum, frame):
+        """A stop before the first chunk has ended: at once (only building and compiling are lost). A new
+        run's directory is removed, so that the same run.dir is accepted again; a resumed one keeps its
+        checkpoints (its session is recorded only after its first chunk)."""
+        if getattr(self, "progress", None) is not None:
+            self.progress.stop()
+        if self.resume:
+            if getattr(self, "lock", None) is not None:
+                self.lock.release()
+            left = f"resume={self.dir} continues the run"
+        else:
+            if self.owns_dir:
+                rundir.remove_unstarted(self.dir, self.made_dir)
+            left = "nothing was written"
+        stopping.stop_at_once(signum, f"stopped while starting, before the first chunk; {left}")
+
+    def first_chunk_done(self):
+        """From here a stop is one of a run under way: after this chunk, with a checkpoint (on_signal)."""
+        if self.resume:
+            rundir.record_session(self.dir)  # a new run's create recorded its first
+        self.stops.on_stop = self.on_signal
 
     def build(self):
         """The trainer and its jitted programs (sharded over the devices if there are several)."""
@@ -146,6 +180,23 @@ class Session:
         self.evaluate = jax.jit(trainer.evaluate)
         self.state_shape = jax.eval_shape(trainer.init, jax.random.PRNGKey(0))
         self.check_memory()
+        self.floor_seconds = self.cost_on_a_cpu()
+
+    def cost_on_a_cpu(self) -> float | None:
+        """On a CPU, a floor on the run's time (cpu_cost), said in one line, before anything compiles,
+        when it exceeds an hour; None elsewhere, and where even 1 GFLOP/s would take less than an hour."""
+        from pddpg_jax import cpu_cost
+
+        if jax.devices()[0].platform != "cpu":
+            return None
+        at_one_gflops = cpu_cost.floor_seconds(self.cfg, self.state_shape.agent, 1e9)
+        if at_one_gflops is None or at_one_gflops < cpu_cost.ONE_HOUR:
+            return None  # the measurement's fraction of a second is not worth it
+        rate = cpu_cost.matmul_rate()
+        seconds = cpu_cost.floor_seconds(self.cfg, self.state_shape.agent, rate)
+        if seconds > cpu_cost.ONE_HOUR:
+            print(cpu_cost.cost_note(self.cfg, seconds, rate), flush=True)
+        return seconds
 
     def check_memory(self):
         """The training state (replay buffer, env states, perturbations...) must fit the device."""
@@ -192,6 +243,7 @@ class Session:
             print(f"run directory: {self.dir}\nreplay buffer: {_nbytes(self.state_shape.replay) / 2**20:,.1f} MiB "
                   f"({kept[opts.save_buffer]}); {cfg.num_chunks} chunks of {self.steps_per_chunk:,} env steps "
                   f"on {jax.devices()[0].platform}", flush=True)
+            from pddpg_jax import fused
             note = fused.auto_note(cfg)
             if note:
                 print(note, flush=True)
@@ -201,7 +253,7 @@ class Session:
         name = signal.Signals(signum).name
         twice = self.deliveries.take() > 1  # two presses that Python answers with one call of this handler
         if self.stop_signal is None and not self.chunks_done and not twice:
-            self.stop_signal = name
+            self.stop_signal, self.stop_signum = name, signum
             print(f"{name}: stopping after this chunk, with a checkpoint (again: stop at once, without one)",
                   flush=True)
             return
@@ -217,7 +269,7 @@ class Session:
         # sys.__stderr__: a checkpoint being written holds sys.stderr back (checkpoint._orbax_quiet).
         print(f"{what}; {where}", file=sys.__stderr__, flush=True)
         self.lock.release()
-        os._exit(EXIT_INTERRUPTED)
+        os._exit(stopping.exit_code(signum))  # os._exit: see stopping.py
 
     def loop(self, state, start_chunk: int):
         """Runs chunks until the end, a stop signal (130) or a non-finite loss (3): (state, code)."""
@@ -227,7 +279,8 @@ class Session:
         cfg, opts = self.cfg, self.opts
         last_saved = start_chunk * self.steps_per_chunk
         last_good = self.mgr.latest_step()
-        progress = self.progress = Progress(cfg.num_chunks * self.steps_per_chunk, last_saved, quiet=opts.quiet)
+        progress = self.progress = Progress(cfg.num_chunks * self.steps_per_chunk, last_saved, quiet=opts.quiet,
+                                            floor_seconds=self.floor_seconds)
         t0 = time.perf_counter() - self.wall_offset
         with progress:
             for chunk in range(start_chunk, cfg.num_chunks):
@@ -243,6 +296,8 @@ class Session:
                     print(f"error: non-finite loss or parameters at env step {steps:,}; stopped ({where})",
                           file=sys.stderr)
                     return state, EXIT_NONFINITE
+                if chunk == start_chunk:  # before its row is written: a row on disk means a run under way
+                    self.first_chunk_done()
                 # Training throughput of this chunk alone: evaluation and checkpoints are not in it
                 # (the wall time and the ETA include them).
                 metrics["env_steps_per_s"] = self.steps_per_chunk / (time.perf_counter() - tc)
@@ -263,7 +318,7 @@ class Session:
                     progress.stop()
                     print(f"{self.stop_signal}: stopped at env step {steps:,}; checkpoint saved. "
                           f"Continue with: python -m pddpg_jax.run resume={self.dir}")
-                    return state, EXIT_INTERRUPTED
+                    return state, stopping.exit_code(self.stop_signum)
         return state, 0
 
     def intact(self, last_good: int | None) -> str:
@@ -286,34 +341,6 @@ class Session:
         final = [r for r in rundir.rows(self.dir) if r.get("eval_return") is not None]
         summary = f", final eval return {final[-1]['eval_return']:.1f}" if final else ""
         print(f"done: {int(state.env_steps):,} env steps{summary}; results in {self.dir}")
-
-
-STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM)
-
-
-class Deliveries:
-    """Counts the stop signals the OS delivers. Python calls a handler once for several signals of a kind
-    that arrive before it gets to run it (the main thread inside one C call: a compile, a wait), so the
-    handler alone would take two quick Ctrl-Cs for one; the wakeup fd receives a byte per delivery."""
-
-    def __init__(self):
-        self.read, self.write = os.pipe()
-        for fd in (self.read, self.write):
-            os.set_blocking(fd, False)
-        self.previous = signal.set_wakeup_fd(self.write, warn_on_full_buffer=False)
-
-    def take(self) -> int:
-        """Stop signals delivered since the last take()."""
-        try:
-            data = os.read(self.read, 4096)
-        except BlockingIOError:
-            return 0
-        return sum(byte in STOP_SIGNALS for byte in data)
-
-    def close(self):
-        signal.set_wakeup_fd(self.previous)
-        os.close(self.read)
-        os.close(self.write)
 
 
 def wait_for(tree, poll: float = 0.05):

@@ -3,6 +3,10 @@
 # defaults, models.py, ddpg.py, training.py) and, for prioritized replay, baselines' deepq. Every
 # field an env group may set is set here, so the preset means the same for every env; only
 # env.name and Gymnasium's episode lengths (preset_env/paper_<env>.yaml) differ.
+# Left as they are, each small (README, "The paper's preset and curves"): LayerNorm epsilon 1e-6 (TF contrib's
+# layer_norm: 1e-12); Adam's epsilon added after bias correction (optax; MpiAdam adds it to the raw sqrt(v));
+# stratified PER draws (deepq 2018: i.i.d. proportional); uniform draws from every stored slot (baselines'
+# Memory.sample: slots 1 to n - 2).
 agent:
   actor_hidden: [64, 64]      # models.py Actor: Dense(64) -> LayerNorm -> relu, twice, then tanh
   critic_hidden: [64, 64]     # models.py Critic: the same, then Dense(1)
@@ -31,11 +35,12 @@ noise:
   sigma: 0.2                  # main.py --noise-type adaptive-param_0.2 (normal_0.2 and ou_0.2 for the others)
   delta: 0.2                  # AdaptiveParamNoiseSpec(initial_stddev=0.2, desired_action_stddev=0.2)
   adapt_factor: 1.01          # noise.py AdaptiveParamNoiseSpec(adoption_coefficient=1.01)
-  adapt_every: 50             # training.py param_noise_adaption_interval=50 (train steps)
+  adapt_every: 50             # training.py param_noise_adaption_interval=50 (train steps), before that step's update
   adapt_batch: uniform        # ddpg.py adapt_param_noise(): self.memory.sample(batch_size), baselines' uniform Memory
-  perturbed_copy: true        # ddpg.py reset() -> perturb_policy_ops at every episode start; the copy acts until the next
-  copy_refresh_updates: 0     # held from its episode's start to its end, as baselines (ddpg/training.py: one copy
-                              # per episode); the price, a copy up to episode length x U updates old: see the README
+  perturbed_copy: false       # each env holds its direction eps for its episode (drawn at its start, as ddpg.py's
+                              # reset() -> perturb_policy_ops) and acts with the current actor and sigma. Baselines'
+                              # held copy is at most ~500 updates old; at 80 envs x U=40 it would be up to 40,000 and
+                              # act ~3.6 delta from the current actor (measured: README, "Parameter noise")
   ou_theta: 0.15              # noise.py OrnsteinUhlenbeckActionNoise(theta=.15, dt=1e-2)
   ou_dt: 0.01
   ou_mu: 0.0
@@ -54,7 +59,8 @@ train:
   updates_per_iteration: 40   # per 100 env steps (--nb-rollout-steps), and 25 iterations are one epoch
   iterations_per_chunk: 25    # one chunk = one epoch: the curves are logged per epoch, as training.py does
   learning_starts: 0          # no random warm-up: training.py acts with the (perturbed) policy from step one
-  eval_every_chunks: 50       # ours: every 50 epochs, 16 deterministic episodes
+  eval_every_chunks: 100      # ours: every 100 epochs (and after the last), 16 deterministic episodes, each ending
+                              # when all have; hopper's grid: 3.8 s a call on an H100, 10 calls ~6% of the task
   num_eval_envs: 16
 env:
   episode_length: 1000        # Gymnasium's time limits (reacher 50, pusher 100: preset_env/)
