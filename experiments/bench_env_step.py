@@ -9,8 +9,7 @@ Each variant runs in its own subprocess (XLA reads XLA_FLAGS once, at start-up).
 """
 from __future__ import annotations
 
-import _this_checkout  # noqa: F401  before pddpg_jax: this checkout's, not another installed one
-from pddpg_jax.commands import guard  # first: a bad environment (MUJOCO_GL) is one line, not a traceback
+from pddpg_jax import guard  # first: a bad environment (MUJOCO_GL) is one line, not a traceback
 
 import argparse
 import json

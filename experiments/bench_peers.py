@@ -37,8 +37,7 @@ row is short of it was stopped), <out>/<env>.png and <out>/peers.md.
 """
 from __future__ import annotations
 
-import _this_checkout  # noqa: F401  before pddpg_jax: this checkout's, not another installed one
-from pddpg_jax.commands import guard  # first: a bad environment (MUJOCO_GL) is one line, not a traceback
+from pddpg_jax import guard  # first: a bad environment (MUJOCO_GL) is one line, not a traceback
 
 import argparse
 import json
@@ -176,24 +175,24 @@ def run_pddpg(env_name: str, overrides: list[str], timesteps: int | None, record
               seed: int | None = None) -> None:
     """Our defaults for the env, evaluated per the config and when stopped: after the step budget or
     once `seconds` of wall-clock have passed, whichever comes first."""
+    from pddpg_jax import runner
     from pddpg_jax.cli_config import parse
     from pddpg_jax.train import make_trainer, run_keys
     extra = [f"train.total_steps={timesteps}"] * bool(timesteps) + [f"seed={seed}"] * (seed is not None)
     cfg, _, _, _ = parse([f"env={env_name}", *overrides, *extra])
     t0 = time.perf_counter()
-    trainer = make_trainer(cfg)
+    programs = runner.jit_programs(make_trainer(cfg))
     k_init, k_eval = run_keys(jax.random.PRNGKey(cfg.seed))
-    state = jax.jit(trainer.init)(k_init)
-    run_chunk, evaluate = jax.jit(trainer.run_chunk, donate_argnums=0), jax.jit(trainer.evaluate)
-    for chunk in range(cfg.num_chunks):
-        state, _ = run_chunk(state)
-        jax.block_until_ready(state.env_steps)  # the clock should see the chunk done, not dispatched
-        out_of_time = time.perf_counter() - t0 > seconds
-        if cfg.evaluation_due(chunk) or out_of_time:
-            returns = evaluate(state, jax.random.fold_in(k_eval, chunk))
-            record(int(state.env_steps), time.perf_counter() - t0, float(returns["eval_return"]))
-        if out_of_time:
-            break
+
+    def evaluated(chunk: runner.Chunk):
+        if chunk.evaluated:
+            record(chunk.steps, float(chunk.metrics["wall_time"]), float(chunk.metrics["eval_return"]))
+
+    loop = runner.Loop(cfg, programs.run_chunk, programs.evaluate, k_eval, sinks=[evaluated], t0=t0,
+                       deadline=t0 + seconds, evaluate_at_deadline=True)
+    _, end = loop.run(programs.init(k_init))
+    if end.kind == "nonfinite":
+        raise RuntimeError(f"{env_name}: non-finite loss or parameters at env step {end.steps:,}")
 
 
 def plot(out: str, env: str, rows: list[dict]) -> None:

@@ -25,8 +25,7 @@ its DM Control Suite training curves), which was not. Where a return is missing 
 """
 from __future__ import annotations
 
-import _this_checkout  # noqa: F401  before pddpg_jax: this checkout's, not another installed one
-from pddpg_jax.commands import guard  # first: a bad environment (MUJOCO_GL) is one line, not a traceback
+from pddpg_jax import guard  # first: a bad environment (MUJOCO_GL) is one line, not a traceback
 
 import argparse
 import csv

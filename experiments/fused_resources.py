@@ -19,8 +19,7 @@ from __future__ import annotations
 
 import os
 
-import _this_checkout  # noqa: F401  before pddpg_jax: this checkout's, whose commit the report names
-from pddpg_jax.commands import guard  # noqa: E402  first of pddpg_jax: a bad environment (MUJOCO_GL) is one line
+from pddpg_jax import guard  # noqa: E402  first of pddpg_jax: a bad environment (MUJOCO_GL) is one line
 
 import collections
 import concurrent.futures

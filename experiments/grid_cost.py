@@ -9,8 +9,7 @@ sampler and noise would cost about as many times more as the variants' parts add
 """
 from __future__ import annotations
 
-import _this_checkout  # noqa: F401  before pddpg_jax: this checkout's, not another installed one
-from pddpg_jax.commands import guard  # first: a bad environment (MUJOCO_GL) is one line, not a traceback
+from pddpg_jax import guard  # first: a bad environment (MUJOCO_GL) is one line, not a traceback
 
 import argparse
 import statistics

@@ -21,33 +21,31 @@ from the last checkpoint. Bad arguments: one line, exit 2.
 """
 from __future__ import annotations
 
-import _this_checkout  # noqa: F401  before pddpg_jax: this checkout's, not another installed one
-from pddpg_jax.commands import guard  # first: a bad environment (MUJOCO_GL) is one line, not a traceback
+from pddpg_jax import guard  # first: a bad environment (MUJOCO_GL) is one line, not a traceback
 
 import argparse
 import concurrent.futures
 import os
 import shutil
-import signal
 import sys
 import time
 
 import jax
-import numpy as np
 import yaml
 
 import pddpg_jax as pj
-from pddpg_jax import checkpoint, rundir
+from pddpg_jax import checkpoint, plotting, rundir, runner, stopping
 from pddpg_jax import variants as variants_lib
 from pddpg_jax.cli_config import UsageError, parse
-from pddpg_jax.commands.run import rounding_note, wait_for
 from pddpg_jax.config import TRACED_FIELDS
 from pddpg_jax.metrics_log import MetricsLog
 from pddpg_jax.progress import Progress
+from pddpg_jax.runner import rounding_note
 from pddpg_jax.train import run_keys
 
 VARIANTS = variants_lib.VARIANTS
-EXIT_USAGE, EXIT_INTERRUPTED = 2, 130
+STOPPED_STARTING = "stopped while starting, before the first chunk; the same command starts the grid over"
+EXIT_USAGE = 2
 
 
 def variant_configs(overrides: list[str], variants: list[str], seeds: int):
@@ -124,40 +122,38 @@ class Experiment:
         self.out, self.configs, self.seeds = out, configs, seeds
         self.deadline = time.perf_counter() + seconds
         self.checkpoint_every, self.quiet = checkpoint_every, quiet
-        self.stop_signal = None
 
     def variant_dir(self, variant: str) -> str:
         return os.path.join(self.out, variant.replace(":", "-"))
 
     def run(self) -> int:
-        previous = {sig: signal.signal(sig, self.on_signal) for sig in (signal.SIGINT, signal.SIGTERM)}
-        try:
+        with stopping.Stops(lambda signum, frame: stopping.stop_at_once(signum, STOPPED_STARTING)) as stops:
             if os.path.exists(os.path.join(self.out, "done")):
                 print("the grid is done already", flush=True)
-            elif not self.run_grid():
-                print("stopped; run the same command again to continue", flush=True)
-                return EXIT_INTERRUPTED
-        finally:
-            for sig, handler in previous.items():
-                signal.signal(sig, handler)
-        from pddpg_jax.commands import plot
-        return plot.main([self.out])
-
-    def on_signal(self, signum, frame):
-        if self.stop_signal is not None:
-            print(f"{signal.Signals(signum).name} again: stopped at once; the same command continues from the last "
-                  "checkpoint", file=sys.stderr, flush=True)
-            os._exit(EXIT_INTERRUPTED)
-        self.stop_signal = signal.Signals(signum).name
-        print(f"{self.stop_signal}: stopping after this chunk, with a checkpoint", flush=True)
+            else:
+                end = self.run_grid(stops)
+                if end.kind == "nonfinite":
+                    bad = [f"{v} seed{k}" for i, (v, k, _, _) in enumerate(self.runs()) if i in end.bad]
+                    print(f"error: non-finite loss or parameters at env step {end.steps:,}: {', '.join(bad)}",
+                          file=sys.stderr)
+                    return 3
+                if end.kind != "done":
+                    print("stopped; run the same command again to continue", flush=True)
+                    return stopping.exit_code(end.signum or 2)  # a deadline too: 130, as a Ctrl-C
+        try:
+            print(plotting.figures_and_summary([self.out]))
+        except plotting.PlotError as e:
+            print(f"error: {e}", file=sys.stderr)
+            return 2
+        return 0
 
     def runs(self):
         """(variant, seed index, run directory, its resolved config) of every run, in the program's order."""
         return [(v, k, os.path.join(self.variant_dir(v), f"seed{k}"), resolved)
                 for v, (_, resolved) in self.configs.items() for k in self.seeds]
 
-    def run_grid(self) -> bool:
-        """Trains every run to the end (True) or until a stop (False, with a checkpoint unless disabled)."""
+    def run_grid(self, stops: stopping.Stops) -> runner.Outcome:
+        """Trains every run to the end or until a stop (with a checkpoint unless disabled)."""
         cfg = one_program(self.configs)
         names = list(self.configs)
         trainer = grid_trainer(self.configs, self.seeds)
@@ -182,39 +178,27 @@ class Experiment:
         print(f"{len(names)} variants x {len(self.seeds)} seeds of {cfg.env.name} in one program ({len(runs)} runs), "
               f"{cfg.num_chunks} chunks of {steps_per_chunk:,} env steps per run", flush=True)
         progress = Progress(cfg.num_chunks * steps_per_chunk, start * steps_per_chunk, quiet=self.quiet)
-        t0, finished = time.perf_counter(), True
+
+        def log(chunk: runner.Chunk):
+            rows = [log.write({k: v[i] for k, v in chunk.metrics.items()}, chunk.evaluated) for i, log in enumerate(logs)]
+            progress.update(chunk.steps, rows[0], trained=bool(chunk.metrics["trained"].all()))
+
+        save = None if mgr is None else (lambda state, steps: checkpoint.save(mgr, steps, state, "last"))
+        loop = runner.Loop(cfg, run_chunk, evaluate, eval_keys, sinks=[log], save=save, deadline=self.deadline,
+                           checkpoint_every=(self.checkpoint_every or 0) * steps_per_chunk, progress=progress,
+                           at_once=lambda what: print(f"{what}; the same command continues from the last checkpoint",
+                                                      file=sys.__stderr__, flush=True))
         try:
             with progress:
-                for chunk in range(start, cfg.num_chunks):
-                    tc = time.perf_counter()
-                    state, metrics = run_chunk(state)
-                    metrics = jax.device_get(wait_for(metrics))
-                    metrics["env_steps_per_s"] = np.full(len(runs), steps_per_chunk / (time.perf_counter() - tc))
-                    evaluated = bool(cfg.evaluation_due(chunk))
-                    if evaluated:
-                        chunk_keys = jax.vmap(jax.random.fold_in, in_axes=(0, None))(eval_keys, chunk)
-                        metrics.update(jax.device_get(evaluate(state, chunk_keys)))
-                    metrics["wall_time"] = np.full(len(runs), time.perf_counter() - t0)
-                    if not metrics["finite"].all():
-                        bad = [f"{v} seed{k}" for (v, k, _, _), ok in zip(runs, metrics["finite"]) if not ok]
-                        raise RuntimeError(f"non-finite loss or parameters at chunk {chunk}: {', '.join(bad)}")
-                    rows = [log.write({k: v[i] for k, v in metrics.items()}, evaluated) for i, log in enumerate(logs)]
-                    progress.update(int(metrics["env_steps"][0]), rows[0], trained=bool(metrics["trained"].all()))
-                    last = chunk == cfg.num_chunks - 1
-                    stop = self.stop_signal is not None or time.perf_counter() > self.deadline
-                    if mgr is not None and (last or stop or (chunk + 1) % self.checkpoint_every == 0):
-                        checkpoint.save(mgr, int(metrics["env_steps"][0]), state, "last")
-                    if stop and not last:
-                        finished = False
-                        break
+                state, end = loop.run(state, start, stops)
         finally:
             for log in logs:
                 log.close()
-        if finished:
+        if end.kind == "done":
             for v in names:
                 open(os.path.join(self.variant_dir(v), "done"), "w").close()
             open(os.path.join(self.out, "done"), "w").close()
-        return finished
+        return end
 
 
 def main(argv=None) -> int:

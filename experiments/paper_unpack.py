@@ -13,8 +13,7 @@ from all the task's runs; then it lists what each task holds.
 """
 from __future__ import annotations
 
-import _this_checkout  # noqa: F401  before pddpg_jax: this checkout's, not another installed one
-from pddpg_jax.commands import guard  # first: a bad environment (MUJOCO_GL) is one line, not a traceback
+from pddpg_jax import guard  # first: a bad environment (MUJOCO_GL) is one line, not a traceback
 
 import argparse
 import os
@@ -23,7 +22,7 @@ import sys
 import tarfile
 import tempfile
 
-from pddpg_jax.commands import plot
+from pddpg_jax import plotting
 
 
 def unpack(archive: str, into: str, seen: set, replace: bool = False) -> str:
@@ -74,7 +73,10 @@ def main(argv=None) -> int:
         for here, _, files in os.walk(target):
             if "metrics.csv" in files and "metrics.jsonl" in files:  # a JSONL of a run the archive replaced
                 os.remove(os.path.join(here, "metrics.jsonl"))
-        plot.main([target])
+        try:
+            print(plotting.figures_and_summary([target]))
+        except plotting.PlotError as e:
+            print(f"error: {e}", file=sys.stderr)
         print(describe(target))
     return 0
 

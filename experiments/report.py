@@ -6,7 +6,6 @@ import sys
 
 import jax
 
-import _this_checkout  # noqa: F401  before pddpg_jax: this checkout's, not another installed one
 from pddpg_jax import provenance
 
 

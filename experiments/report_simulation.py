@@ -14,7 +14,6 @@ each epoch adding N(0, wobble) (default sd / 3). D, the true fall, is fall[algo]
 """
 from __future__ import annotations
 
-import _this_checkout  # noqa: F401  before pddpg_jax: this checkout's, not another installed one
 
 import numpy as np
 

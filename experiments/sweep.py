@@ -19,8 +19,7 @@ Wall-clock counts from before the trainer is built, so it includes every compila
 """
 from __future__ import annotations
 
-import _this_checkout  # noqa: F401  before pddpg_jax: this checkout's, not another installed one
-from pddpg_jax.commands import guard  # first: a bad environment (MUJOCO_GL) is one line, not a traceback
+from pddpg_jax import guard  # first: a bad environment (MUJOCO_GL) is one line, not a traceback
 
 import argparse
 import csv
@@ -35,9 +34,10 @@ import numpy as np
 
 import pddpg_jax as pj
 import report
+from pddpg_jax import runner, stopping
 from pddpg_jax.cli_config import UsageError, parse
-from pddpg_jax.commands.run import rounding_note
 from pddpg_jax.config import TRACED_FIELDS, ConfigError
+from pddpg_jax.runner import rounding_note
 
 
 # Training metrics of the last chunk, kept beside each evaluation to explain a curve.
@@ -103,21 +103,18 @@ def main(argv=None) -> int:
     labels = [label for label, _ in runs for _ in range(args.seeds)]
     hps = jax.tree.map(lambda *x: jnp.stack(x), *[hp for _, hp in runs for _ in range(args.seeds)])
     keys = jax.random.split(jax.random.PRNGKey(cfg.seed), len(labels))
+    eval_keys = jax.random.split(jax.random.PRNGKey(cfg.num_chunks), len(labels))
     t0 = time.perf_counter()  # every mark includes every compilation, init's too
     trainer = pj.make_trainer(cfg)
-    state = jax.jit(jax.vmap(trainer.init))(keys, hps)
-    run_chunk = jax.jit(jax.vmap(trainer.run_chunk), donate_argnums=0)
-    evaluate = jax.jit(jax.vmap(trainer.evaluate))
-    also_label = " ".join(args.also_eval)
+    programs = runner.jit_programs(trainer, over_runs=True)
+    state = programs.init(keys, hps)
     print(f"{len(runs)} variants x {args.seeds} seeds = {len(labels)} runs of {cfg.env.name}, "
           f"{cfg.train.num_envs} envs each, in one program", flush=True)
 
     rows = []
 
-    def record(state, metrics, keys, steps):
-        returns = np.asarray(evaluate(state, keys)["eval_return"])
-        wall = time.perf_counter() - t0 if steps else 0.0
-        diagnostics = {k: np.asarray(metrics[k]) for k in DIAGNOSTICS if k in metrics} if metrics else {}  # none before training
+    def record(returns, metrics, steps, wall):
+        diagnostics = {k: np.asarray(metrics[k]) for k in DIAGNOSTICS if k in metrics}  # none before training
         rows.extend({"variant": label, "seed": i % args.seeds, "env_steps": steps, "wall_time": round(wall, 1),
                      "eval_return": float(r), **{k: float(v[i]) for k, v in diagnostics.items()}}
                     for i, (label, r) in enumerate(zip(labels, returns)))
@@ -125,30 +122,38 @@ def main(argv=None) -> int:
                  for label, _ in runs}
         print(f"{steps:,} env steps per run, {wall:.0f} s: " + "; ".join(f"{k} {v:.0f}" for k, v in means.items()),
               flush=True)
+        write_outputs(args.out, rows, [label for label, _ in runs], args.marks)
+
+    last_evaluated = [0]  # the chunk whose episode starts the second env's evaluation repeats
+
+    def evaluated(chunk: runner.Chunk):
+        if chunk.evaluated:
+            last_evaluated[0] = chunk.index
+            m = chunk.metrics
+            record(np.asarray(m["eval_return"]), m, chunk.steps, float(np.asarray(m["wall_time"]).flat[0]))
 
     # The untrained policies first, at 0 s and 0 steps: the return a run has to beat to have learned. Its
     # time (evaluate's compilation, one evaluation) stays on the clock, so later marks are not flattered.
-    record(state, None, jax.random.split(jax.random.PRNGKey(cfg.num_chunks), len(labels)), 0)
-    for chunk in range(cfg.num_chunks):
-        state, metrics = run_chunk(state)
-        jax.block_until_ready(metrics["env_steps"])  # so that the clock sees this chunk done, not dispatched
-        last = chunk == cfg.num_chunks - 1 or time.perf_counter() - t0 > args.seconds
-        if not (cfg.evaluation_due(chunk) or last):
-            continue
-        eval_keys = jax.random.split(jax.random.PRNGKey(chunk), len(labels))
-        record(state, metrics, eval_keys, int(np.asarray(metrics["env_steps"])[0]))
-        if last and also is not None:  # the same policies and episode starts, scored in the second env
-            other = jax.jit(jax.vmap(pj.make_trainer(also).evaluate))
-            returns = np.asarray(other(state, eval_keys)["eval_return"])
-            for row, r in zip(rows[-len(labels):], returns):
-                row["also_eval_return"] = float(r)
-            print(f"final policies in the env of {also_label}: " + "; ".join(
-                f"{label} {np.mean(returns[[i for i, l in enumerate(labels) if l == label]]):.0f}" for label, _ in runs))
+    record(np.asarray(programs.evaluate(state, eval_keys)["eval_return"]), {}, 0, 0.0)
+    loop = runner.Loop(cfg, programs.run_chunk, programs.evaluate, eval_keys, sinks=[evaluated], t0=t0,
+                       deadline=t0 + args.seconds, evaluate_at_deadline=True)
+    with stopping.Stops() as stops:
+        state, end = loop.run(state, stops=stops)
+    if end.kind == "nonfinite":
+        print(f"error: non-finite loss or parameters at env step {end.steps:,} in run(s) "
+              f"{', '.join(labels[i] + f' seed {i % args.seeds}' for i in end.bad)}", file=sys.stderr)
+        return 3
+    if also is not None:  # the same policies and episode starts, scored in the second env
+        other = jax.jit(jax.vmap(pj.make_trainer(also).evaluate))
+        returns = np.asarray(other(state, loop.fold(eval_keys, last_evaluated[0]))["eval_return"])
+        for row, r in zip(rows[-len(labels):], returns):
+            row["also_eval_return"] = float(r)
+        also_label = " ".join(args.also_eval)
+        print(f"final policies in the env of {also_label}: " + "; ".join(
+            f"{label} {np.mean(returns[[i for i, l in enumerate(labels) if l == label]]):.0f}" for label, _ in runs))
         write_outputs(args.out, rows, [label for label, _ in runs], args.marks, also_label)
-        if last:
-            break
     print(open(os.path.join(args.out, "sweep.md")).read())
-    return 0
+    return stopping.exit_code(end.signum) if end.kind == "stopped" else 0
 
 
 def mean_sd(values) -> str:

@@ -8,7 +8,7 @@
 Every name is imported on first use: the trainer (and with it Brax and MuJoCo) when it is first used, so
 `pddpg_jax.replay`, `pddpg_jax.noise`, `pddpg_jax.variants` and the config need only JAX and Flax; and
 `import pddpg_jax` itself imports nothing, so that an entry point (`python -m pddpg_jax.run`) runs its first
-lines (its stop handler: commands/stopping.py) before the seconds of importing JAX.
+lines (its stop handler: stopping.py) before the seconds of importing JAX.
 """
 import importlib
 

@@ -262,3 +262,47 @@ def help_text() -> str:
               "  python -m pddpg_jax.run env=ant --print-config",
               "  python -m pddpg_jax.run resume=runs/ant-pddpg-adaptive-20260101-120000"]
     return "\n".join(lines)
+
+
+def resume_config(path: str, overrides: list[str]) -> tuple[Config, RunOptions, dict]:
+    """The saved config of a run with `run.*` overrides applied; any other override must repeat
+    the saved value (a config group its saved choice), else a UsageError names what differs."""
+    from pddpg_jax import rundir
+
+    try:
+        saved = rundir.saved_config(path)
+    except FileNotFoundError as e:
+        raise UsageError(f"resume={e}") from None
+    except rundir.RunDirError as e:
+        raise UsageError(str(e)) from None
+    overrides = [o for o in overrides if not o.startswith("resume=")]
+    groups = [o.split("=", 1) for o in overrides if o.split("=", 1)[0] in GROUPS]
+    choices = saved.get("choices") or {}
+    conflicts = [group for group, value in groups if choices.get(group) != value]
+    resolved = compose_onto(saved, [o for o in overrides if o.split("=", 1)[0] not in GROUPS])
+    # What changed first, before the new values are validated: a changed train.total_steps is named as a
+    # change, not as the learning_starts it would no longer exceed.
+    conflicts += _changed_keys(saved, resolved)
+    if conflicts:
+        raise UsageError(f"cannot resume {path!r} with a different config ({', '.join(sorted(set(conflicts)))}); "
+                         "only run.* options may change on resume")
+    saved_cfg, _, _ = split(saved)
+    resolved = {**resolved, "run": {**resolved["run"], "dir": path}, "resume": path}
+    return saved_cfg, split(resolved)[1], resolved
+
+
+def _changed_keys(saved: dict, resolved: dict) -> list[str]:
+    """The keys outside run.* (and the resume and choices entries) whose value differs."""
+    what = lambda d: _flat({k: v for k, v in d.items() if k not in ("run", "resume", "choices")})
+    flat_a, flat_b = what(saved), what(resolved)
+    return [k for k in flat_b if flat_a.get(k) != flat_b[k]]
+
+
+def _flat(d: dict, prefix: str = "") -> dict:
+    out = {}
+    for k, v in d.items():
+        if isinstance(v, dict):
+            out.update(_flat(v, f"{prefix}{k}."))
+        else:
+            out[f"{prefix}{k}"] = v
+    return out

@@ -295,6 +295,12 @@ def config_from_dict(values: Mapping[str, Any]) -> Config:
     return Config(seed=seed, **kwargs)
 
 
+def config_of_run(resolved: Mapping[str, Any]) -> Config:
+    """The Config of a run's resolved config (its config.yaml): the how-to-run entries (run, resume, and
+    the config groups chosen) left out. A bad value is a ConfigError."""
+    return config_from_dict({k: v for k, v in resolved.items() if k not in ("run", "resume", "choices")})
+
+
 def _coerce(path: str, value: Any, default: Any):
     """Accepts what a YAML or command line gives (2e6 for an int, a list for a tuple)."""
     def bad(kind):

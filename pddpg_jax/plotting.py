@@ -93,7 +93,7 @@ def find_runs(paths: list[str], unreadable: list | None = None) -> list[Run]:
     there as (run directory, why) instead of stopping the read."""
     import json
 
-    from pddpg_jax.cli_config import split
+    from pddpg_jax.config import config_of_run
     from pddpg_jax.rundir import saved_config
 
     runs = []
@@ -101,7 +101,7 @@ def find_runs(paths: list[str], unreadable: list | None = None) -> list[Run]:
         for here, _, files in sorted(os.walk(path)):
             if "config.yaml" in files:
                 resolved = saved_config(here)
-                cfg = split(resolved)[0]
+                cfg = config_of_run(resolved)
                 try:
                     rows = read_rows(here)
                 except json.JSONDecodeError as e:
@@ -449,3 +449,42 @@ def summary(by_group: dict, missing: list[Run]) -> list[str]:
             lines.append(f"| {env} | {noise} | {stats.probability_of_improvement(x, y).fmt()} |")
     return (lines + [""] + missing_lines(missing) + dropped_lines(dropped["reward_history"], " (final reward history)")
             + dropped_lines(dropped["eval_return"], " (final eval return)"))
+
+
+class PlotError(Exception):
+    """Why nothing was drawn, in one line (exit 2 at the command line)."""
+
+
+def figures_and_summary(paths: list[str], out: str | None = None) -> str:
+    """The paper's figures and summary.md for the runs at or below `paths`, written to `out` (default: the first
+    path); returns the summary and what was written, to print. A PlotError says why nothing could be drawn."""
+    from pddpg_jax import rundir
+    from pddpg_jax.config import ConfigError
+
+    missing_paths = [path for path in paths if not os.path.isdir(path)]
+    if missing_paths:
+        raise PlotError(f"{missing_paths[0]!r} is not a directory")
+    out = out or paths[0]
+    problem = rundir.why_unwritable(out)  # before the seconds of reading and drawing
+    if problem:
+        raise PlotError(f"--out {out!r} cannot be written: {problem}; choose --out DIR")
+    unreadable: list = []  # runs whose metrics.jsonl does not parse (a line torn by a kill): listed, not fatal
+    try:
+        found = find_runs(paths, unreadable)
+        why = pooling_refusal(found)
+        runs, missing = finished_and_missing(found)
+    except (rundir.RunDirError, ConfigError) as e:  # a run's config.yaml damaged, or edited into nonsense
+        raise PlotError(str(e)) from None
+    if why:
+        raise PlotError(why)
+    if not runs:
+        raise PlotError(f"no finished run (config.yaml, and metrics.jsonl up to train.total_steps) under "
+                        f"{', '.join(paths)}" + (f"; {len(missing)} unfinished" if missing else ""))
+    os.makedirs(out, exist_ok=True)
+    by_group = groups(runs)
+    written = paper_figures(by_group, out)
+    lines = summary(by_group, missing) + unreadable_lines(unreadable)
+    with open(os.path.join(out, "summary.md"), "w") as f:
+        f.write("\n".join(lines) + "\n")
+    return ("\n".join(lines) + f"\n\n{len(runs)} finished runs in {len(by_group)} groups, {len(missing)} unfinished; "
+            f"wrote {', '.join(written + [os.path.join(out, 'summary.md')])}")

@@ -24,8 +24,7 @@ import tempfile
 import yaml
 
 from pddpg_jax import provenance  # checkpoint (orbax: a second of imports) where a checkpoint is read or written
-from pddpg_jax.cli_config import GROUPS, RunOptions, UsageError, compose_onto, split
-from pddpg_jax.config import Config
+from pddpg_jax.config import Config, ConfigError, config_of_run
 
 CONFIG = "config.yaml"
 METRICS = "metrics.jsonl"
@@ -229,48 +228,6 @@ def rows(path: str) -> list[dict]:
     return read_jsonl(os.path.join(path, METRICS))
 
 
-def resume_config(path: str, overrides: list[str]) -> tuple[Config, RunOptions, dict]:
-    """The saved config of a run with `run.*` overrides applied; any other override must repeat
-    the saved value (a config group its saved choice), else a UsageError names what differs."""
-    try:
-        saved = saved_config(path)
-    except FileNotFoundError as e:
-        raise UsageError(f"resume={e}") from None
-    except RunDirError as e:
-        raise UsageError(str(e)) from None
-    overrides = [o for o in overrides if not o.startswith("resume=")]
-    groups = [o.split("=", 1) for o in overrides if o.split("=", 1)[0] in GROUPS]
-    choices = saved.get("choices") or {}
-    conflicts = [group for group, value in groups if choices.get(group) != value]
-    resolved = compose_onto(saved, [o for o in overrides if o.split("=", 1)[0] not in GROUPS])
-    # What changed first, before the new values are validated: a changed train.total_steps is named as a
-    # change, not as the learning_starts it would no longer exceed.
-    conflicts += _changed_keys(saved, resolved)
-    if conflicts:
-        raise UsageError(f"cannot resume {path!r} with a different config ({', '.join(sorted(set(conflicts)))}); "
-                         "only run.* options may change on resume")
-    saved_cfg, _, _ = split(saved)
-    resolved = {**resolved, "run": {**resolved["run"], "dir": path}, "resume": path}
-    return saved_cfg, split(resolved)[1], resolved
-
-
-def _changed_keys(saved: dict, resolved: dict) -> list[str]:
-    """The keys outside run.* (and the resume and choices entries) whose value differs."""
-    what = lambda d: _flat({k: v for k, v in d.items() if k not in ("run", "resume", "choices")})
-    flat_a, flat_b = what(saved), what(resolved)
-    return [k for k in flat_b if flat_a.get(k) != flat_b[k]]
-
-
-def _flat(d: dict, prefix: str = "") -> dict:
-    out = {}
-    for k, v in d.items():
-        if isinstance(v, dict):
-            out.update(_flat(v, f"{prefix}{k}."))
-        else:
-            out[f"{prefix}{k}"] = v
-    return out
-
-
 def unreadable_line(step: int, why: str) -> str:
     return f"checkpoint {step:,} cannot be read ({why})"
 
@@ -308,7 +265,7 @@ def restore(path: str, step: int | None = None):
     from pddpg_jax import checkpoint
     from pddpg_jax.train import make_trainer
 
-    cfg, _, _ = split(saved_config(path))
+    cfg = config_of_run(saved_config(path))
     trainer = make_trainer(cfg)
     mgr = checkpoints(path)
     if step is not None and step not in mgr.all_steps():
@@ -329,7 +286,7 @@ def restore_or_exit(path: str, step: int | None = None):
     is one line and exit 2."""
     try:
         return restore(path, step)
-    except (FileNotFoundError, RunDirError, UsageError) as e:  # UsageError: a config.yaml edited into nonsense
+    except (FileNotFoundError, RunDirError, ConfigError) as e:  # ConfigError: a config.yaml edited into nonsense
         print(f"error: {e}", file=sys.stderr)
         raise SystemExit(2) from None
 

@@ -9,7 +9,7 @@ import jax
 import numpy as np
 import pytest
 
-from pddpg_jax import rundir
+from pddpg_jax import rundir, runner
 from pddpg_jax.commands import run
 from pddpg_jax.metrics_log import read_jsonl
 
@@ -175,8 +175,8 @@ def test_a_run_of_less_than_one_chunk_says_at_start_how_it_is_rounded(tmp_path, 
 def test_whole_chunks_are_not_rounded_and_more_chunks_are_said_as_such():
     import pddpg_jax as pj
     cfg = pj.Config(env="fast", train=dict(total_steps=1000, num_envs=10, iterations_per_chunk=10, learning_starts=0))
-    assert run.rounding_note(cfg) is None
-    assert run.rounding_note(cfg.replace(train={"total_steps": 1001})).startswith(
+    assert runner.rounding_note(cfg) is None
+    assert runner.rounding_note(cfg.replace(train={"total_steps": 1001})).startswith(
         "train.total_steps=1,001 is rounded up to 1,100 env steps = 11 chunks of 100")
 
 
@@ -281,39 +281,6 @@ def test_in_a_small_run_a_second_ctrl_c_soon_after_the_first_stops_at_once_and_r
     assert proc.returncode == 130 and "Traceback" not in err and "KeyboardInterrupt" not in err, err
     assert err.startswith("SIGINT again: stopped at once, without a checkpoint; resume=") and len(err.splitlines()) == 1
     assert not (d / ".lock").exists()
-
-
-def test_two_stop_signals_that_python_handles_in_one_call_are_counted_as_two():
-    """While the main thread is inside one long C call (a compile; here a sum), Python runs the handler
-    once for two signals; the run's handler counts the deliveries and so stops at once on the second."""
-    deliveries, seen = run.Deliveries(), []
-    previous = signal.signal(signal.SIGTERM, lambda signum, frame: seen.append(deliveries.take()))
-    try:
-        subprocess.Popen(["sh", "-c", f"sleep 0.2; kill -TERM {os.getpid()}; sleep 0.15; kill -TERM {os.getpid()}"])
-        t0 = time.perf_counter()
-        sum(range(100_000_000))  # a second or more in C, where Python runs no signal handler
-        assert time.perf_counter() - t0 > 0.6, "the sum ended before both signals came"
-        time.sleep(0.1)
-    finally:
-        signal.signal(signal.SIGTERM, previous)
-        deliveries.close()
-    assert seen == [2]
-
-
-def test_one_handler_call_for_two_deliveries_stops_at_once(monkeypatch, capfd):
-    from types import SimpleNamespace
-    session = SimpleNamespace(stop_signal=None, chunks_done=False, progress=None, dir="runs/x",
-                              deliveries=SimpleNamespace(take=lambda: 2), mgr=SimpleNamespace(latest_step=lambda: 400),
-                              lock=SimpleNamespace(release=lambda: None))
-
-    def exit_(code):
-        raise SystemExit(code)
-    monkeypatch.setattr(run.os, "_exit", exit_)
-    with pytest.raises(SystemExit) as stop:
-        run.Session.on_signal(session, signal.SIGINT, None)
-    assert stop.value.code == 130
-    assert capfd.readouterr().err == ("SIGINT again: stopped at once, without a checkpoint; resume=runs/x continues "
-                                      "from env step 400\n")
 
 
 def test_resume_of_a_run_without_a_checkpoint_says_so_and_starts_over_without_duplicate_rows(tmp_path):

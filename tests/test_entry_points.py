@@ -24,7 +24,7 @@ import contextlib, io, json, os, runpy, sys
 entries, args, results = json.loads(sys.argv[1]), sys.argv[2:], {}
 sys.path.insert(0, os.path.join(os.getcwd(), "experiments"))  # the scripts import their neighbours
 for entry, own in entries.items():
-    sys.modules.pop("pddpg_jax.commands.guard", None)  # each entry point's own import of it checks again
+    sys.modules.pop("pddpg_jax.guard", None)  # each entry point's own import of it checks again
     out, err, code = io.StringIO(), io.StringIO(), 0
     with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
         sys.argv = [entry, *own, *args]

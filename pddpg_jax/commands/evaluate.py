@@ -2,7 +2,7 @@
 (or chosen) checkpoint."""
 from __future__ import annotations
 
-from pddpg_jax.commands import guard  # first: a bad environment (MUJOCO_GL) is one line, not a traceback
+from pddpg_jax import guard  # first: a bad environment (MUJOCO_GL) is one line, not a traceback
 
 
 import jax

@@ -12,7 +12,7 @@ which failed and why, and exits 1 without writing anything.
 """
 from __future__ import annotations
 
-from pddpg_jax.commands import guard  # first: a bad environment (MUJOCO_GL) is one line, not a traceback
+from pddpg_jax import guard  # first: a bad environment (MUJOCO_GL) is one line, not a traceback
 
 import argparse
 import contextlib

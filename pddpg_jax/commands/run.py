@@ -13,11 +13,10 @@ checkpoint (exit 3).
 """
 from __future__ import annotations
 
-import pddpg_jax.commands.guard  # noqa: F401  first: a bad environment (MUJOCO_GL) is one line, not a traceback
+import pddpg_jax.guard  # noqa: F401  first: a bad environment (MUJOCO_GL) is one line, not a traceback
 
 import contextlib
 import datetime
-import math
 import os
 import signal
 import sys
@@ -26,11 +25,10 @@ import time
 import jax
 import yaml
 
-from pddpg_jax import rundir  # the rest (fused, checkpoint, train: seconds of imports) once the input is good
-from pddpg_jax.cli_config import RunOptions, UsageError, help_text, parse, resume_of
-from pddpg_jax.commands import stopping
-from pddpg_jax.commands.stopping import Deliveries  # noqa: F401  (tests use run.Deliveries)
+from pddpg_jax import rundir, stopping  # the rest (checkpoint, train: seconds of imports) once the input is good
+from pddpg_jax.cli_config import RunOptions, UsageError, help_text, parse, resume_config, resume_of
 from pddpg_jax.config import Config
+from pddpg_jax.runner import rounding_note
 
 EXIT_USAGE, EXIT_NONFINITE, EXIT_INTERRUPTED, EXIT_IO = 2, 3, 130, 1  # EXIT_INTERRUPTED: SIGINT's (SIGTERM: 143)
 
@@ -58,7 +56,7 @@ def _main(argv: list[str], trainer_hook, stops: stopping.Stops) -> int:
     try:
         resume = resume_of(overrides)
         if resume:
-            cfg, run_opts, resolved = rundir.resume_config(resume, overrides)
+            cfg, run_opts, resolved = resume_config(resume, overrides)
         else:
             cfg, run_opts, _, resolved = parse(overrides)
     except UsageError as e:
@@ -83,17 +81,6 @@ def _main(argv: list[str], trainer_hook, stops: stopping.Stops) -> int:
         return e.code
 
 
-def rounding_note(cfg: Config) -> str | None:
-    """The line saying how train.total_steps was rounded up to whole chunks (None if it was not)."""
-    t = cfg.train
-    run_steps = cfg.num_iterations * t.num_envs
-    if run_steps == t.total_steps:
-        return None
-    chunks = f"{cfg.num_chunks:,} chunk{'s' if cfg.num_chunks > 1 else ''}"
-    return (f"train.total_steps={t.total_steps:,} is rounded up to {run_steps:,} env steps = {chunks} of "
-            f"{t.num_envs * t.iterations_per_chunk:,} (train.num_envs x train.iterations_per_chunk)")
-
-
 class Session:
     """One invocation: start or resume a run, loop over its chunks, finish."""
 
@@ -104,11 +91,9 @@ class Session:
         now = datetime.datetime.now().strftime("%Y%m%d-%H%M%S")
         self.dir = resume or opts.dir or rundir.default_path(cfg, now)
         self.steps_per_chunk = cfg.train.num_envs * cfg.train.iterations_per_chunk
-        self.stop_signal = self.stop_signum = None
-        self.chunks_done = False  # then a stop signal stops at once: the last checkpoint is saved
         self.made_dir = self.owns_dir = False  # what a stop while starting removes (new runs only)
-        self.stops, self.deliveries = stops, stops.deliveries
-        stops.on_stop = self.stop_while_starting  # until the first chunk has ended (then on_signal)
+        self.stops = stops
+        stops.on_stop = self.stop_while_starting  # until the first chunk has ended (then the loop's own)
 
     def run(self) -> int:
         self.build()
@@ -131,8 +116,7 @@ class Session:
                 raise RunError(f"writing to {self.dir!r} failed: {e.strerror or e}") from None
             finally:
                 self.log.close()
-            self.chunks_done = True
-            if code == 0 or self.stop_signal:
+            if code != EXIT_NONFINITE:  # done, or stopped by a signal
                 self.plot()
             if code == 0:
                 self.finish(state)
@@ -155,10 +139,9 @@ class Session:
         stopping.stop_at_once(signum, f"stopped while starting, before the first chunk; {left}")
 
     def first_chunk_done(self):
-        """From here a stop is one of a run under way: after this chunk, with a checkpoint (on_signal)."""
+        """From here a stop is one of a run under way: after this chunk, with a checkpoint (runner.Loop)."""
         if self.resume:
             rundir.record_session(self.dir)  # a new run's create recorded its first
-        self.stops.on_stop = self.on_signal
 
     def build(self):
         """The trainer and its jitted programs (sharded over the devices if there are several)."""
@@ -249,76 +232,51 @@ class Session:
                 print(note, flush=True)
         return state, start_chunk
 
-    def on_signal(self, signum, frame):
-        name = signal.Signals(signum).name
-        twice = self.deliveries.take() > 1  # two presses that Python answers with one call of this handler
-        if self.stop_signal is None and not self.chunks_done and not twice:
-            self.stop_signal, self.stop_signum = name, signum
-            print(f"{name}: stopping after this chunk, with a checkpoint (again: stop at once, without one)",
-                  flush=True)
-            return
-        # The second one: now. os._exit also ends the XLA computation in flight, which would
-        # otherwise run to the end of the chunk; every log row is already on disk.
-        if getattr(self, "progress", None) is not None:
-            self.progress.stop()
+    def stopped_at_once(self, what: str):
+        """A second stop's last words: where the run can continue from (then the loop ends the process)."""
         last = self.mgr.latest_step()
         where = (f"resume={self.dir} continues from env step {last:,}" if last is not None
                  else f"no checkpoint yet: resume={self.dir} starts the run over")
-        what = (f"{name} again: stopped at once, without a checkpoint" if self.stop_signal or twice
-                else f"{name}: stopped at once")
         # sys.__stderr__: a checkpoint being written holds sys.stderr back (checkpoint._orbax_quiet).
         print(f"{what}; {where}", file=sys.__stderr__, flush=True)
         self.lock.release()
-        os._exit(stopping.exit_code(signum))  # os._exit: see stopping.py
 
     def loop(self, state, start_chunk: int):
-        """Runs chunks until the end, a stop signal (130) or a non-finite loss (3): (state, code)."""
-        from pddpg_jax import checkpoint
+        """Runs chunks until the end (0), a stop signal (130, 143) or a non-finite loss (3): (state, code)."""
+        from pddpg_jax import checkpoint, runner
         from pddpg_jax.progress import Progress
 
         cfg, opts = self.cfg, self.opts
-        last_saved = start_chunk * self.steps_per_chunk
-        last_good = self.mgr.latest_step()
-        progress = self.progress = Progress(cfg.num_chunks * self.steps_per_chunk, last_saved, quiet=opts.quiet,
+        start_steps = start_chunk * self.steps_per_chunk
+        self.progress = progress = Progress(cfg.num_chunks * self.steps_per_chunk, start_steps, quiet=opts.quiet,
                                             floor_seconds=self.floor_seconds)
-        t0 = time.perf_counter() - self.wall_offset
+        last_good = self.mgr.latest_step()
+
+        def log(chunk: runner.Chunk):
+            m = chunk.metrics
+            progress.update(chunk.steps, self.log.write(m, chunk.evaluated), trained=bool(m["trained"]))
+
+        def save(state, steps):
+            try:
+                checkpoint.save(self.mgr, steps, state, opts.save_buffer)
+            except checkpoint.WriteFailed as e:  # a full disk: nothing of it is left
+                progress.stop()
+                raise RunError(f"{e}; {self.intact(self.mgr.latest_step())}") from None
+
+        loop = runner.Loop(cfg, self.run_chunk, self.evaluate, self.eval_key, sinks=[log], save=save,
+                           checkpoint_every=opts.checkpoint_every, t0=time.perf_counter() - self.wall_offset,
+                           progress=progress, on_first_chunk=self.first_chunk_done, at_once=self.stopped_at_once)
         with progress:
-            for chunk in range(start_chunk, cfg.num_chunks):
-                tc = time.perf_counter()
-                state, metrics = self.run_chunk(state)
-                metrics = jax.device_get(wait_for(metrics))
-                steps = int(metrics["env_steps"])
-                if not (bool(metrics["finite"]) and math.isfinite(metrics["critic_loss"])
-                        and math.isfinite(metrics["actor_loss"])):
-                    progress.stop()
-                    where = (f"last good checkpoint: env step {last_good:,}" if last_good is not None
-                             else "no checkpoint was saved yet")
-                    print(f"error: non-finite loss or parameters at env step {steps:,}; stopped ({where})",
-                          file=sys.stderr)
-                    return state, EXIT_NONFINITE
-                if chunk == start_chunk:  # before its row is written: a row on disk means a run under way
-                    self.first_chunk_done()
-                # Training throughput of this chunk alone: evaluation and checkpoints are not in it
-                # (the wall time and the ETA include them).
-                metrics["env_steps_per_s"] = self.steps_per_chunk / (time.perf_counter() - tc)
-                evaluated = bool(cfg.evaluation_due(chunk))
-                if evaluated:
-                    metrics.update(jax.device_get(self.evaluate(state, jax.random.fold_in(self.eval_key, chunk))))
-                metrics["wall_time"] = time.perf_counter() - t0
-                progress.update(steps, self.log.write(metrics, evaluated), trained=bool(metrics["trained"]))
-                last_chunk = chunk == cfg.num_chunks - 1
-                if last_chunk or self.stop_signal or (opts.checkpoint_every and steps - last_saved >= opts.checkpoint_every):
-                    try:
-                        checkpoint.save(self.mgr, steps, state, opts.save_buffer)
-                    except checkpoint.WriteFailed as e:  # a full disk: nothing of it is left
-                        progress.stop()
-                        raise RunError(f"{e}; {self.intact(last_good)}") from None
-                    last_saved = last_good = steps
-                if self.stop_signal and not last_chunk:
-                    progress.stop()
-                    print(f"{self.stop_signal}: stopped at env step {steps:,}; checkpoint saved. "
-                          f"Continue with: python -m pddpg_jax.run resume={self.dir}")
-                    return state, stopping.exit_code(self.stop_signum)
+            state, end = loop.run(state, start_chunk, self.stops, saved=last_good)
+        if end.kind == "nonfinite":
+            where = (f"last good checkpoint: env step {end.saved:,}" if end.saved is not None
+                     else "no checkpoint was saved yet")
+            print(f"error: non-finite loss or parameters at env step {end.steps:,}; stopped ({where})", file=sys.stderr)
+            return state, EXIT_NONFINITE
+        if end.kind == "stopped":
+            print(f"{signal.Signals(end.signum).name}: stopped at env step {end.steps:,}; checkpoint saved. "
+                  f"Continue with: python -m pddpg_jax.run resume={self.dir}")
+            return state, stopping.exit_code(end.signum)
         return state, 0
 
     def intact(self, last_good: int | None) -> str:
@@ -341,15 +299,6 @@ class Session:
         final = [r for r in rundir.rows(self.dir) if r.get("eval_return") is not None]
         summary = f", final eval return {final[-1]['eval_return']:.1f}" if final else ""
         print(f"done: {int(state.env_steps):,} env steps{summary}; results in {self.dir}")
-
-
-def wait_for(tree, poll: float = 0.05):
-    """`tree` once computed. Waits in short sleeps rather than inside XLA, so that Python runs a
-    signal handler at once (a blocking wait would hold a Ctrl-C until the chunk ends)."""
-    leaves = [x for x in jax.tree.leaves(tree) if hasattr(x, "is_ready")]
-    while not all(x.is_ready() for x in leaves):
-        time.sleep(poll)
-    return tree
 
 
 def _nbytes(tree) -> int:

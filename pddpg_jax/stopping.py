@@ -32,6 +32,11 @@ def stop_at_once(signum: int, what: str = NOTHING_WRITTEN):
     """Prints `SIGNAME: what` and ends the process now (see the module's docstring for why os._exit).
     sys.__stderr__: a checkpoint being written holds sys.stderr back (checkpoint._orbax_quiet)."""
     print(f"{signal.Signals(signum).name}: {what}", file=sys.__stderr__, flush=True)
+    exit_now(signum)
+
+
+def exit_now(signum: int):
+    """Ends the process at once, with the signal's exit code (os._exit: see the module's docstring)."""
     os._exit(exit_code(signum))
 
 
@@ -40,39 +45,6 @@ def stop_at_once_while_starting(what: str = NOTHING_WRITTEN) -> None:
     KeyboardInterrupt's traceback (or, inside a compile, a segmentation fault)."""
     for sig in STOP_SIGNALS:
         signal.signal(sig, lambda signum, frame: stop_at_once(signum, what))
-
-
-class Deliveries:
-    """Counts the stop signals the OS delivers. Python calls a handler once for several signals of a kind
-    that arrive before it gets to run it (the main thread inside one C call: a compile, a wait), so the
-    handler alone would take two quick Ctrl-Cs for one; the wakeup fd receives a byte per delivery."""
-
-    def __init__(self):
-        self.read, self.write = os.pipe()
-        for fd in (self.read, self.write):
-            os.set_blocking(fd, False)
-        self.previous = signal.set_wakeup_fd(self.write, warn_on_full_buffer=False)
-
-    def take(self) -> int:
-        """Stop signals delivered since the last take()."""
-        try:
-            data = os.read(self.read, 4096)
-        except BlockingIOError:
-            return 0
-        return sum(byte in STOP_SIGNALS for byte in data)
-
-    def close(self):
-        signal.set_wakeup_fd(self.previous)
-        os.close(self.read)
-        os.close(self.write)
-
-
-class _OneEach:
-    """Stops.deliveries: the watcher calls on_stop once per delivery, so each call is one."""
-
-    @staticmethod
-    def take() -> int:
-        return 1
 
 
 class Stops:
@@ -86,7 +58,6 @@ class Stops:
 
     def __init__(self, on_stop=None):
         self.on_stop = on_stop or (lambda signum, frame: stop_at_once(signum))
-        self.deliveries = _OneEach()
         self.read, self.write = os.pipe()
         os.set_blocking(self.write, False)  # the C-level handler must never block
         self.previous_fd = signal.set_wakeup_fd(self.write, warn_on_full_buffer=False)

@@ -3,7 +3,7 @@ import this module before anything else, and importing it checks the environment
 line naming the value and the valid choices, exit 2, instead of the traceback it would become where
 a later import meets it.
 
-    import pddpg_jax.commands.guard  # noqa: F401  first: a bad environment is one line, not a traceback
+    import pddpg_jax.guard  # noqa: F401  first: a bad environment is one line, not a traceback
 """
 from __future__ import annotations
 
