@@ -37,7 +37,8 @@ import bench_update
 import report
 import pddpg_jax as pj
 from pddpg_jax import agent as agent_lib
-from pddpg_jax import fused
+from pddpg_jax.experimental import fused
+from pddpg_jax.experimental.fused import kernels
 from pddpg_jax.networks import make_networks
 
 SHAPES = {
@@ -85,14 +86,15 @@ def make_inputs(shape: dict, cfg, key):
     return jax.jit(jax.vmap(one))(jax.random.split(key, shape["runs"])), nets
 
 
-def update_fn(impl: str, cfg, nets, runs: int, rows: int | None):
-    """update(state, batch, weights, hp) -> (state, |td|, metrics) of one implementation, vmapped over runs."""
+def update_fn(impl: str, cfg, nets, runs: int, rows: int | None, packed: bool = False):
+    """update(state, batch, weights, hp) -> (state, |td|, metrics) of one implementation, vmapped over runs;
+    the fused one on an AgentState, or with `packed` on the PackedAgent the fused learner keeps."""
     if impl == "xla":
-        xla_cfg = cfg.replace(agent={"update_impl": "xla"})
-        step = lambda s, b, w, h: agent_lib.update(s, b, w, xla_cfg, h, nets)  # noqa: E731
+        step = lambda s, b, w, h: agent_lib.update(s, b, w, cfg, h, nets)  # noqa: E731
+    elif packed:
+        step = lambda s, b, w, h: fused.update_packed(s, b, w, cfg, h, rows_per_program=rows)  # noqa: E731
     else:
-        fused_cfg = cfg.replace(agent={"update_impl": "fused"})
-        step = lambda s, b, w, h: fused.update(s, b, w, fused_cfg, h, nets, rows_per_program=rows)  # noqa: E731
+        step = lambda s, b, w, h: fused.update(s, b, w, cfg, h, rows_per_program=rows)  # noqa: E731
     return step if runs == 1 else jax.vmap(step)
 
 
@@ -165,9 +167,9 @@ def agreement(shape: dict, rows: int, key) -> list[str]:
 def main():
     p = guard.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--shapes", nargs="+", default=list(SHAPES), choices=list(SHAPES))
-    p.add_argument("--rows", nargs="+", type=int, default=[None],  # None: by width (fused.tiling)
+    p.add_argument("--rows", nargs="+", type=int, default=[None],  # None: by width (kernels.tiling)
                    help="batch rows per program of the fused gradient kernels (powers of two >= 16)")
-    p.add_argument("--num-warps", nargs="+", type=int, default=[fused.NUM_WARPS],
+    p.add_argument("--num-warps", nargs="+", type=int, default=[kernels.NUM_WARPS],
                    help="Triton warps per program of every fused kernel")
     p.add_argument("--repeats", type=int, default=200, help="updates per timed call")
     p.add_argument("--timings", type=int, default=5, help="timed calls per program (the median is reported)")
@@ -184,7 +186,7 @@ def main():
         args.repeats, args.timings = 2, 1
 
     lines = report.header("bench_fused", f"{args.repeats} updates per timed call, median of {args.timings}; "
-                          f"fused rows per program: {args.rows}, warps: {args.num_warps}; interpret mode: {fused._interpret()}")
+                          f"fused rows per program: {args.rows}, warps: {args.num_warps}; interpret mode: {kernels._interpret()}")
     print("\n".join(lines), flush=True)
     table = ["| shapes | update | ms per update | vs xla | kernels per update (approx.) | compile s |",
              "|---|---|---|---|---|---|"]
@@ -198,9 +200,9 @@ def main():
         impls = [] if args.check_only else [("xla", "xla", None, None), *fused_impls]
         xla_ms = None
         for label, impl, rows, warps in impls:  # rows None: the fused kernels' own choice, by width
-            fused.NUM_WARPS = warps or fused.NUM_WARPS  # read when the kernels are traced
+            kernels.NUM_WARPS = warps or kernels.NUM_WARPS  # read when the kernels are traced
             try:
-                step = update_fn(impl, cfg, nets, shape["runs"], rows)
+                step = update_fn(impl, cfg, nets, shape["runs"], rows, packed=True)
                 run_inputs = inputs
                 if impl == "fused":  # what a fused run carries between updates: the packed agent
                     state, batch = inputs[0], inputs[1]
@@ -209,7 +211,7 @@ def main():
                 t0 = time.perf_counter()
                 compiled = loop_program(step, args.repeats).lower(*run_inputs).compile()
                 compile_s = time.perf_counter() - t0
-                kernels = bench_update.kernel_count(jax.jit(step).lower(*run_inputs).compile().as_text())
+                launches = bench_update.kernel_count(jax.jit(step).lower(*run_inputs).compile().as_text())
                 ms = time_program(compiled, run_inputs, args.timings) / args.repeats * 1e3
             except Exception as e:  # noqa: BLE001  a Triton limit in one program must not lose the others
                 traceback.print_exc()
@@ -217,11 +219,11 @@ def main():
                 continue
             xla_ms = ms if impl == "xla" else xla_ms
             ratio = f"{ms / xla_ms:.2f}" if xla_ms else "-"
-            table.append(f"| {name} | {label} | {ms:.4f} | {ratio} | {kernels} | {compile_s:.1f} |")
+            table.append(f"| {name} | {label} | {ms:.4f} | {ratio} | {launches} | {compile_s:.1f} |")
             print(table[-1], flush=True)
         if not args.no_check:
             try:
-                fused.NUM_WARPS = args.num_warps[0]
+                kernels.NUM_WARPS = args.num_warps[0]
                 checks += [f"{name} (runs {shape['runs']}, batch {shape['batch']}, {shape['hidden']}), "
                            f"rows={args.rows[0]}, warps={args.num_warps[0]}:"] + agreement(shape, args.rows[0], key)
             except Exception as e:  # noqa: BLE001

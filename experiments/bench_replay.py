@@ -1,7 +1,7 @@
 """Benchmark replay buffers: add, sample, update and sample+update per call.
 
-Compares the prioritized buffer's sum tree ("tree") and cumsum+searchsorted
-("cumsum") variants with uniform replay and with Flashbax's prioritised flat
+Compares the prioritized buffer's two samplers ("cumsum": prefix sums and binary
+searches; "blocks": per-block sums kept) with uniform replay and with Flashbax's prioritised flat
 buffer, on Ant-sized transitions (obs 27, action 8, reward, next_obs 27,
 terminated; float32), for several capacities and batch sizes.
 
@@ -36,7 +36,7 @@ it must be.
     python experiments/bench_replay.py                # full run (GPU: a few minutes)
     python experiments/bench_replay.py --quick        # tiny CPU smoke test
     python experiments/bench_replay.py --out experiments/results/replay_h100.md
-    python experiments/bench_replay.py --accuracy-only --impls cumsum tree   # accuracy only
+    python experiments/bench_replay.py --accuracy-only --impls cumsum blocks   # accuracy only
 """
 
 from __future__ import annotations
@@ -87,7 +87,7 @@ def step_inputs(key, batch: int, capacity: int, iters: int, new_items: Callable)
 
 
 # ----------------------------------------------------------------------------
-# Our buffers (tree, cumsum, uniform) share one interface.
+# Our buffers (cumsum, blocks, uniform) share one interface.
 
 
 def bench_ours(buf: replay.ReplayBuffer, capacity: int, batches, iters: int, reps: int):
@@ -215,7 +215,7 @@ def table(results: dict, capacities, batches, impls) -> str:
                     cells += ["not run"] + [""] * (len(cols) - 4)
                 else:
                     cells += [fmt(row[op]) for op in OPS]
-                    ours = impl in ("tree", "cumsum")
+                    ours = impl in ("cumsum", "blocks")
                     su = row["sample+update"]
                     cells.append(f"{fbx / su:.2f}" if ours and fbx else "")
                     cells.append(f"{su / uniform:.2f}" if ours and uniform else "")
@@ -288,8 +288,8 @@ def main() -> None:
     parser.add_argument("--capacities", type=int, nargs="+", default=[2**17, 2**20, 2**22])
     parser.add_argument("--batches", type=int, nargs="+", default=[256, 4096])
     parser.add_argument(
-        "--impls", nargs="+", choices=["tree", "cumsum", "uniform", "flashbax"],
-        help="default: tree cumsum uniform, and flashbax if it is installed (named here, it must be)",
+        "--impls", nargs="+", choices=["cumsum", "blocks", "uniform", "flashbax"],
+        help="default: cumsum blocks uniform, and flashbax if it is installed (named here, it must be)",
     )
     parser.add_argument("--iters", type=int, default=100)
     parser.add_argument("--reps", type=int, default=2)
@@ -305,7 +305,7 @@ def main() -> None:
         args.capacities, args.batches, args.iters, args.reps = [2**10], [64], 10, 1
         args.accuracy_capacities = [2**12]
     if args.impls is None:
-        args.impls = ["tree", "cumsum", "uniform"] + (["flashbax"] if flashbax_installed() else [])
+        args.impls = ["cumsum", "blocks", "uniform"] + (["flashbax"] if flashbax_installed() else [])
         if "flashbax" not in args.impls:
             print("flashbax is not installed: not run", file=sys.stderr, flush=True)
 
@@ -332,7 +332,7 @@ def main() -> None:
                 file=sys.stderr,
                 flush=True,
             )
-    accuracy_impls = [impl for impl in args.impls if impl in ("tree", "cumsum")]
+    accuracy_impls = [impl for impl in args.impls if impl in ("cumsum", "blocks")]
     accuracy = run_accuracy(args, accuracy_impls, start)
 
     text = header(args) + "\n"

@@ -2,14 +2,14 @@
 
 Sections (all by default):
   env    raw env steps/s with random actions, lax.scan of --steps steps, per env and num_envs
-         (with --reset fresh first: per auto-reset mode too, side by side)
+         (with --reset fresh ahead: per auto-reset mode too, side by side)
   train  full PDDPG iterations (act, store, U updates) per env, num_envs (--train-sizes) and U; ratio to raw
   ratio  cost of one update, PDDPG (prioritized, cumsum) vs DDPG (uniform), from chunks with U=16 and U=0
   seeds  1, 8, 32 vmapped seeds x 1024 envs: wall time per chunk relative to one seed
 
     python experiments/bench_train.py --out experiments/results/train_bench.md
     python experiments/bench_train.py --quick            # tiny CPU smoke run of every section
-    python experiments/bench_train.py --section env --envs ant humanoid --sizes 1024 32768 --reset fresh first
+    python experiments/bench_train.py --section env --envs ant humanoid --sizes 1024 32768 --reset fresh ahead
 
 The programs are compiled --workers at a time, concurrently in a thread pool (XLA compiles without
 the GIL), since compiling a dozen MJX training loops one by one takes longer than timing them; each
@@ -63,9 +63,10 @@ def make_config(name, num_envs, updates, steps, batch, capacity, prioritized=Tru
                              learning_starts=0, iterations_per_chunk=steps, total_steps=num_envs * steps * 10))
 
 
-def chunk_job(label, cfg, seeds=None) -> Job:
-    """One run_chunk (or a vmapped run_chunk over `seeds` seeds); the metrics are dropped."""
-    trainer = pj.make_trainer(cfg)
+def chunk_job(label, cfg, seeds=None, **trainer_args) -> Job:
+    """One run_chunk (or a vmapped run_chunk over `seeds` seeds); the metrics are dropped. trainer_args:
+    make_trainer's (a learner=...)."""
+    trainer = pj.make_trainer(cfg, **trainer_args)
     key = jax.random.PRNGKey(0)
     init, run = trainer.init, trainer.run_chunk
     if seeds is not None:

@@ -13,17 +13,13 @@ A variant is a name and config overrides (VARIANTS), compiled separately, all ti
   ddpg          replay.prioritized=false: uniform replay
   float32       agent.matmul_precision=float32: full float32 matrix products
   bfloat16      agent.matmul_precision=bfloat16
-  flat          agent.flat_optimizer=true: one Adam over each network's parameter vector
-  unroll        train.unroll_updates=true: the U updates as straight-line code, no device loop
-  flat_unroll   both                     (ddpg_flat_unroll: both, with uniform replay;
-                                          flat_unroll_bf16: both, with bfloat16 matmuls)
 and ablations, which change the algorithm or its shapes, to see where an update's time goes:
   gaussian      noise=gaussian: no parameter-noise adaptation (its measurement every adapt_every updates)
   no_layernorm  agent.layer_norm=false
   nets_64       64x64 actor and critic: what is left when the matrix work nearly goes
   batch_1024, batch_256   smaller batches: time that does not shrink with the batch is per-kernel overhead
-and, only when named (--variants pddpg fused): fused, agent.update_impl=fused, the Pallas update
-(experiments/bench_fused.py times it alone, at the paper grid's shapes too)
+and, only when named (--variants pddpg fused): fused, the opt-in Pallas learner
+(pddpg_jax.experimental.fused.learner; experiments/bench_fused.py times it alone, at the paper grid's shapes too)
 The stages section times parts of the default update alone, U x --repeats times in one jitted loop:
   networks      agent.update (TD target, critic and actor steps, soft targets) on one fixed batch
   replay        the sampler with IS weights and the priority update, without the networks
@@ -55,23 +51,26 @@ VARIANTS = {
     "ddpg": {"replay.prioritized": False},
     "float32": {"agent.matmul_precision": "float32"},
     "bfloat16": {"agent.matmul_precision": "bfloat16"},
-    "flat": {"agent.flat_optimizer": True},
-    "unroll": {"train.unroll_updates": True},
-    "flat_unroll": {"agent.flat_optimizer": True, "train.unroll_updates": True},
-    "ddpg_flat_unroll": {"replay.prioritized": False, "agent.flat_optimizer": True, "train.unroll_updates": True},
-    "flat_unroll_bf16": {"agent.flat_optimizer": True, "train.unroll_updates": True, "agent.matmul_precision": "bfloat16"},
     "gaussian": {"noise.kind": "gaussian"},
     "no_layernorm": {"agent.layer_norm": False},
     "nets_64": {"agent.actor_hidden": (64, 64), "agent.critic_hidden": (64, 64)},
     "batch_1024": {"train.batch_size": 1024},
     "batch_256": {"train.batch_size": 256},
-    "fused": {"agent.update_impl": "fused"},
+    "fused": {},  # the defaults with the fused learner (learner_of)
 }
 OPT_IN = ("fused",)  # not in the default run: a Triton program that fails to compile would stop it
 STAGES = ("networks", "replay")
 # What a GPU program launches: one kernel per fusion, library call (cuBLAS) or unfused heavy op.
 KERNEL_OPS = ("fusion", "custom-call", "copy", "sort", "scatter", "gather", "reduce", "dot", "convolution",
               "dynamic-update-slice", "dynamic-slice", "concatenate", "select-and-scatter", "reduce-window")
+
+
+def learner_of(variant: str):
+    """The learner maker a variant trains with (train.make_parts' `learner`)."""
+    if variant == "fused":
+        from pddpg_jax.experimental import fused
+        return fused.learner
+    return agent_lib.learner
 
 
 def override(cfg, overrides: dict):
@@ -110,8 +109,8 @@ def full_buffer_state(parts, key):
     return state.replace(replay=buffer.add(state.replay, items))
 
 
-def update_job(label, cfg, repeats: int) -> bench_common.Job:
-    parts = train.make_parts(cfg)
+def update_job(label, cfg, repeats: int, learner=agent_lib.learner) -> bench_common.Job:
+    parts = train.make_parts(cfg, learner=learner)
 
     def run(state):
         return jax.lax.fori_loop(0, repeats, lambda i, s: train.learn(parts, s, jax.random.fold_in(s.key, i))[0], state)
@@ -146,10 +145,10 @@ def stage_job(label, cfg, repeats: int, stage: str) -> bench_common.Job:
 
 
 def one_update_kernels(configs: dict, workers: int) -> dict:
-    """{variant: kernels of one update (U = 1, not unrolled, no loop around it)}, compiled concurrently."""
+    """{variant: kernels of one update (U = 1, no loop around it)}, compiled concurrently."""
     lowered = {}
     for v, cfg in configs.items():
-        parts = train.make_parts(override(cfg, {"train.updates_per_iteration": 1, "train.unroll_updates": False}))
+        parts = train.make_parts(override(cfg, {"train.updates_per_iteration": 1}), learner=learner_of(v))
         state = jax.eval_shape(lambda key: full_buffer_state(parts, key), jax.random.PRNGKey(0))
         lowered[v] = jax.jit(lambda s, parts=parts: train.learn(parts, s, s.key)[0]).lower(state)
     with concurrent.futures.ThreadPoolExecutor(max_workers=workers) as pool:
@@ -178,7 +177,7 @@ def main():
     p.add_argument("--variants", nargs="+", default=[v for v in VARIANTS if v not in OPT_IN], choices=list(VARIANTS))
     p.add_argument("--section", nargs="+", default=["update", "stages", "iteration"],
                    choices=["update", "stages", "iteration"])
-    p.add_argument("--iteration-variants", nargs="+", default=["pddpg", "ddpg", "flat_unroll", "flat_unroll_bf16"],
+    p.add_argument("--iteration-variants", nargs="+", default=["pddpg", "ddpg"],
                    choices=list(VARIANTS), help="the variants of the iteration section (each an MJX compile)")
     p.add_argument("--steps", type=int, default=20, help="iterations per timed call (iteration section)")
     p.add_argument("--timings", type=int, default=3, help="timed calls per program (the median is reported)")
@@ -195,13 +194,13 @@ def main():
     configs = {v: override(base, VARIANTS[v]) for v in args.variants}
     jobs = {}
     if "update" in args.section:
-        jobs |= {("update", v): update_job(("update", v), cfg, args.repeats) for v, cfg in configs.items()}
+        jobs |= {("update", v): update_job(("update", v), cfg, args.repeats, learner_of(v)) for v, cfg in configs.items()}
     if "stages" in args.section:
         jobs |= {("stage", st): stage_job(("stage", st), base, args.repeats, st) for st in STAGES}
     if "iteration" in args.section:
         env_job = bench_train.raw_env_job(args.env, args.num_envs, args.steps)
         jobs[env_job.label] = env_job
-        jobs |= {("iteration", v): bench_train.chunk_job(("iteration", v), override(base, VARIANTS[v]))
+        jobs |= {("iteration", v): bench_train.chunk_job(("iteration", v), override(base, VARIANTS[v]), learner=learner_of(v))
                  for v in args.iteration_variants}
 
     seconds = {}
@@ -227,12 +226,12 @@ def main():
                     f"| variant | overrides | ms per update | vs {first} | kernels per update (approx.) | compile s |",
                     "|---|---|---|---|---|---|"]
             for v, ms in per_update.items():
-                overrides = " ".join(f"{k}={str(x).lower()}" for k, x in VARIANTS[v].items()) or "(defaults)"
+                overrides = (" ".join(f"{k}={str(x).lower()}" for k, x in VARIANTS[v].items())
+                             or ("the fused learner" if v == "fused" else "(defaults)"))
                 out.append(f"| {v} | {overrides} | {ms * 1e3:.3f} | {ms / per_update[first]:.2f} | "
                            f"{kernels.get(v, 'not counted')} | {jobs[('update', v)].compile_s:.1f} |")
-            for a, b in (("pddpg", "ddpg"), ("flat_unroll", "ddpg_flat_unroll")):
-                if a in per_update and b in per_update:
-                    out.append(f"\nPDDPG / DDPG per update ({a} / {b}): {per_update[a] / per_update[b]:.2f}")
+            if "pddpg" in per_update and "ddpg" in per_update:
+                out.append(f"\nPDDPG / DDPG per update: {per_update['pddpg'] / per_update['ddpg']:.2f}")
             out.append("")
         if stage_ms:
             total = per_update.get("pddpg")  # the defaults' full update, when it was timed

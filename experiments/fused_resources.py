@@ -60,7 +60,7 @@ def update_inputs(shape: str):
     from pddpg_jax.networks import make_networks
 
     fields, batch_size = SHAPES[shape]
-    cfg = pj.Config(env="fast", agent=pj.AgentConfig(update_impl="fused", **fields))
+    cfg = pj.Config(env="fast", agent=pj.AgentConfig(**fields))
     hp = pj.hyperparams(cfg)
     nets = make_networks(cfg, ACT)
     state = agent.init(jax.random.PRNGKey(0), cfg, hp, nets, OBS, ACT)
@@ -74,13 +74,12 @@ def update_inputs(shape: str):
 
 def one_update(shape: str):
     """(the fused update as a function of its arrays, those arrays): what a training step runs, on the
-    agent a fused run keeps (fused.PackedAgent) where this pddpg_jax has one."""
-    from pddpg_jax import agent, fused
+    state the fused learner keeps (fused.PackedAgent)."""
+    from pddpg_jax.experimental import fused
 
     cfg, hp, nets, state, batch, weights = update_inputs(shape)
-    if hasattr(fused, "pack_agent"):
-        state = fused.pack_agent(state, fused.shapes_of(cfg, OBS, ACT))
-    return (lambda s, b, w, h: agent.update(s, b, w, cfg, h, nets)), (state, batch, weights, hp)
+    learner = fused.learner(cfg, nets, OBS, ACT)
+    return learner.update, (learner.from_agent_state(state), batch, weights, hp)
 
 
 def triton_modules(shape: str) -> list[dict]:
@@ -88,7 +87,7 @@ def triton_modules(shape: str) -> list[dict]:
     import jax
     from jax._src.pallas.triton import pallas_call_registration as registration
 
-    from pddpg_jax import fused
+    from pddpg_jax.experimental.fused import kernels
 
     built = []
     lower_module = registration.lowering.lower_jaxpr_to_triton_module
@@ -100,13 +99,13 @@ def triton_modules(shape: str) -> list[dict]:
         return result
 
     registration.lowering.lower_jaxpr_to_triton_module = keep
-    interpret, fused._interpret = fused._interpret, lambda: False
+    interpret, kernels._interpret = kernels._interpret, lambda: False
     try:
         step, args = one_update(shape)
         lowered = jax.jit(step).trace(*args).lower(lowering_platforms=("cuda",))
     finally:
         registration.lowering.lower_jaxpr_to_triton_module = lower_module
-        fused._interpret = interpret
+        kernels._interpret = interpret
     # num_warps and num_stages as the custom calls carry them, in the order the kernels were lowered.
     text = re.sub(r'ir = "(?:[^"\\]|\\.)*"', "ir = ...", lowered.as_text())  # the modules' bytecode
     calls = re.findall(r"@__gpu\$xla\.gpu\.triton\(.*?mhlo\.backend_config = \{(.*?)\}", text)
@@ -158,20 +157,20 @@ def opaque_op_counts(shape: str) -> collections.Counter:
     import jax
     import numpy as np
 
-    from pddpg_jax import fused
+    from pddpg_jax.experimental.fused import kernels
 
     def opaque(kernel, out_shape, **kwargs):
         def call(*args):
             return jax.pure_callback(lambda *a: [np.zeros(o.shape, o.dtype) for o in out_shape], list(out_shape), *args)
         return call
 
-    pallas_call = fused._pallas_call
-    fused._pallas_call = opaque
+    pallas_call = kernels._pallas_call
+    kernels._pallas_call = opaque
     try:
         step, args = one_update(shape)
         hlo = jax.jit(step).lower(*args).compile().as_text()
     finally:
-        fused._pallas_call = pallas_call
+        kernels._pallas_call = pallas_call
     entry = hlo[hlo.index("\nENTRY "):]
     entry = entry[:entry.index("\n}\n")]
     counts = collections.Counter()

@@ -15,7 +15,7 @@
 #   solver ~4 min   bench_env_step: halfcheetah under its own solver settings (4 iterations, 50 line-search steps)
 #                   vs Brax's ant ones (1, 4) and (4, 4), env step and training (U=4) at SOLVER_SIZES (1024 32768)
 #   reset  ~3 min   bench_train: raw env rate with auto-reset "fresh" (a fresh random reset every step) vs
-#                   "first" (Brax's: back to the first state), ant and humanoid at 1024 and 32768 envs
+#                   "ahead" (starts drawn once a chunk), ant and humanoid at 1024 and 32768 envs
 #   same            experiments/same_results.py for each tree of SAME_TREES (two: compared), one process each
 #   paper_speed ~5 min  bench_paper: the paper grid's program (8 variants x S seeds vmapped, preset=paper) on hopper,
 #                   halfcheetah and humanoid (PAPER_SPEED_ENVS, env:S,S/N,N: seeds per variant / envs per run, U = N/2)
@@ -40,7 +40,7 @@
 #                   default --envs ant --scale 0.2: a fifth of Brax's published budget), PEERS_SECONDS (540).
 #                   On DM Control (issue 30 item 5), against our committed runs: part dmc_peers.
 #   update  ~6 min  bench_update: one update and one training iteration (ant, 1024 envs, U=8, batch 4096) by
-#                   variant: precision, flat optimizer, unrolled updates, PDDPG vs DDPG, ablations; the stages
+#                   variant: precision, PDDPG vs DDPG, ablations; the stages
 #   profile ~2 min  profile_update: a jax.profiler trace of the default update (and batch 256's; PROFILE_VARIANTS),
 #                   its kernel time against its wall-clock, with command buffers (kernels by name) and without
 #                   (kernels by the update's named scopes). One variant took 40 s on an H100.
@@ -111,7 +111,7 @@ part() {
     solver) run_part solver 270 python3 experiments/bench_env_step.py --env halfcheetah --num-envs ${SOLVER_SIZES:-1024 32768} \
              --train --steps 20 --variants default solver_1_4 solver_4_4 --out "$OUT/solver.md" ;;
     reset) run_part reset 270 python3 experiments/bench_train.py --section env --envs ant humanoid --sizes 1024 32768 \
-             --reset fresh first --steps 20 --repeats 3 --out "$OUT/reset.md" ;;
+             --reset fresh ahead --steps 20 --repeats 3 --out "$OUT/reset.md" ;;
     same) # SAME_TREES="a b": package trees (folders holding pddpg_jax/) to compare; the current tree by default.
            # The runs check results, not speed: they run concurrently, one process per tree, with XLA's
            # deterministic GPU ops (by default its atomics and autotuning can make two runs of one tree differ).

@@ -63,10 +63,6 @@ def stored_leaves(state, capacity: int) -> np.ndarray:
     priorities = state.priorities
     if hasattr(priorities, "leaves"):  # replay.BlockLeaves: padded to whole blocks (its .sums are the blocks')
         return np.asarray(priorities.leaves[:capacity], np.float64)
-    if hasattr(priorities, "sums"):  # sum_tree.SumMinTree: leaves at sums[P : P + capacity]
-        sums = np.asarray(priorities.sums)
-        first = sums.shape[0] // 2
-        return sums[first : first + capacity].astype(np.float64)
     return np.asarray(priorities, np.float64)
 
 

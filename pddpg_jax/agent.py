@@ -1,4 +1,10 @@
-"""DDPG losses and one pure update step: critic (IS-weighted TD), actor (DPG), soft targets.
+"""DDPG losses and one pure update step: critic (IS-weighted TD), actor (DPG), soft targets; and the
+learner component the trainer builds with.
+
+A learner is a component, like a replay buffer or an exploration (`Learner`: a NamedTuple of pure
+functions over its own state pytree), so the training loop names no implementation; `learner` is the
+core's, XLA's kernels for `update` below. Another (e.g. pddpg_jax.experimental.fused) is passed to
+`train.make_trainer(cfg, learner=...)`.
 
 Everything here is a pure function of pytrees; observations arrive as the networks' inputs
 (already normalised by the caller, `networks.Policy.normalize`). The optimisers are rebuilt from
@@ -7,23 +13,44 @@ differ between vmapped runs of one compiled program.
 """
 from __future__ import annotations
 
-from typing import Callable
+from typing import Callable, NamedTuple
 
 import jax
 import jax.numpy as jnp
 import optax
 
-from pddpg_jax import fused
 from pddpg_jax.agent_state import AgentState
 from pddpg_jax.config import MATMUL_PRECISIONS, Config, Hyperparams
 from pddpg_jax.networks import Networks, TwinCritic
 
 
+class Learner(NamedTuple):
+    """The learner as pure functions of its own state (`batch` holds the networks' inputs, `weights` the
+    IS weights; hp: the run's Hyperparams):
+
+    init(key, hp) -> state
+    update(state, batch, weights, hp) -> (state, |TD error| per item, {name: scalar metric})
+    agent_state(state) -> AgentState        (the flax trees: what acting, evaluation and checkpoints read)
+    from_agent_state(AgentState) -> state   (a checkpoint's AgentState back as this learner's state)
+    """
+    init: Callable
+    update: Callable
+    agent_state: Callable
+    from_agent_state: Callable
+
+
+def learner(cfg: Config, nets: Networks, obs_size: int, action_size: int) -> Learner:
+    """The core's learner: `update` below, on an AgentState (its own state, so the views are identities)."""
+    same = lambda agent_state: agent_state  # noqa: E731
+    return Learner(init=lambda key, hp: init(key, cfg, hp, nets, obs_size, action_size),
+                   update=lambda agent_state, batch, weights, hp: update(agent_state, batch, weights, cfg, hp, nets),
+                   agent_state=same, from_agent_state=same)
+
+
 def optimizers(cfg: Config, hp: Hyperparams) -> tuple[optax.GradientTransformation, optax.GradientTransformation]:
     def adam(lr):
         tx = optax.adam(lr)
-        tx = optax.chain(optax.clip_by_global_norm(cfg.agent.max_grad_norm), tx) if cfg.agent.max_grad_norm else tx
-        return optax.flatten(tx) if cfg.agent.flat_optimizer else tx
+        return optax.chain(optax.clip_by_global_norm(cfg.agent.max_grad_norm), tx) if cfg.agent.max_grad_norm else tx
     return adam(hp.actor_lr), adam(hp.critic_lr)
 
 
@@ -76,11 +103,7 @@ def soft_update(target, online, tau):
 
 def update(agent: AgentState, batch: dict, weights, cfg: Config, hp: Hyperparams, nets: Networks):
     """One DDPG step on a batch (obs and next_obs as network inputs); returns the new agent,
-    |TD error| per item (the critics' mean) and scalar metrics. Its matrix products run at cfg.agent.matmul_precision.
-    agent.update_impl=fused runs the same step in Pallas kernels (pddpg_jax.fused; auto: fused.chosen_impl),
-    on an AgentState or on the fused.PackedAgent a fused run keeps."""
-    if fused.chosen_impl(cfg) == "fused":
-        return fused.update(agent, batch, weights, cfg, hp, nets)
+    |TD error| per item (the critics' mean) and scalar metrics. Its matrix products run at cfg.agent.matmul_precision."""
     return at_matmul_precision(_update, cfg.agent.matmul_precision)(agent, batch, weights, cfg, hp, nets)
 
 

@@ -1,7 +1,8 @@
 """The learner's state: actor, critic, their targets and their optimisers' states, as flax trees.
 
-Its own module because both updates build one: `agent` (XLA) and `fused` (Pallas, which keeps a
-packed layout between updates and unpacks to this one for checkpoints, evaluation and users).
+Its own module because every learner reads or makes one: `agent.learner` keeps it as its state; another
+learner may keep its own layout and give this one (agent.Learner.agent_state) to acting, evaluation and
+checkpoints.
 """
 from __future__ import annotations
 

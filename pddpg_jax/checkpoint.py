@@ -11,6 +11,10 @@ holds (`layout`: its fields, shapes and dtypes), so that one written by another 
 is named as such instead of failing somewhere inside orbax. A checkpoint that cannot be read
 (damaged files, another layout) raises `Unreadable`, one line; `restore_newest_intact` falls back
 to older checkpoints.
+
+A checkpoint holds the agent as flax trees (agent.AgentState), whatever a run's learner keeps: save and
+restore take the run's learner (trainer.learner; None: the core's, whose state that is already), so
+runs of any two learners read each other's checkpoints.
 """
 from __future__ import annotations
 
@@ -29,21 +33,18 @@ import jax
 import jax.numpy as jnp
 import orbax.checkpoint as ocp
 
-from pddpg_jax import fused
-
 
 def manager(directory: str, keep: int) -> ocp.CheckpointManager:
     options = ocp.CheckpointManagerOptions(max_to_keep=keep, create=True, enable_async_checkpointing=False)
     return ocp.CheckpointManager(os.path.abspath(directory), options=options)
 
 
-def _portable(state):
-    """The state as a checkpoint holds it: the agent as flax trees (agent.AgentState), also when the run
-    keeps it packed (agent.update_impl=fused), so either update reads the other's checkpoints. (A state
-    with no agent, e.g. a buffer's alone, is held as it is.)"""
-    if not hasattr(state, "agent"):
+def _portable(state, learner):
+    """The state as a checkpoint holds it: the agent as flax trees (agent.AgentState), whatever
+    `learner` keeps. (A state with no agent, e.g. a buffer's alone, is held as it is.)"""
+    if learner is None or not hasattr(state, "agent"):
         return state
-    return state.replace(agent=fused.pytree(state.agent))
+    return state.replace(agent=learner.agent_state(state.agent))
 
 
 def _split(state, with_buffer: bool):
@@ -113,11 +114,12 @@ def layout(state) -> str:
     return hashlib.sha256(text.encode()).hexdigest()[:8]
 
 
-def save(mgr: ocp.CheckpointManager, step: int, state, buffer: str = "all") -> None:
-    """Saves `state` as checkpoint `step`, with the replay buffer per `buffer` (BUFFER_MODES)."""
+def save(mgr: ocp.CheckpointManager, step: int, state, buffer: str = "all", learner=None) -> None:
+    """Saves `state` as checkpoint `step`, with the replay buffer per `buffer` (BUFFER_MODES); `learner`:
+    the run's (agent.Learner), whose agent_state gives the agent as flax trees (None: it is already)."""
     if buffer not in BUFFER_MODES:
         raise ValueError(f"buffer={buffer!r} is not valid; valid: {', '.join(BUFFER_MODES)}")
-    state = _portable(state)
+    state = _portable(state, learner)
     items = {k: ocp.args.StandardSave(_to_arrays(v)) for k, v in _split(state, buffer != "none").items()}
     items["format"] = ocp.args.JsonSave({"version": FORMAT_VERSION, "layout": layout(state)})
     try:
@@ -172,11 +174,12 @@ def _check_format(mgr: ocp.CheckpointManager, step: int, abstract_state) -> int:
     return version
 
 
-def restore(mgr: ocp.CheckpointManager, abstract_state, step: int | None = None):
-    """Restores into the structure of `abstract_state` (jax.eval_shape of trainer.init). If the
-    checkpoint holds no buffer, the returned state keeps abstract_state.replay (to be filled by
-    the caller with a fresh buffer) and `has_buffer` is False. A checkpoint that cannot be read
-    (damaged, or of another format or layout) raises Unreadable."""
+def restore(mgr: ocp.CheckpointManager, abstract_state, step: int | None = None, learner=None):
+    """Restores into the structure of `abstract_state` (jax.eval_shape of trainer.init), the agent as
+    `learner` keeps it (the run's agent.Learner; None: as flax trees). If the checkpoint holds no buffer,
+    the returned state keeps abstract_state.replay (to be filled by the caller with a fresh buffer) and
+    `has_buffer` is False. A checkpoint that cannot be read (damaged, or of another format or layout)
+    raises Unreadable."""
     step = mgr.latest_step() if step is None else step
     if step is None:
         raise FileNotFoundError(f"no checkpoint in {mgr.directory}")
@@ -184,7 +187,7 @@ def restore(mgr: ocp.CheckpointManager, abstract_state, step: int | None = None)
     # When one read of a damaged checkpoint fails, orbax closes its event loop while the other reads
     # still run, and each of those prints "Event loop is closed" with a traceback: held back here.
     version = None
-    portable = jax.eval_shape(_portable, abstract_state)
+    portable = jax.eval_shape(lambda s: _portable(s, learner), abstract_state)
     with _orbax_quiet():
         try:
             version = _check_format(mgr, step, portable)
@@ -197,18 +200,18 @@ def restore(mgr: ocp.CheckpointManager, abstract_state, step: int | None = None)
             if version == 0:
                 why += f"; format version 0: written before checkpoints stored their format (now {FORMAT_VERSION})"
             raise Unreadable(why) from None
-    if isinstance(getattr(abstract_state, "agent", None), fused.PackedAgent):  # a run that keeps it packed
-        state = state.replace(agent=fused.pack_agent(state.agent, abstract_state.agent.shapes))
+    if learner is not None and hasattr(state, "agent"):
+        state = state.replace(agent=learner.from_agent_state(state.agent))
     return state.replace(replay=state.replay if has_buffer else abstract_state.replay), step, has_buffer
 
 
-def restore_newest_intact(mgr: ocp.CheckpointManager, abstract_state):
+def restore_newest_intact(mgr: ocp.CheckpointManager, abstract_state, learner=None):
     """(state, step, has_buffer, unreadable) of the newest checkpoint that can be read; `unreadable`
     lists the newer ones that cannot, as (step, why). NoIntactCheckpoint if none can be read (or none exists)."""
     unreadable = []
     for step in sorted(mgr.all_steps(), reverse=True):
         try:
-            return (*restore(mgr, abstract_state, step), unreadable)
+            return (*restore(mgr, abstract_state, step, learner), unreadable)
         except Unreadable as e:
             unreadable.append((step, str(e)))
     raise NoIntactCheckpoint(unreadable)

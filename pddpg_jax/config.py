@@ -33,20 +33,16 @@ def all_env_names() -> tuple[str, ...]:
 
 
 NOISE_KINDS = tuple(noise.KINDS)  # none, gaussian, ou, adaptive
-RESET_MODES = ("fresh", "first", "ahead")  # envs.AutoReset: a new random start per episode, the first one, or
-# a new one drawn ahead at each training chunk's start
+RESET_MODES = ("fresh", "ahead")  # envs.AutoReset: a new random start per episode, or one drawn ahead at each
+# training chunk's start
 ACTIVATIONS = ("relu", "tanh", "elu", "gelu", "swish")
 # agent.matmul_precision -> jax.default_matmul_precision's value ("bfloat16" there is JAX's DEFAULT,
 # which is TF32 on an H100; the dot algorithm preset asks for bf16 inputs for real).
 MATMUL_PRECISIONS = {"default": None, "float32": "float32", "tensorfloat32": "tensorfloat32",
                      "bfloat16": "BF16_BF16_F32"}
-REPLAY_METHODS = ("tree", "cumsum", "blocks")
+REPLAY_METHODS = ("cumsum", "blocks")
 INITIALIZERS = ("flax", "tf")  # agent.initializers (networks.py)
 ADAPT_BATCHES = ("train", "uniform")  # noise.adapt_batch
-UPDATE_IMPLS = ("auto", "xla", "fused")
-# agent.update_impl=fused pads hidden layers to a power of two (fused.padded); a padded 512 stages weight
-# slices of 256 KB, more than a Hopper block's 227 KB of shared memory (issue 31).
-FUSED_MAX_WIDTH = 256
 INT32_MAX = 2**31 - 1  # counters (env steps, updates) are int32 on the device
 
 
@@ -67,9 +63,8 @@ class EnvConfig:
     episode_length: int = knob(1000, "time limit; reaching it truncates (bootstraps), never terminates")
     action_repeat: int = knob(1, "physics steps per action")
     backend: str = knob("mjx", "Brax physics backend; mjx is MuJoCo XLA")
-    reset: str = knob("fresh", "fresh: each episode starts from a new random state (and goal); first: from the first "
-                               "one, as Brax's AutoResetWrapper; ahead: from a new one drawn at each chunk's start "
-                               "(for a costly reset)")
+    reset: str = knob("fresh", "fresh: each episode starts from a new random state (and goal); ahead: from a new one "
+                               "drawn at each chunk's start (for a costly reset)")
     # Brax uses 1 and 4 for ant and humanoid; halfcheetah keeps 4 and 50, which cost 8.5 times as
     # much per step at 1,024 envs on an H200 (experiments/results/env_step.md).
     solver_iterations: int = knob(0, "MJX constraint-solver iterations (0: the env's own)")
@@ -106,8 +101,8 @@ class ReplayConfig:
     alpha: float = knob(0.6, "prioritization exponent; 0 is stratified uniform with unit weights", traced=True)
     beta0: float = knob(0.4, "initial IS-weight exponent, annealed linearly to 1 at the last update", traced=True)
     eps: float = knob(1e-6, "priority = |td| + eps")
-    method: str = knob("cumsum", "cumsum (prefix sums over the buffer, faster on an H100 at large batches) | tree "
-                                 "(sum tree) | blocks (per-block sums kept: for small batches and many vmapped runs)")
+    method: str = knob("cumsum", "cumsum (prefix sums over the buffer, faster on an H100 at large batches) | blocks "
+                                 "(per-block sums kept: for small batches and many vmapped runs)")
     final_obs_every: int = knob(10, "each obs is stored once (next_obs is read from the env's next transition); the "
                                     "true final obs of ended episodes are kept apart in capacity / this + num_envs "
                                     "rows: enough while the stored episodes average at least this many steps "
@@ -150,11 +145,6 @@ class AgentConfig:
                                             "parameter noise's distance, evaluation): default (JAX's: TF32 on an H100, "
                                             "float32 on a CPU) | float32 | tensorfloat32 | bfloat16 (bf16 inputs, "
                                             "float32 accumulation)")
-    flat_optimizer: bool = knob(False, "Adam over each network's parameters as one vector (optax.flatten): "
-                                       "fewer, larger kernels, the same arithmetic")
-    update_impl: str = knob("auto", "xla (XLA's kernels, the reference) | fused (pddpg_jax.fused: Pallas kernels, "
-                                    "interpreted off the GPU) | auto (fused on a GPU where it supports the config and a "
-                                    "GPU run showed it equal and faster, fused.SHOWN_ON_A_GPU; else xla, saying why once)")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -168,8 +158,6 @@ class TrainConfig:
     num_eval_envs: int = knob(16, "evaluation episodes (one per env) of the deterministic actor")
     eval_every_chunks: int = knob(20, "evaluate every this many chunks (and after the last)")
     epoch_steps: int = knob(2000, "the paper's epoch (env steps), the x axis of its curves")
-    unroll_updates: bool = knob(False, "unroll the U updates of an iteration into straight-line code "
-                                       "(no device loop between them; a longer compile)")
 
 
 def _fields_of(cls, attribute: str) -> dict[str, dataclasses.Field]:
@@ -404,10 +392,6 @@ def validate(cfg: Config) -> None:
     _check(1 <= a.n_step <= 1000, f"agent.n_step={a.n_step} must be in [1, 1000]")
     _one_of("agent.matmul_precision", a.matmul_precision, MATMUL_PRECISIONS)
     _check(a.max_grad_norm >= 0, f"agent.max_grad_norm={a.max_grad_norm} must be >= 0")
-    _one_of("agent.update_impl", a.update_impl, UPDATE_IMPLS)
-    if a.update_impl == "fused":
-        refusal = fused_refusal(a)
-        _check(refusal is None, f"agent.update_impl=fused {refusal} (use agent.update_impl=xla)")
     _check(t.total_steps > 0, f"train.total_steps={t.total_steps} must be > 0")
     _check(t.num_envs > 0, f"train.num_envs={t.num_envs} must be > 0")
     _check(t.updates_per_iteration >= 0, f"train.updates_per_iteration={t.updates_per_iteration} must be >= 0")
@@ -429,27 +413,6 @@ def validate(cfg: Config) -> None:
     _check(cfg.total_updates <= INT32_MAX, f"train.updates_per_iteration={t.updates_per_iteration} makes "
                                            f"{cfg.total_updates:,} updates; at most {INT32_MAX:,}")
     _check(0 <= cfg.seed <= INT32_MAX, f"seed={cfg.seed} must be in [0, {INT32_MAX:,}]")
-
-
-def fused_refusal(a: AgentConfig) -> str | None:
-    """Why agent.update_impl=fused cannot run this agent ("does not support ..."), or None."""
-    unsupported = {"agent.clipped_double_q": a.clipped_double_q, "agent.n_step": a.n_step != 1,
-                   "agent.max_grad_norm": a.max_grad_norm > 0, "agent.flat_optimizer": a.flat_optimizer,
-                   "agent.activation": a.activation != "relu"}
-    for path, used in unsupported.items():
-        if used:
-            return f"does not support {path}={getattr(a, path.split('.')[1])!r}"
-    for path, sizes in (("agent.actor_hidden", a.actor_hidden), ("agent.critic_hidden", a.critic_hidden)):
-        wide = max(_fused_padded(n) for n in sizes)
-        if wide > FUSED_MAX_WIDTH:
-            return (f"does not support {path}={list(sizes)}: it pads to {wide} features, whose kernels need more "
-                    f"shared memory than a GPU block has (227 KB); at most {FUSED_MAX_WIDTH} after padding")
-    return None
-
-
-def _fused_padded(n: int) -> int:
-    """fused.padded without importing Pallas here: a power of two, at least 16."""
-    return max(16, 1 << (n - 1).bit_length())
 
 
 def hyperparams(cfg: Config) -> Hyperparams:

@@ -9,14 +9,11 @@ reset inside the same step. The real last observation is kept in `state.info["fi
 `step_outputs` separates `terminated` (no bootstrap) from time-limit `truncation` (bootstrap);
 Brax's own AutoResetWrapper overwrites that observation with the reset one.
 
-Three reset modes (RESET_MODES):
+Two reset modes (RESET_MODES):
 - "fresh" (default): the next episode starts from a fresh random initial state (and, for reacher, a
   fresh goal), drawn by the env's own reset with a per-env key that the state carries in
   `state.info["reset_key"]`, so a run stays reproducible from its reset key and resumable from a
   checkpointed state.
-- "first": the next episode starts from the state of the very first reset, kept in
-  `state.info["first_pipeline_state"]` / `["first_obs"]`, as in Brax's AutoResetWrapper: each env
-  replays one initial state (one reacher goal) for the whole run, but no reset runs after the first.
 - "ahead": each env's next start is a fresh random state drawn ahead of time, once per training
   chunk (`draw_ahead`, which the trainer calls at every chunk's start), for envs whose reset is too
   dear to run every step (DMC's cheetah settles for 200 physics steps in its reset).
@@ -102,7 +99,7 @@ def strong_types(tree):
 # info entries that the wrappers manage, not the base env: EpisodeWrapper's record of the episode
 # (its step counter restarts on the next step, in every mode) and AutoReset's own.
 _WRAPPER_INFO = frozenset({"steps", "truncation", "episode_done", "episode_metrics", "final_obs", "reset_key",
-                           "first_pipeline_state", "first_obs", "next_pipeline_state", "next_obs", "next_info"})
+                           "next_pipeline_state", "next_obs", "next_info"})
 _RESET_STREAM = 0x5E5E7  # folded into the reset key: the per-env fresh-reset keys, apart from the first reset's
 
 
@@ -134,27 +131,23 @@ class AutoReset(Wrapper):
       EpisodeWrapper's truncation / episode_metrics stay those of the step that ended it.
       Cost per step: one vmapped env.reset of every env (for MJX: the reset's random draws,
       mjx.make_data and one mjx.forward, about the cost of one of the n_frames physics substeps
-      the step itself runs, 5 for ant and humanoid), one select over the pipeline state (as in
-      "first"), and a split of num_envs keys. It is paid whether or not any env is done, so the
-      rate does not depend on how often episodes end (experiments/bench_train.py --reset fresh
-      first measures it). Memory: the state keeps one key per env (8 bytes for a raw uint32
-      key) instead of a copy of the first state, so it is half the size of a "first" state (ant
-      12.2 instead of 24.2 KB an env, humanoid 20.4 instead of 39.7 KB); the reset's output is a
-      temporary of one pipeline state per env inside the step.
+      the step itself runs, 5 for ant and humanoid), one select over the pipeline state, and a
+      split of num_envs keys: 15-17% of the raw env rate against replaying each env's first state,
+      as Brax does (experiments/results/env_step.md). It is paid whether or not any env is done, so
+      the rate does not depend on how often episodes end. Memory: the state keeps one key per env (8
+      bytes for a raw uint32 key); the reset's output is a temporary of one pipeline state per env
+      inside the step.
       Not done: resetting only when some env is done (lax.cond). Under vmap over seeds a cond
       becomes a select that runs both branches; on GPU, XLA's conditional copies its predicate
       to the host and waits, every step; and with thousands of envs and early terminations
       (ant, humanoid) some env is done on almost every step. It would save time only for envs
       that end by the time limit alone (all envs of a batch then end on the same step).
-    mode="first": Brax's behaviour: the first reset's pipeline state and obs are kept in
-      info["first_pipeline_state"] / ["first_obs"] (one extra pipeline state per env) and a
-      finished env is put back to them with one select per step; no reset runs after the
-      first. The base env's own info entries are not reset (as in Brax).
-    mode="ahead": as "first", but from info["next_pipeline_state"] / ["next_obs"] / ["next_info"] (the
-      base env's own entries, restarted as in "fresh"), which `draw_ahead` redraws for every env
+    mode="ahead": a finished env is put back, with one select per step, to info["next_pipeline_state"] /
+      ["next_obs"] / ["next_info"] (the base env's own entries, restarted as in "fresh"), which
+      `draw_ahead` redraws for every env
       with one full reset, keys split from info["reset_key"] as in "fresh". reset draws them once;
       the trainer draws them again at the start of every chunk. Cost: one reset of every env per
-      chunk instead of per step, and one extra pipeline state per env, as "first". Every episode
+      chunk instead of per step, and one extra pipeline state per env. Every episode
       starts fresh unless an env ends two within one chunk (the second then starts where the first
       did): exact for envs that end by the time limit alone when the chunk's steps are no more than
       an episode's. DMC's cheetah, whose reset runs 200 physics steps, stepped 99 times faster raw on
@@ -171,10 +164,7 @@ class AutoReset(Wrapper):
     def reset(self, rng: jax.Array) -> State:
         state = self.env.reset(jax.random.split(rng, self.num_envs))
         info = dict(state.info, final_obs=state.obs)
-        if self.mode in ("fresh", "ahead"):
-            info["reset_key"] = jax.random.split(jax.random.fold_in(rng, _RESET_STREAM), self.num_envs)
-        if self.mode == "first":
-            info.update(first_pipeline_state=state.pipeline_state, first_obs=state.obs)
+        info["reset_key"] = jax.random.split(jax.random.fold_in(rng, _RESET_STREAM), self.num_envs)
         state = strong_types(state.replace(info=info))
         return self.draw_ahead(state) if self.mode == "ahead" else state
 
@@ -207,12 +197,10 @@ class AutoReset(Wrapper):
             own = _own_info(new.info, info)
             info.update(_where_done(done, own, {k: info[k] for k in own}))
             new_pipeline_state, new_obs = new.pipeline_state, new.obs
-        elif self.mode == "ahead":
+        else:  # ahead
             own = info["next_info"]
             info.update(_where_done(done, own, {k: info[k] for k in own}))
             new_pipeline_state, new_obs = info["next_pipeline_state"], info["next_obs"]
-        else:
-            new_pipeline_state, new_obs = info["first_pipeline_state"], info["first_obs"]
         return strong_types(state.replace(pipeline_state=_where_done(done, new_pipeline_state, state.pipeline_state),
                                           obs=_where_done(done, new_obs, state.obs), info=info))
 
@@ -227,8 +215,8 @@ def vectorize(env: Env, num_envs: int, episode_length: int, action_repeat: int =
               auto_reset: bool = True, reset: str = "fresh") -> Env:
     """Batched env: reset(key) gives num_envs states; step takes actions of shape (num_envs, A).
     With auto_reset, a finished env is reset within the step, from a fresh random initial state
-    (reset="fresh"), from its first one (reset="first") or from one drawn ahead at a chunk's start
-    (reset="ahead"); see AutoReset for what each costs."""
+    (reset="fresh") or from one drawn ahead at a chunk's start (reset="ahead"); see AutoReset for
+    what each costs."""
     if reset not in RESET_MODES:
         raise ValueError(f"reset={reset!r} is not a reset mode; valid: {', '.join(RESET_MODES)}")
     env = EpisodeWrapper(env, episode_length, action_repeat)

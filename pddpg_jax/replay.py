@@ -3,7 +3,7 @@
 Two buffers share one interface, :class:`ReplayBuffer` (a NamedTuple of pure
 functions, in the style of Optax and Flashbax)::
 
-    buf = replay.prioritized(capacity=1_000_000, alpha=0.6, eps=1e-6)  # method="cumsum" (default) or "tree"
+    buf = replay.prioritized(capacity=1_000_000, alpha=0.6, eps=1e-6)  # method="cumsum" (default) or "blocks"
     state = buf.init(example_transition)      # one transition, no leading axis
     state = buf.add(state, transitions)       # leading axis = number of new items
     batch, indices, weights = buf.sample(state, key, batch_size, beta)
@@ -65,7 +65,9 @@ Prioritized replay (Schaul et al., 2016, proportional variant):
   expected; at 2**22 slots z = -0.16 and -0.14 against -0.09, 11,153 and 11,146
   never drawn against 11,063 +- 87. The one-level search this replaced (one
   float32 target against float32 prefix sums over the whole buffer) gave
-  z = +43 and 4,270 never drawn at 2**20, z = +1,310 and 92,568 at 2**22;
+  z = +43 and 4,270 never drawn at 2**20, z = +1,310 and 92,568 at 2**22 (the figures marked tree are
+  those of a sum-tree backend since removed: measured slower than cumsum on an H100,
+  experiments/results/replay.md);
 - a slot whose leaf is 0 (an empty slot) is never drawn, at either level, however
   float32 rounds;
 - IS weights ``w_i = (N P(i)) ** -beta / max_j (N P(j)) ** -beta`` with the max
@@ -85,17 +87,13 @@ same numbers added in another order, so the two put an edge a rounding error or
 two apart and such a draw goes to the neighbouring block instead (at the same
 fraction of that block's mass). Measured on CPU at 2**16 slots, partly filled
 and wrapped: 1e-6 to 7e-6 of draws (tests/test_replay.py).
-``method="tree"`` keeps a sum tree and a min tree (:mod:`pddpg_jax.sum_tree`):
-O(log capacity) work per item, but one small kernel per tree level (~22 levels
-at 4M slots) for every add, sample and update; its block sums are the tree's
-nodes ``log2(B)`` levels above the leaves, so sampling descends to the chosen
-block's node and restarts there. ``method="cumsum"`` keeps only the flat leaves
+``method="cumsum"`` keeps only the flat leaves
 and, per sample call, takes prefix sums within each block and over the block
 sums, then two binary searches (over blocks, then within the block): O(capacity)
 work in a few large, parallel kernels; add and update are a single scatter.
 On an H100 (experiments/bench_replay.py, jax 0.11.2) the one-level version of
-cumsum was faster than the tree for sample+update at every size measured, e.g.
-101 vs 182 us at 2**22 slots and batch 256, and ~5x faster to add.
+cumsum was faster than a sum tree for sample+update at every size measured, e.g.
+101 vs 182 us at 2**22 slots and batch 256, and ~5x faster to add; so the tree is gone.
 """
 
 from __future__ import annotations
@@ -109,9 +107,9 @@ import numpy as np
 
 from pddpg_jax import obs_once, sum_tree
 
-# Slot and tree-node indices are int32; a tree over 2**30 leaves has 2**31 nodes.
+# Slot indices are int32; the blocks cover capacity rounded up to a power of two (sum_tree.num_leaves).
 MAX_CAPACITY = 2**30
-METHODS = ("tree", "cumsum", "blocks")
+METHODS = ("cumsum", "blocks")
 # With a stride, one kept-apart next_obs per this many slots (obs_once.rows_for) unless told otherwise.
 DEFAULT_FINAL_OBS_EVERY = 10
 
@@ -142,14 +140,9 @@ class PrioritizedState:
     storage: PyTree  # arrays with leading axis capacity
     size: jax.Array  # int32 (), number of stored items
     insert_pos: jax.Array  # int32 (), next slot to write (the oldest once full)
-    priorities: Any  # sum_tree.SumMinTree ("tree") or (capacity,) leaves ("cumsum")
+    priorities: Any  # (capacity,) leaves ("cumsum") or BlockLeaves ("blocks")
     max_priority: jax.Array  # float32 (), largest leaf (p ** alpha) ever written
     next_obs: Any = None  # obs_once.NextObs with a stride (storage then holds no "next_obs")
-
-
-def stored_count(state: UniformState | PrioritizedState) -> jax.Array:
-    """Number of items in the buffer (int32 array); same as ``state.size``."""
-    return state.size
 
 
 def lost_final_obs(state: UniformState | PrioritizedState) -> jax.Array:
@@ -349,8 +342,9 @@ def _stored_mask(size: jax.Array, capacity: int) -> jax.Array:
 
 
 # ----------------------------------------------------------------------------
-# Priority backends: the same few operations on either a sum/min tree or a flat
-# array of leaves. Both see leaves (p ** alpha) only; alpha lives in replay.
+# Priority backends: the same few operations on a flat array of leaves (cumsum), or
+# leaves with their blocks' sums and minima kept (blocks). Both see leaves (p ** alpha)
+# only; alpha lives in replay.
 
 
 class _PriorityIndex(NamedTuple):
@@ -384,25 +378,6 @@ def _stratified_targets(key: jax.Array, batch_size: int, total: jax.Array) -> ja
 # spans the whole total: the stratified targets choose a block of ``block`` consecutive
 # leaves (sum_tree.block_size: ~sqrt(capacity)) by the blocks' sums, then a fresh uniform
 # draw times the chosen block's sum chooses the slot within it.
-
-
-def _tree_index(capacity: int) -> _PriorityIndex:
-    block = sum_tree.block_size(capacity)
-
-    def sample_slots(tree, key, batch_size):
-        k_block, k_slot = jax.random.split(key)
-        targets = _stratified_targets(k_block, batch_size, sum_tree.total(tree))
-        fractions = jax.random.uniform(k_slot, (batch_size,), jnp.float32)
-        return sum_tree.find_in_blocks(tree, targets, fractions, block)
-
-    return _PriorityIndex(
-        init=lambda: sum_tree.init(capacity),
-        write=sum_tree.set_leaves,
-        get=sum_tree.get,
-        all_leaves=lambda tree: sum_tree.leaves(tree, capacity),
-        min_leaf=sum_tree.min_leaf,
-        sample_slots=sample_slots,
-    )
 
 
 def _prefix_sums_at_positive(values: jax.Array, axis: int) -> jax.Array:
@@ -460,7 +435,7 @@ def _cumsum_index(capacity: int) -> _PriorityIndex:
         slots, _ = sum_tree.repeat(halve, (first, jnp.int32(block // 2)), inner_levels)
         return slots
 
-    def min_leaf(leaves):  # masked like the min tree: empty slots (0) never count
+    def min_leaf(leaves):  # empty slots (0) never count
         return jnp.min(jnp.where(leaves > 0, leaves, jnp.inf))
 
     return _PriorityIndex(
@@ -543,7 +518,7 @@ def _blocks_index(capacity: int) -> _PriorityIndex:
 # The buffers.
 
 
-_INDEXES = {"tree": _tree_index, "cumsum": _cumsum_index, "blocks": _blocks_index}
+_INDEXES = {"cumsum": _cumsum_index, "blocks": _blocks_index}
 
 
 def _proportional_draw(index: _PriorityIndex, capacity: int, state, key, batch_size: int, beta):
@@ -589,12 +564,11 @@ def prioritized(
     """Proportional prioritized replay (see the module docstring).
 
     Args:
-      capacity: number of slots (static int). The tree uses the next power of two.
+      capacity: number of slots (static int).
       alpha: priority exponent in [0, 1]; may be traced (checked only if concrete).
       eps: added to |td| so no stored item has zero priority; > 0, may be traced.
-      method: "tree" (sum tree descent), "cumsum" (prefix sums + binary searches) or
-        "blocks" (per-block sums kept beside the leaves: for small batches and many
-        vmapped runs), all in two levels (blocks, then a slot within the block; module
+      method: "cumsum" (prefix sums + binary searches) or "blocks" (per-block sums kept
+        beside the leaves: for small batches and many vmapped runs), both in two levels (blocks, then a slot within the block; module
         docstring).
       stride, final_rows: the storage's layout (``_check_layout``; module docstring).
     """
@@ -645,7 +619,7 @@ def prioritized(
 
     def probabilities(state: PrioritizedState) -> jax.Array:
         leaves = index.all_leaves(state.priorities)
-        total = sum_tree.total(state.priorities) if method == "tree" else jnp.sum(leaves)
+        total = jnp.sum(leaves)
         return jnp.where(total > 0, leaves / jnp.where(total > 0, total, 1.0), 0.0)
 
     return ReplayBuffer(init, add, sample, update, probabilities, capacity)

@@ -32,6 +32,10 @@ METRICS = "metrics.jsonl"
 SESSIONS = "sessions.jsonl"
 CHECKPOINTS = "checkpoints"
 LOCK = ".lock"
+# Knobs since removed, with the values that meant what the code now does: an older run directory's
+# config holding one of them reads as if it had never been there; any other value is refused.
+RETIRED = {("agent", "update_impl"): ("auto", "xla"), ("agent", "flat_optimizer"): (False,),
+           ("train", "unroll_updates"): (False,)}
 
 
 class RunDirError(Exception):
@@ -216,6 +220,13 @@ def saved_config(path: str) -> dict:
         raise RunDirError(f"{file} cannot be read ({getattr(e, 'strerror', None) or e})", 2) from None
     if not isinstance(saved, dict):
         raise RunDirError(f"{file} is damaged: it holds {type(saved).__name__}, not a run's config", 2)
+    for (section, key), kept in RETIRED.items():
+        values = saved.get(section)
+        if isinstance(values, dict) and key in values:
+            if values[key] not in kept:
+                raise RunDirError(f"{file} was written with {section}.{key}={values[key]!r}, which this pddpg_jax no "
+                                  "longer has: read it with the version that wrote it", 2)
+            saved = {**saved, section: {k: v for k, v in values.items() if k != key}}
     return saved
 
 

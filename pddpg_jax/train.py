@@ -12,6 +12,7 @@ exploration's adaptation when due, critic step, actor step, soft target update, 
 from |TD|. Scalar hyperparameters live in the state (Hyperparams), so `jax.vmap(train)(keys,
 hparams)` runs seeds of one variant in one program; `make_trainer(config, variants=[...])` runs
 several variants' runs in one program, each with its own noise and replay (a grid: runs.Grid).
+The updates are a learner component's (agent.Learner; agent.learner unless make_trainer is given another).
 The phases are top-level functions of `Parts`, the static pieces of one program that
 `make_trainer` builds once, and map over its runs through `parts.runs` (pddpg_jax/runs.py).
 """
@@ -26,7 +27,7 @@ import numpy as np
 from flax import struct
 
 from pddpg_jax import agent as agent_lib
-from pddpg_jax import curves, envs, fused, noise, normalization, nstep, obs_once, replay
+from pddpg_jax import curves, envs, noise, normalization, nstep, obs_once, replay
 from pddpg_jax import runs as runs_lib
 from pddpg_jax import variants as variants_lib
 from pddpg_jax.config import Config, Hyperparams, hyperparams
@@ -37,7 +38,7 @@ from pddpg_jax.networks import Networks, Policy, make_networks, make_policy
 @struct.dataclass
 class TrainState:
     hparams: Hyperparams
-    agent: Any                  # agent.AgentState; with the fused update, a fused.PackedAgent (reads the same)
+    agent: Any                  # the learner's state (agent.AgentState for agent.learner)
     normalizer: normalization.RunningStats
     replay: Any
     env_state: Any
@@ -59,6 +60,7 @@ class Trainer(NamedTuple):
     networks: Networks
     policy: Policy
     run_state: Callable       # (TrainState, i) -> run i's state as its own program's (a grid's; one run: i = 0)
+    learner: agent_lib.Learner  # its agent_state / from_agent_state: what checkpoints hold (checkpoint.save)
 
 
 class Parts(NamedTuple):
@@ -67,6 +69,7 @@ class Parts(NamedTuple):
     env: Any                          # the vectorised training env
     nets: Networks
     policy: Policy
+    learner: agent_lib.Learner        # the updates and the agent's state
     runs: Any                         # how the phases map over the program's runs (runs.OneRun | runs.Grid)
     hparams: Hyperparams              # the runs' own hyperparameters (init's default)
     obs_size: int
@@ -98,19 +101,18 @@ def _each_split(runs, key, n: int) -> tuple:
     return runs.each(lambda k: tuple(jax.random.split(k, n)))(key)
 
 
+def actor_params(parts: Parts, agent_state):
+    """Each run's actor parameters (a flax tree), whatever the learner keeps."""
+    return parts.runs.each(parts.learner.agent_state)(agent_state).actor
+
+
 def init(parts: Parts, key, hparams: Hyperparams | None = None) -> TrainState:
     """A program's initial state from its runs' keys (one key for one run; a run axis for a grid)."""
     cfg, runs = parts.cfg, parts.runs
     hp = parts.hparams if hparams is None else hparams
     k_agent, k_env, k_noise, key = _each_split(runs, key, 4)
 
-    def agent_of(k, hp):
-        agent_state = agent_lib.init(k, cfg, hp, parts.nets, parts.obs_size, parts.action_size)
-        if fused.chosen_impl(cfg) == "fused":  # kept in the kernels' packed layout between updates
-            agent_state = fused.pack_agent(agent_state, fused.shapes_of(cfg, parts.obs_size, parts.action_size))
-        return agent_state
-
-    agent_state = runs.each(agent_of)(k_agent, hp)
+    agent_state = runs.each(parts.learner.init)(k_agent, hp)
     obs, action, scalar = jnp.zeros(parts.obs_size), jnp.zeros(parts.action_size), jnp.zeros(())
     example = {"obs": obs, "action": action, "reward": scalar, "next_obs": obs, "terminated": scalar}
     n, num_envs = cfg.agent.n_step, cfg.train.num_envs
@@ -119,7 +121,7 @@ def init(parts: Parts, key, hparams: Hyperparams | None = None) -> TrainState:
     per_run = lambda make: runs.each(lambda _: make())(k_env)
     _, stored = runs.by_replay(lambda buf, _: (None, buf.init(stored_example)), None, hp)
     _, noise_state = runs.by_noise(lambda e, _, k, actor, hp: (None, e.init(k, actor, hp)), None, k_noise,
-                                   agent_state.actor, hp)
+                                   actor_params(parts, agent_state), hp)
     return envs.strong_types(TrainState(
         hparams=hp, agent=agent_state, normalizer=per_run(lambda: normalization.init(parts.obs_size)),
         replay=stored, env_state=runs.each(parts.env.reset)(k_env), noise=noise_state,
@@ -138,7 +140,7 @@ def act_and_store(parts: Parts, state: TrainState, k_random, k_explore, k_noise)
     with jax.named_scope("explore"):  # the scopes label the kernels in a profile (experiments/profile_grid.py)
         obs = runs.each(policy.normalize)(state.normalizer, state.env_state.obs)
         policy_action, noise_state = runs.by_noise(lambda e, s, k, actor, o, hp: e.act(s, k, actor, o, hp),
-                                                   state.noise, k_explore, state.agent.actor, obs, hp)
+                                                   state.noise, k_explore, actor_params(parts, state.agent), obs, hp)
         random_action = runs.each(lambda k: jax.random.uniform(k, (num_envs, parts.action_size), minval=-1.0,
                                                                maxval=1.0))(k_random)
         action = jnp.where(state.env_steps < cfg.train.learning_starts, random_action, policy_action)
@@ -163,7 +165,7 @@ def act_and_store(parts: Parts, state: TrainState, k_random, k_explore, k_noise)
             stored = jax.lax.cond(jnp.all(nstep.full(window)), emitted, lambda r: r, state.replay)
     with jax.named_scope("episode_end"):
         _, noise_state = runs.by_noise(lambda e, s, k, actor, d, hp: (None, e.on_episode_end(s, k, actor, d, hp)),
-                                       noise_state, k_noise, state.agent.actor, done, hp)
+                                       noise_state, k_noise, actor_params(parts, state.agent), done, hp)
     state = state.replace(
         env_state=env_state, nstep=window, replay=stored, noise=noise_state,
         normalizer=runs.each(normalization.update)(state.normalizer, transition["obs"]),
@@ -223,10 +225,9 @@ def learn(parts: Parts, state: TrainState, key) -> tuple[TrainState, dict]:
         with jax.named_scope("noise_adapt"):
             due = state.updates % cfg.noise.adapt_every == 0  # one counter for all of a grid's runs: a cond
             noise_state = jax.lax.cond(due, functools.partial(adapt, parts), lambda s, *_: s, state.noise, k_adapt,
-                                       state.agent.actor, stored_obs(parts, state), state.normalizer,
+                                       actor_params(parts, state.agent), stored_obs(parts, state), state.normalizer,
                                        inputs["obs"], hp)
-        update = lambda a, b, w, hp: agent_lib.update(a, b, w, cfg, hp, parts.nets)
-        agent_state, td_abs, metrics = runs.each(update)(state.agent, inputs, weights, hp)
+        agent_state, td_abs, metrics = runs.each(parts.learner.update)(state.agent, inputs, weights, hp)
         with jax.named_scope("replay_update"):
             _, stored = runs.by_replay(lambda buf, r, i, td: (None, buf.update(r, i, td)), state.replay, hp,
                                        indices, td_abs)
@@ -234,7 +235,7 @@ def learn(parts: Parts, state: TrainState, key) -> tuple[TrainState, dict]:
         return state, {**metrics, "beta": beta}
 
     u = cfg.train.updates_per_iteration
-    state, metrics = jax.lax.scan(one_update, state, runs.split(key, u), unroll=u if cfg.train.unroll_updates else 1)
+    state, metrics = jax.lax.scan(one_update, state, runs.split(key, u))
     return state, jax.tree.map(lambda m: jnp.mean(m, axis=0), metrics)
 
 
@@ -279,7 +280,7 @@ def run_chunk(parts: Parts, state: TrainState):
 
 
 def evaluate(parts: Parts, state: TrainState, key):
-    return parts.runs.each(parts.evaluate_params)(state.agent.actor, state.normalizer, key)
+    return parts.runs.each(parts.evaluate_params)(actor_params(parts, state.agent), state.normalizer, key)
 
 
 def run_state(parts: Parts, state: TrainState, i: int) -> TrainState:
@@ -322,13 +323,15 @@ def train(parts: Parts, key, hparams: Hyperparams | None = None):
     return jax.lax.scan(chunk, state, jnp.arange(cfg.num_chunks))
 
 
-def make_parts(cfg: Config, env=None, variants: Sequence[str] | None = None) -> Parts:
+def make_parts(cfg: Config, env=None, variants: Sequence[str] | None = None,
+               learner: Callable = agent_lib.learner) -> Parts:
     """The static pieces of a program; `env` overrides cfg.env with any Brax-style Env. `variants`
     (one "algo:noise" per run) makes a grid: runs along a leading axis, each with its variant's own
-    noise and replay (runs.Grid), and cfg's other fields."""
+    noise and replay (runs.Grid), and cfg's other fields. `learner(cfg, networks, obs_size, action_size)`
+    makes the learner (agent.Learner) that every run updates with."""
     e, t, n = cfg.env, cfg.train, cfg.noise
     base_env = envs.make_env(e.name if env is None else env, e.backend, e.solver_iterations, e.ls_iterations)
-    action_size = base_env.action_size
+    obs_size, action_size = envs.observation_size(base_env), base_env.action_size
     nets = make_networks(cfg, action_size)
     policy = make_policy(cfg, nets.actor, envs.action_bounds(base_env))
 
@@ -348,21 +351,24 @@ def make_parts(cfg: Config, env=None, variants: Sequence[str] | None = None) -> 
         hp = variants_lib.stack([hyperparams(c) for c in configs])
     return Parts(
         cfg=cfg, env=envs.vectorize(base_env, t.num_envs, e.episode_length, e.action_repeat, reset=e.reset),
-        nets=nets, policy=policy, runs=mapper, hparams=hp,
-        obs_size=envs.observation_size(base_env), action_size=action_size,
+        nets=nets, policy=policy, learner=learner(cfg, nets, obs_size, action_size), runs=mapper, hparams=hp,
+        obs_size=obs_size, action_size=action_size,
         evaluate_params=make_evaluate(base_env, policy, t.num_eval_envs, e.episode_length, e.action_repeat))
 
 
-def make_trainer(cfg: Config, env=None, variants: Sequence[str] | None = None) -> Trainer:
+def make_trainer(cfg: Config, env=None, variants: Sequence[str] | None = None,
+                 learner: Callable = agent_lib.learner) -> Trainer:
     """Builds the pure functions of a run; `env` overrides cfg.env with any Brax-style Env. With
     `variants` (one "algo:noise" per run, e.g. variants.runs_of(VARIANTS, seeds)), of a grid: its
     functions take and give every run at once along a leading axis (init(keys) with keys of shape
-    (runs,)), each run as its variant's own program would train it."""
-    parts = make_parts(cfg, env, variants)
+    (runs,)), each run as its variant's own program would train it. `learner(cfg, networks, obs_size,
+    action_size) -> agent.Learner` makes the updates (default: agent.learner, XLA's; an opt-in one:
+    pddpg_jax.experimental.fused.learner)."""
+    parts = make_parts(cfg, env, variants, learner)
     # Every matrix product of the run (acting, updates, sigma's distance, evaluation) at one precision.
     bind = lambda fn: agent_lib.at_matmul_precision(functools.partial(fn, parts), cfg.agent.matmul_precision)
     return Trainer(cfg, bind(init), bind(run_chunk), bind(evaluate), bind(train), parts.nets, parts.policy,
-                   functools.partial(run_state, parts))
+                   functools.partial(run_state, parts), parts.learner)
 
 
 def make_train(cfg: Config, env=None) -> Callable:

@@ -199,28 +199,6 @@ def _with_agent(cfg, **changes):
 
 
 @ONE_ARCHITECTURE
-def test_the_flat_optimizer_takes_the_same_steps(setup):
-    cfg, hp, nets, state, batch, weights = setup
-
-    def start(c):  # the setup's parameters with c's optimizer state
-        return agent.init(jax.random.PRNGKey(3), c, hp, nets, OBS, ACT).replace(
-            actor=state.actor, critic=state.critic, target_actor=state.target_actor, target_critic=state.target_critic)
-
-    for clip in (0.0, 0.5):  # with and without the global-norm clip in the chain
-        per_leaf = _with_agent(cfg, max_grad_norm=clip)
-        flat = _with_agent(cfg, max_grad_norm=clip, flat_optimizer=True)
-        assert len(jax.tree.leaves(start(flat).critic_opt)) < len(jax.tree.leaves(start(per_leaf).critic_opt))
-        want, want_td = _two_updates(start(per_leaf), batch, weights, per_leaf, hp, nets)
-        got, got_td = _two_updates(start(flat), batch, weights, flat, hp, nets)
-        for name in ("actor", "critic", "target_actor", "target_critic"):
-            for w, g in zip(jax.tree.leaves(getattr(want, name)), jax.tree.leaves(getattr(got, name))):
-                np.testing.assert_allclose(g, w, rtol=1e-5, atol=1e-7)
-        np.testing.assert_allclose(got_td, want_td, rtol=1e-5, atol=1e-6)
-        moved = max(float(jnp.max(jnp.abs(a - b))) for a, b in zip(jax.tree.leaves(got.critic), jax.tree.leaves(state.critic)))
-        assert moved > 1e-4  # the steps were taken
-
-
-@ONE_ARCHITECTURE
 def test_matmul_precision_sets_the_matrix_products_precision(setup):
     cfg, hp, nets, state, batch, weights = setup
     lowered = {p: jax.jit(lambda s, p=p: agent.update(s, batch, weights, _with_agent(cfg, matmul_precision=p), hp, nets)[0])

@@ -76,7 +76,7 @@ CASES = [
     case([RUN, "env=dmc/cheetah_run", "env.ls_iterations=4"],
          message="env.solver_iterations / env.ls_iterations set the MJX solver; env='dmc/cheetah_run' with backend='mjx' has none"),
     case([RUN, "run.save_buffer=some"], message="run.save_buffer='some' is not valid; valid: all, last, none"),
-    case([RUN, "env.reset=last"], message="env.reset='last' is not valid; valid: fresh, first"),
+    case([RUN, "env.reset=last"], message="env.reset='last' is not valid; valid: fresh, ahead"),
     case([RUN, "noise.env_scale_min=1.5"], message="noise.env_scale_min=1.5 must be in [0, 1]"),
     case([RUN, "agent.matmul_precision=fp8"],
          message="agent.matmul_precision='fp8' is not valid; valid: default, float32, tensorfloat32, bfloat16"),

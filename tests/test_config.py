@@ -23,7 +23,7 @@ def test_shorthands_and_replace():
     cfg = pj.Config(env="hopper", noise="ou", train={"num_envs": 8})
     assert cfg.env == pj.EnvConfig(name="hopper") and cfg.noise.kind == "ou" and cfg.train.num_envs == 8
     assert cfg.replace(replay={"alpha": 0.3}).replay.alpha == 0.3
-    assert cfg.replace(env={"reset": "first"}).env.reset == "first"
+    assert cfg.replace(env={"reset": "ahead"}).env.reset == "ahead"
 
 
 def test_every_noise_kind_trains_the_same_networks():
@@ -50,7 +50,7 @@ def test_every_noise_kind_trains_the_same_networks():
     (dict(train={"num_envs": 2.5}), "train.num_envs=2.5 is not an integer"),
     (dict(env={"name": "fast", "solver_iterations": 1}), "env.solver_iterations / env.ls_iterations set the MJX solver"),
     (dict(env={"name": "ant", "ls_iterations": -1}), r"env.ls_iterations=-1 must be >= 0"),
-    (dict(env={"reset": "last"}), "env.reset='last' is not valid; valid: fresh, first"),
+    (dict(env={"reset": "last"}), "env.reset='last' is not valid; valid: fresh, ahead"),
     (dict(agent={"critic_action_layer": 2}), r"agent.critic_action_layer=2 must be in \[0, 1\]"),
     (dict(train={"total_steps": 5000}), "train.learning_starts=100000 must be < train.total_steps=5000"),
 ])

@@ -85,8 +85,8 @@ def test_stepping_state_keeps_its_types_so_jitted_loops_do_not_recompile(reset):
 
 
 def test_an_unknown_reset_mode_names_the_valid_ones():
-    assert envs.RESET_MODES == ("fresh", "first", "ahead")
-    with pytest.raises(ValueError, match=r"reset='last' is not a reset mode; valid: fresh, first, ahead"):
+    assert envs.RESET_MODES == ("fresh", "ahead")
+    with pytest.raises(ValueError, match=r"reset='last' is not a reset mode; valid: fresh, ahead"):
         envs.vectorize(envs.make_env("fast"), num_envs=2, episode_length=3, reset="last")
 
 
@@ -117,7 +117,7 @@ def _all_differ(x):
 
 
 @pytest.mark.parametrize("reset", envs.RESET_MODES)
-def test_reacher_chases_a_fresh_goal_every_episode_or_the_first_one_forever(reset):
+def test_reacher_chases_a_fresh_goal_every_episode(reset):
     # Brax's reacher keeps its goal in the state: the target body's two slide joints, q[2:4]
     # (obs[4:6]), drawn in a disc of radius 0.2 by reset.
     q, obs = _episode_starts("reacher", reset)
@@ -129,24 +129,19 @@ def test_reacher_chases_a_fresh_goal_every_episode_or_the_first_one_forever(rese
         assert _all_differ(goals), goals
         q_again, _ = _episode_starts("reacher", reset)  # the key stream is a function of the reset key
         np.testing.assert_array_equal(q_again, q)
-    elif reset == "first":
-        np.testing.assert_array_equal(goals, np.broadcast_to(goals[:1], goals.shape))
     else:  # ahead, never redrawn here: a new goal after the first episode, then that one again
         assert _all_differ(goals[:2]), goals
         np.testing.assert_array_equal(goals[2], goals[1])
 
 
 @pytest.mark.parametrize("reset", envs.RESET_MODES)
-def test_each_episode_starts_from_a_fresh_random_state_or_the_first_one(reset):
+def test_each_episode_starts_from_a_fresh_random_state(reset):
     base = envs.make_env("inverted_pendulum")
     q, obs = _episode_starts("inverted_pendulum", reset)
     np.testing.assert_array_less(np.abs(q - np.asarray(base.sys.init_q)), 0.01 + 1e-6)  # reset's noise
     if reset == "fresh":
         assert _all_differ(q), q
         assert _all_differ(obs), obs
-    elif reset == "first":
-        np.testing.assert_array_equal(q, np.broadcast_to(q[:1], q.shape))
-        np.testing.assert_array_equal(obs, np.broadcast_to(obs[:1], obs.shape))
     else:  # ahead, never redrawn here
         assert _all_differ(q[:2]) and _all_differ(obs[:2]), q
         np.testing.assert_array_equal(q[2], q[1])

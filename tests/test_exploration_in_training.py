@@ -41,7 +41,7 @@ import pddpg_jax as pj
 from helpers import small_config
 from pddpg_jax import agent as agent_lib
 from pddpg_jax import noise as noise_lib
-from pddpg_jax import replay, sum_tree
+from pddpg_jax import replay
 from pddpg_jax import train as train_lib
 
 DELTA = 0.2           # noise.delta: the adaptive run's target distance
@@ -103,11 +103,8 @@ def perturbed_distance(trainer, state, sigma, draws: int = 64) -> float:
 
 
 def stored_leaves(trainer, state) -> np.ndarray:
-    """The stored items' priority leaves p ** alpha, whichever replay.method keeps them."""
-    leaves = state.replay.priorities
-    if trainer.config.replay.method == "tree":
-        leaves = sum_tree.leaves(leaves, trainer.config.replay.capacity)
-    return np.asarray(leaves)[: int(state.replay.size)]
+    """The stored items' priority leaves p ** alpha (replay.method=cumsum's flat leaves)."""
+    return np.asarray(state.replay.priorities)[: int(state.replay.size)]
 
 
 def td_abs(trainer, state) -> np.ndarray:

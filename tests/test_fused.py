@@ -1,4 +1,4 @@
-"""The fused (Pallas) update against the XLA update: equal to float tolerance, in interpret mode on the CPU.
+"""The fused (Pallas) learner against the XLA update: equal to float tolerance, in interpret mode on the CPU.
 
 Each comparison makes two updates in a row (Adam's second step reads the moments the first stored)
 from parameters moved away from their init, so that every LayerNorm and bias term matters, and
@@ -10,8 +10,10 @@ import numpy as np
 import pytest
 
 import pddpg_jax as pj
-from pddpg_jax import agent, fused, noise
+from pddpg_jax import agent, noise
 from pddpg_jax.config import ConfigError
+from pddpg_jax.experimental import fused
+from pddpg_jax.experimental.fused import kernels
 from pddpg_jax.networks import make_networks
 
 OBS, ACT = 17, 6  # halfcheetah's: both padded inside the fused update (to 32 and 16)
@@ -41,7 +43,7 @@ CASES = {
 
 
 def make(agent_fields: dict, batch_size: int, per_weights: bool, noise_kind: str = "adaptive", seed: int = 0):
-    cfg = pj.Config(env="fast", noise=noise_kind, agent=pj.AgentConfig(update_impl="xla", **agent_fields))
+    cfg = pj.Config(env="fast", noise=noise_kind, agent=pj.AgentConfig(**agent_fields))
     hp = pj.hyperparams(cfg)
     nets = make_networks(cfg, ACT)
     state = agent.init(jax.random.PRNGKey(seed), cfg, hp, nets, OBS, ACT)
@@ -59,14 +61,18 @@ def make(agent_fields: dict, batch_size: int, per_weights: bool, noise_kind: str
     return cfg, hp, nets, state, batch, weights
 
 
-def fused_config(cfg):
-    return cfg.replace(agent={"update_impl": "fused"})
+def xla_step(cfg, nets):
+    return lambda s, b, w, h: agent.update(s, b, w, cfg, h, nets)
 
 
-def two_updates(state, batch, weights, cfg, hp, nets):
-    update = jax.jit(agent.update, static_argnums=(3, 5))
-    state, _, _ = update(state, batch, weights, cfg, hp, nets)
-    return update(state, batch, weights, cfg, hp, nets)
+def fused_step(cfg):
+    return lambda s, b, w, h: fused.update(s, b, w, cfg, h)
+
+
+def two_updates(step, state, batch, weights, hp):
+    step = jax.jit(step)
+    state, _, _ = step(state, batch, weights, hp)
+    return step(state, batch, weights, hp)
 
 
 def assert_trees_close(got, want, rtol=1e-4):
@@ -104,8 +110,8 @@ def assert_updates_close(got, want, start):
 @pytest.mark.parametrize("case", list(CASES))
 def test_fused_update_equals_the_xla_update(case):
     cfg, hp, nets, state, batch, weights = make(*CASES[case])
-    want = two_updates(state, batch, weights, cfg, hp, nets)
-    got = two_updates(state, batch, weights, fused_config(cfg), hp, nets)
+    want = two_updates(xla_step(cfg, nets), state, batch, weights, hp)
+    got = two_updates(fused_step(cfg), state, batch, weights, hp)
     assert_updates_close(got, want, state)
     assert int(got[0].critic_opt[0].count) == 2
 
@@ -116,8 +122,8 @@ def test_every_noise_kinds_actor_acts_the_same_after_a_fused_update(kind):
     it (parameter noise: perturbed actors and the adaptation's distance), comes out the same."""
     # The paper case's shapes: the same programs, compiled once for all kinds (the compilation cache).
     cfg, hp, nets, state, batch, weights = make(*CASES["paper"], noise_kind=kind)
-    want = two_updates(state, batch, weights, cfg, hp, nets)
-    got = two_updates(state, batch, weights, fused_config(cfg), hp, nets)
+    want = two_updates(xla_step(cfg, nets), state, batch, weights, hp)
+    got = two_updates(fused_step(cfg), state, batch, weights, hp)
     assert_updates_close(got, want, state)
     got, want = got[0], want[0]
 
@@ -143,61 +149,14 @@ def test_fused_update_vmapped_over_runs_equals_the_xla_update():
                                                    "tau": 0.01 * (r + 1), "gamma": 0.9 + 0.02 * r}))
                  for r in range(runs)])
 
-    def run(c):
-        return jax.jit(jax.vmap(lambda s, b, w, h: two_updates(s, b, w, c, h, nets)))(states, batches, weights, hps)
-    assert_updates_close(run(fused_config(cfg)), run(cfg), states)
+    def run(step):
+        return jax.jit(jax.vmap(lambda s, b, w, h: two_updates(step, s, b, w, h)))(states, batches, weights, hps)
+    assert_updates_close(run(fused_step(cfg)), run(xla_step(cfg, nets)), states)
 
 
-def _trace_update(cfg, hp, nets, state, batch, weights):
-    return jax.eval_shape(lambda s: agent.update(s, batch, weights, cfg, hp, nets), state)
-
-
-def _refuse_fused(monkeypatch):
-    def refuse(*args, **kwargs):
-        raise AssertionError("the fused update ran")
-    monkeypatch.setattr(fused, "update", refuse)
-
-
-def test_auto_takes_the_xla_update_off_a_gpu_saying_why(monkeypatch):
-    cfg, hp, nets, state, batch, weights = make(dict(actor_hidden=(16,), critic_hidden=(16,)), 8, True)
-    assert pj.AgentConfig().update_impl == "auto"
-    _refuse_fused(monkeypatch)
-    auto = cfg.replace(agent={"update_impl": "auto"})
-    _trace_update(auto, hp, nets, state, batch, weights)
-    assert fused.auto_note(auto) == "agent.update_impl=auto: the xla update, as no GPU (cpu): the kernels would be interpreted"
-    assert fused.auto_note(cfg) is None and fused.auto_note(fused_config(cfg)) is None  # asked for by name: no note
-    with pytest.raises(AssertionError, match="fused update ran"):
-        _trace_update(fused_config(cfg), hp, nets, state, batch, weights)
-
-
-@pytest.mark.parametrize("field, value, why", [(None, None, None),
-                                               ("clipped_double_q", True, "agent.clipped_double_q=True"),
-                                               ("critic_hidden", (400, 300), "agent.critic_hidden=[400, 300]: it pads to 512")])
-def test_auto_takes_the_fused_update_on_a_gpu_where_it_supports_the_config(monkeypatch, field, value, why):
-    fields = dict(actor_hidden=(16,), critic_hidden=(16,)) | ({field: value} if field else {})
-    cfg, hp, nets, state, batch, weights = make(fields, 8, True)
-    _refuse_fused(monkeypatch)
-    monkeypatch.setattr(fused, "_interpret", lambda: False)  # as on a GPU
-    auto = cfg.replace(agent={"update_impl": "auto"})
-    if why is None:  # supported, but not yet shown on a GPU at these widths: xla, saying so
-        _trace_update(auto, hp, nets, state, batch, weights)
-        assert "no GPU run has yet shown fused equal and faster" in fused.auto_note(auto)
-    a = cfg.agent
-    monkeypatch.setattr(fused, "SHOWN_ON_A_GPU", frozenset({(tuple(a.actor_hidden), tuple(a.critic_hidden))}))
-    if why is None:
-        with pytest.raises(AssertionError, match="fused update ran"):
-            _trace_update(auto, hp, nets, state, batch, weights)
-        assert fused.auto_note(auto) is None
-        return
-    _trace_update(auto, hp, nets, state, batch, weights)
-    note = fused.auto_note(auto)
-    assert note.startswith("agent.update_impl=auto: the xla update, as fused does not support ") and why in note
-    assert len(note.splitlines()) == 1
-
-
-def test_a_packed_agent_is_checkpointed_as_flax_trees(tmp_path):
-    """A fused run keeps its agent packed; its checkpoints hold the AgentState an xla run holds (either
-    reads the other's), and it gets its agent back packed, vmapped runs too."""
+def test_the_fused_learners_state_is_checkpointed_as_flax_trees(tmp_path):
+    """The fused learner keeps its state packed; given the learner, checkpoints hold the AgentState an XLA
+    run holds (either reads the other's), and restore it packed, vmapped runs too."""
     from flax import struct
 
     from pddpg_jax import checkpoint
@@ -209,13 +168,14 @@ def test_a_packed_agent_is_checkpointed_as_flax_trees(tmp_path):
 
     cfg, hp, nets, state, batch, weights = make(*CASES["action_at_layer_1_padded_layer_norm"][:1], 8, True)
     runs = jax.tree.map(lambda x: jnp.stack([x, 2 * x]), state)  # two runs of a grid
-    s = fused.shapes_of(cfg, OBS, ACT)
-    packed = fused.pack_agent(runs, s)
+    learner = fused.learner(cfg, nets, OBS, ACT)
+    packed = learner.from_agent_state(runs)
     assert isinstance(packed, fused.PackedAgent) and packed.packed_critic["wa1"].shape == (2, 16, 32)
     mgr = checkpoint.manager(str(tmp_path), keep=2)
-    checkpoint.save(mgr, 1, State(packed, {"x": jnp.zeros(3)}))
+    checkpoint.save(mgr, 1, State(packed, {"x": jnp.zeros(3)}), learner=learner)
     as_xla, _, _ = checkpoint.restore(mgr, jax.eval_shape(lambda: State(runs, {"x": jnp.zeros(3)})))
-    as_fused, _, _ = checkpoint.restore(mgr, jax.eval_shape(lambda: State(packed, {"x": jnp.zeros(3)})))
+    as_fused, _, _ = checkpoint.restore(mgr, jax.eval_shape(lambda: State(packed, {"x": jnp.zeros(3)})),
+                                        learner=learner)
     assert isinstance(as_fused.agent, fused.PackedAgent)
     assert_trees_close(as_xla.agent, runs, rtol=0)
     assert_trees_close(as_fused.agent, packed, rtol=0)
@@ -223,12 +183,12 @@ def test_a_packed_agent_is_checkpointed_as_flax_trees(tmp_path):
 
 
 @pytest.mark.parametrize("field, value", [("clipped_double_q", True), ("n_step", 3), ("max_grad_norm", 1.0),
-                                          ("flat_optimizer", True), ("activation", "tanh"),
-                                          ("critic_hidden", (400, 300))])
-def test_the_fused_update_refuses_what_it_does_not_implement(field, value):
-    with pytest.raises(ConfigError, match=f"update_impl=fused does not support agent.{field}"):
-        pj.Config(agent=pj.AgentConfig(update_impl="fused", **{field: value}))
-    pj.Config(agent=pj.AgentConfig(update_impl="xla", **{field: value}))
+                                          ("activation", "tanh"), ("critic_hidden", (400, 300))])
+def test_the_fused_learner_refuses_what_it_does_not_implement(field, value):
+    cfg = pj.Config(env="fast", agent=pj.AgentConfig(**{field: value}))
+    with pytest.raises(ConfigError, match=f"fused learner does not support agent.{field}"):
+        fused.learner(cfg, make_networks(cfg, ACT), OBS, ACT)
+    fused.learner(pj.Config(env="fast"), make_networks(pj.Config(env="fast"), ACT), OBS, ACT)
 
 
 @pytest.mark.parametrize("precision, in_the_kernels", [("tensorfloat32", "precision=(Precision.HIGH, Precision.HIGH)"),
@@ -238,14 +198,9 @@ def test_the_kernels_multiply_at_the_configured_precision(precision, in_the_kern
     BF16_BF16_F32 preset): the kernels' products carry them."""
     cfg, hp, nets, state, batch, weights = make(dict(actor_hidden=(16,), critic_hidden=(16,),
                                                      matmul_precision=precision), 16, True)
-    text = str(jax.make_jaxpr(lambda s: agent.update(s, batch, weights, fused_config(cfg), hp, nets))(state))
+    text = str(jax.make_jaxpr(lambda s: fused.update(s, batch, weights, cfg, hp))(state))
     assert text.count("pallas_call") == 4 and text.count(in_the_kernels) > 0
     assert "precision=None" not in text and "Precision.HIGHEST" not in text
-
-
-def test_update_impl_is_validated():
-    with pytest.raises(ConfigError, match="agent.update_impl='pallas' is not valid"):
-        pj.Config(agent=pj.AgentConfig(update_impl="pallas"))
 
 
 def test_feature_sizes_pad_to_what_triton_multiplies():
@@ -258,9 +213,9 @@ def test_the_kernels_lower_to_triton_for_a_gpu(monkeypatch, case, runs):
     """What a CPU can check of the GPU path: Pallas' Triton lowering accepts every kernel (each
     operation has a Triton rule, every array is a power of two), alone and vmapped over runs; the
     four kernels are the update's only Triton calls. Triton's own compilation needs the GPU."""
-    monkeypatch.setattr(fused, "_interpret", lambda: False)
+    monkeypatch.setattr(kernels, "_interpret", lambda: False)
     cfg, hp, nets, state, batch, weights = make(*CASES[case])
-    step = lambda s, b, w, h: agent.update(s, b, w, fused_config(cfg), h, nets)  # noqa: E731
+    step = fused_step(cfg)
     args = (state, batch, weights, hp)
     if runs:
         step, args = jax.vmap(step), jax.tree.map(lambda x: jnp.stack([x] * runs), args)
@@ -269,7 +224,7 @@ def test_the_kernels_lower_to_triton_for_a_gpu(monkeypatch, case, runs):
 
 
 def test_a_ref_read_at_a_row_offset_reads_and_writes_those_rows():
-    """fused._RowsAt (the gradient kernels' weights, at a 0 the compiler cannot see) shifts rows, not
+    """kernels._RowsAt (the gradient kernels' weights, at a 0 the compiler cannot see) shifts rows, not
     columns, for reads, writes and `+=`; here at offset 2."""
     from jax.experimental import pallas as pl
 
@@ -278,7 +233,7 @@ def test_a_ref_read_at_a_row_offset_reads_and_writes_those_rows():
     def kernel(zero_ref, x_ref, o_ref):
         zero = zero_ref[0]
         o_ref[...] = jnp.zeros(o_ref.shape)
-        shifted_x, shifted_o = fused._RowsAt(x_ref, zero), fused._RowsAt(o_ref, zero)
+        shifted_x, shifted_o = kernels._RowsAt(x_ref, zero), kernels._RowsAt(o_ref, zero)
         shifted_o[pl.ds(1, 2), :] = shifted_x[pl.ds(0, 2), :]
         shifted_o[pl.ds(0, 4), pl.ds(0, 2)] += shifted_x[pl.ds(0, 4), pl.ds(2, 2)]
 

@@ -1,4 +1,4 @@
-"""The fused update inside the real training loop (lax.scan of iterations, lax.cond around the
+"""The fused learner inside the real training loop (lax.scan of iterations, lax.cond around the
 updates, vmapped seeds): a few chunks train as the XLA update does.
 
 Uniform replay: prioritized sampling turns float rounding into different sampled indices (an XLA
@@ -10,15 +10,16 @@ import jax
 import numpy as np
 
 import pddpg_jax as pj
-from pddpg_jax import fused
+from pddpg_jax import agent
+from pddpg_jax.experimental import fused
 from helpers import small_config
 
 
 def test_a_few_chunks_train_as_the_xla_update_does():
     cfg = small_config("none", prioritized=False)
     final = {}
-    for impl in ("xla", "fused"):
-        trainer = pj.make_trainer(cfg.replace(agent={"update_impl": impl}))
+    for impl, learner in (("xla", agent.learner), ("fused", fused.learner)):
+        trainer = pj.make_trainer(cfg, learner=learner)
         state = jax.jit(jax.vmap(trainer.init))(jax.random.split(jax.random.PRNGKey(0), 2))
         run = jax.jit(jax.vmap(trainer.run_chunk))
         for _ in range(2):
@@ -27,6 +28,6 @@ def test_a_few_chunks_train_as_the_xla_update_does():
     assert int(final["fused"].updates[0]) > 40  # updates were made, not only warm-up steps
     packed = final["fused"].agent
     assert isinstance(packed, fused.PackedAgent)  # kept in the kernels' layout between updates
-    for got, want in zip(jax.tree.leaves(packed.pytree()), jax.tree.leaves(final["xla"].agent)):
+    for got, want in zip(jax.tree.leaves(packed.agent_state()), jax.tree.leaves(final["xla"].agent)):
         scale = max(float(np.max(np.abs(want))), 1e-3)
         np.testing.assert_allclose(got, want, rtol=1e-4, atol=1e-4 * scale)

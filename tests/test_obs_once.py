@@ -14,7 +14,7 @@ from helpers import small_config
 from pddpg_jax import checkpoint, obs_once, replay
 from pddpg_jax import train as train_lib
 
-KINDS = ["uniform", "tree", "cumsum", "blocks"]
+KINDS = ["uniform", "cumsum", "blocks"]
 NUM_ENVS, CAPACITY, OBS = 3, 20, 2  # 20 is not a multiple of 3: a stream's slots move round the ring
 EXAMPLE = {"obs": np.zeros(OBS, np.float32), "action": np.zeros(1, np.float32), "reward": np.zeros((), np.float32),
            "next_obs": np.zeros(OBS, np.float32), "terminated": np.zeros((), np.float32)}

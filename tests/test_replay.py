@@ -16,10 +16,10 @@ from pddpg_jax import replay, sum_tree
 sys.path.insert(0, str(pathlib.Path(__file__).parents[1] / "experiments"))
 import replay_accuracy  # noqa: E402  (the float64 reference of the large-capacity test)
 
-METHODS = ["tree", "cumsum", "blocks"]
-# The two large statistical tests run the tree and cumsum samplers: blocks draws cumsum's slots but for about
-# a few draws in 10^6 (test_blocks_draws_cumsum_slots_but_where_rounding_moves_a_block_edge), and each costs a minute.
-STATISTICAL_METHODS = ["tree", "cumsum"]
+METHODS = ["cumsum", "blocks"]
+# The two large statistical tests run the cumsum sampler: blocks draws cumsum's slots but for about a few draws
+# in 10^6 (test_blocks_draws_cumsum_slots_but_where_rounding_moves_a_block_edge), and each costs a minute.
+STATISTICAL_METHODS = ["cumsum"]
 # Test inputs are NumPy arrays: each eager jnp op would compile a small program
 # of its own, which is most of the time a CPU test spends.
 EXAMPLE = {"obs": np.zeros((3,), np.float32), "reward": np.zeros((), np.float32)}
@@ -51,10 +51,6 @@ def make_items(start, count):
 def raw_leaves(state):
     """Leaf values p ** alpha of every slot, whichever backend holds them."""
     capacity = state.storage["reward"].shape[0]
-    if isinstance(state.priorities, sum_tree.SumMinTree):
-        sums = np.asarray(state.priorities.sums)
-        first = sums.shape[0] // 2
-        return sums[first : first + capacity]
     if isinstance(state.priorities, replay.BlockLeaves):
         return np.asarray(state.priorities.leaves[:capacity])
     return np.asarray(state.priorities)
@@ -63,8 +59,6 @@ def raw_leaves(state):
 def planted(buf, method, values):
     """A full buffer whose leaves are exactly `values` (zeros included, which update never writes)."""
     state = buf.add(buf.init(EXAMPLE), make_items(0, len(values)))
-    if method == "tree":
-        return state.replace(priorities=sum_tree.set_leaves(state.priorities, np.arange(len(values)), values))
     if method == "blocks":  # its block sums and mins follow the leaves
         index = replay._INDEXES["blocks"](len(values))
         return state.replace(priorities=index.write(index.init(), np.arange(len(values)), values))
@@ -97,19 +91,6 @@ def _drawer(buf, num_batches, batch_size):
 def draw_many(buf, state, num_batches, batch_size, beta=0.4, seed=1):
     """`num_batches` independent sample calls on the same state, in one program."""
     return _drawer(buf, num_batches, batch_size)(state, seed, np.float32(beta))
-
-
-def assert_tree_consistent(tree):
-    """Every parent is exactly left + right (sums) and the min positive leaf below (mins)."""
-    sums, mins = np.asarray(tree.sums), np.asarray(tree.mins)
-    leaf_count = sums.shape[0] // 2
-    parents = np.arange(1, leaf_count)
-    np.testing.assert_array_equal(sums[parents], sums[2 * parents] + sums[2 * parents + 1])
-    leaf_mins = np.where(sums[leaf_count:] > 0, sums[leaf_count:], np.inf)
-    node_mins = np.concatenate([mins, leaf_mins])  # node k's min at index k
-    np.testing.assert_array_equal(
-        node_mins[parents], np.minimum(node_mins[2 * parents], node_mins[2 * parents + 1])
-    )
 
 
 # ----------------------------------------------------------------------------
@@ -278,7 +259,7 @@ def test_ring_overwrites_oldest_in_order(kind):
     np.testing.assert_array_equal(
         state.storage["reward"], np.array([16, 17, 18, 11, 12, 13, 14, 15], np.float32)
     )
-    assert int(replay.stored_count(state)) == 8 and int(state.insert_pos) == 3
+    assert int(state.size) == 8 and int(state.insert_pos) == 3
     np.testing.assert_allclose(buf.probabilities(state), np.full(8, 1 / 8))
 
 
@@ -293,7 +274,7 @@ def test_overwritten_slot_gets_max_priority_not_its_old_one(method):
 
 
 # ----------------------------------------------------------------------------
-# Tree consistency
+# Priority writes
 
 
 @pytest.mark.parametrize("method", METHODS)
@@ -307,94 +288,6 @@ def test_duplicate_indices_in_one_update_are_harmless(method):
     assert leaves[3] in np.float32([1.0, 2.0, 3.0]) + np.float32(1e-6)
     assert leaves[5] in np.float32([4.0, 5.0]) + np.float32(1e-6)
     np.testing.assert_allclose(buf.probabilities(state).sum(), 1.0, rtol=1e-6)
-    if method == "tree":
-        assert_tree_consistent(state.priorities)
-        assert float(sum_tree.min_leaf(state.priorities)) == leaves[:6].min()
-
-
-def test_root_equals_sum_of_leaves_after_10k_random_updates():
-    capacity, batch, steps = 1000, 32, 10_000
-    buf = replay.prioritized(capacity, alpha=0.6, eps=1e-6, method="tree")
-    state = buf.add(buf.init(EXAMPLE), make_items(0, capacity))
-
-    @jax.jit
-    def many_updates(state, key):
-        def step(i, state):
-            k_idx, k_td = jax.random.split(jax.random.fold_in(key, i))
-            indices = jax.random.randint(k_idx, (batch,), 0, capacity)  # duplicates likely
-            td = jnp.exp(4.0 * jax.random.normal(k_td, (batch,)))  # wide dynamic range
-            return buf.update(state, indices, td)
-
-        return jax.lax.fori_loop(0, steps, step, state)
-
-    state = many_updates(state, jax.random.key(0))
-    tree = state.priorities
-    leaves = raw_leaves(state).astype(np.float64)
-    root = float(sum_tree.total(tree))
-    # The root is a float32 tree sum of the leaves: equal up to float32 rounding.
-    np.testing.assert_allclose(root, leaves.sum(), rtol=1e-6)
-    assert_tree_consistent(tree)  # no drift anywhere: each parent is exact
-    assert float(sum_tree.min_leaf(tree)) == leaves.min()
-    assert np.all(np.asarray(tree.sums)[sum_tree.num_leaves(capacity) + capacity :] == 0)
-
-
-def test_sum_tree_find_never_lands_on_zero_leaf_at_boundaries():
-    capacity = 37
-    rng = np.random.default_rng(0)
-    values = np.where(rng.random(capacity) < 0.5, 0.0, 10.0 ** rng.uniform(-30, 10, capacity))
-    values = values.astype(np.float32)
-    tree = sum_tree.set_leaves(sum_tree.init(capacity), np.arange(capacity), values)
-    total = np.float32(sum_tree.total(tree))
-    prefix = np.cumsum(values, dtype=np.float32)
-    targets = np.concatenate(
-        [
-            prefix,  # exact boundaries between leaves
-            np.nextafter(prefix, np.float32(0)),
-            np.nextafter(prefix, np.float32(np.inf)),
-            [0.0, total, np.nextafter(total, np.float32(0)), 2 * total],
-            rng.uniform(0, total, 1000),
-        ]
-    ).astype(np.float32)
-    found = np.asarray(sum_tree.find(tree, targets))
-    assert found.min() >= 0 and found.max() < capacity
-    assert np.all(values[found] > 0)
-
-
-@pytest.mark.parametrize("block", [1, 2, 8, 64])
-def test_sum_tree_find_in_blocks_never_lands_on_zero_leaf_at_boundaries(block):
-    capacity = 37  # 64 leaves, the last 27 of them padding
-    rng = np.random.default_rng(0)
-    values = np.where(rng.random(capacity) < 0.5, 0.0, 10.0 ** rng.uniform(-30, 10, capacity))
-    values[8:16] = 0.0  # a whole block of 8 empty
-    values = values.astype(np.float32)
-    tree = sum_tree.set_leaves(sum_tree.init(capacity), np.arange(capacity), values)
-    total = np.float32(sum_tree.total(tree))
-    prefix = np.cumsum(values, dtype=np.float32)
-    targets = np.concatenate(
-        [prefix, np.nextafter(prefix, np.float32(0)), np.nextafter(prefix, np.float32(np.inf)),
-         [0.0, total, np.nextafter(total, np.float32(0)), 2 * total], rng.uniform(0, total, 1000)]
-    ).astype(np.float32)
-    one_below = np.nextafter(np.float32(1), np.float32(0))
-    for fraction in [0.0, 0.5, one_below, 1.0]:  # 1.0 is out of contract but must stay safe
-        fractions = np.full(targets.shape, fraction, np.float32)
-        found = np.asarray(sum_tree.find_in_blocks(tree, targets, fractions, block))
-        assert found.min() >= 0 and found.max() < capacity
-        assert np.all(values[found] > 0)
-    found = np.asarray(sum_tree.find_in_blocks(tree, targets, rng.random(targets.shape), block))
-    assert np.all(values[found] > 0)
-    # block = 64 = all the leaves: the fraction alone picks the leaf, in proportion to them.
-    if block == 64:
-        cdf = np.cumsum(values.astype(np.float64)) / values.sum(dtype=np.float64)
-        fractions = np.linspace(0, 1, 1001, endpoint=False, dtype=np.float32)[1:]
-        found = np.asarray(sum_tree.find_in_blocks(tree, np.zeros_like(fractions), fractions, 64))
-        np.testing.assert_array_equal(found, np.searchsorted(cdf, fractions, side="right"))
-
-
-def test_sum_tree_find_in_blocks_rejects_bad_blocks():
-    tree = sum_tree.init(37)
-    for block in [0, 3, 128]:
-        with pytest.raises(ValueError, match=rf"block must be a power of two <= 64, got {block}"):
-            sum_tree.find_in_blocks(tree, np.zeros(2, np.float32), np.zeros(2, np.float32), block)
 
 
 @pytest.mark.parametrize("method", METHODS)
@@ -572,7 +465,7 @@ def _bad_add(kind, transitions, capacity=8):
         (lambda: replay.prioritized(8, alpha=np.float32(2)), r"alpha must be in \[0, 1\]"),
         (lambda: replay.prioritized(8, eps=0.0), r"eps must be in \(0, inf\), got 0\.0"),
         (lambda: replay.prioritized(8, eps=-1e-6), r"eps must be in \(0, inf\), got -1e-06"),
-        (lambda: replay.prioritized(8, method="heap"), r"method must be one of \('tree', 'cumsum', 'blocks'\), got 'heap'"),
+        (lambda: replay.prioritized(8, method="heap"), r"method must be one of \('cumsum', 'blocks'\), got 'heap'"),
     ],
 )
 def test_constructor_errors(make, match):

@@ -8,6 +8,7 @@ import pytest
 
 import pddpg_jax as pj
 from helpers import leaves_close, small_config
+from pddpg_jax import agent as agent_lib
 from pddpg_jax import replay
 
 
@@ -50,7 +51,7 @@ def test_the_loop_counts_steps_updates_and_learns_something(adaptive_trainer):
     # Updates run in every iteration that ends with >= learning_starts transitions stored (the 8th on).
     learning_iterations = cfg.num_iterations - cfg.train.learning_starts // cfg.train.num_envs + 1
     assert int(state.updates) == learning_iterations * cfg.train.updates_per_iteration
-    assert int(replay.stored_count(state.replay)) == 512  # full: 640 steps into a ring of 512
+    assert int(state.replay.size) == 512  # full: 640 steps into a ring of 512
     np.testing.assert_array_equal(m["env_steps"], np.arange(1, 5) * 160)
     assert np.isnan(m["eval_return"][0]) and np.isfinite(m["eval_return"][1])  # evaluated every 2nd chunk
     assert np.all(np.isfinite(m["critic_loss"])) and np.all(m["beta"][1:] > m["beta"][:-1])
@@ -211,27 +212,28 @@ def test_evaluation_ignores_what_an_env_reports_after_its_episode_ended():
     assert int(result["eval_steps"]) == 3  # it stops once every episode has ended, not at the 12-step limit
 
 
-@pytest.mark.parametrize("mode, kept", [("fresh", "reset_key"), ("first", "first_obs")])
-def test_env_reset_mode_reaches_the_training_envs(mode, kept):
+@pytest.mark.parametrize("mode, drawn_ahead", [("fresh", False), ("ahead", True)])
+def test_env_reset_mode_reaches_the_training_envs(mode, drawn_ahead):
     cfg = small_config("none", total_steps=160)
     trainer = pj.make_trainer(cfg.replace(env={"reset": mode}))
     state = jax.eval_shape(trainer.init, jax.random.PRNGKey(0))
-    assert kept in state.env_state.info and ({"reset_key", "first_obs"} - {kept}).isdisjoint(state.env_state.info)
+    assert ("next_obs" in state.env_state.info) == drawn_ahead
 
 
-def test_unrolled_updates_and_the_flat_optimizer_train_as_the_defaults_do():
-    # The two speed knobs change the program, not the run: same updates, same buffer, short on
-    # purpose (as the vmap test: rounding in another order drifts over long runs).
-    cfg = small_config("adaptive", total_steps=160, iterations_per_chunk=10, updates_per_iteration=3)
-    fast = cfg.replace(train={"unroll_updates": True}, agent={"flat_optimizer": True})
-    key = jax.random.PRNGKey(0)
-    want, want_metrics = jax.jit(pj.make_trainer(cfg).train)(key)
-    got, got_metrics = jax.jit(pj.make_trainer(fast).train)(key)
-    assert int(got.updates) == int(want.updates) > 0
-    for name in ("actor", "critic", "target_actor", "target_critic"):
-        leaves_close(getattr(got.agent, name), getattr(want.agent, name), rtol=1e-5, atol=1e-7)
-    leaves_close(got.replay.storage, want.replay.storage, rtol=1e-5, atol=1e-7)
-    np.testing.assert_allclose(got_metrics["critic_loss"], want_metrics["critic_loss"], rtol=1e-5, atol=1e-7)
+def test_the_trainer_updates_with_the_learner_it_is_given():
+    """make_trainer's learner is what every update runs: one whose update keeps its state leaves the agent
+    at its init while the core's moves it, over the same number of updates."""
+    def frozen(cfg, nets, obs_size, action_size):
+        core = agent_lib.learner(cfg, nets, obs_size, action_size)
+        return core._replace(update=lambda state, *args: (state, *core.update(state, *args)[1:]))
+
+    cfg = small_config("none", total_steps=160, iterations_per_chunk=10)
+    start = jax.jit(pj.make_trainer(cfg).init)(jax.random.PRNGKey(0))
+    moved, _ = jax.jit(pj.make_trainer(cfg).run_chunk)(start)
+    kept, _ = jax.jit(pj.make_trainer(cfg, learner=frozen).run_chunk)(start)
+    assert int(kept.updates) == int(moved.updates) > 0
+    leaves_close(kept.agent, start.agent, rtol=0, atol=0)
+    assert not np.allclose(moved.agent.actor["params"]["Dense_0"]["bias"], start.agent.actor["params"]["Dense_0"]["bias"])
 
 
 def test_clipped_double_q_trains_two_critics_in_the_loop():
@@ -242,5 +244,5 @@ def test_clipped_double_q_trains_two_critics_in_the_loop():
     assert kernel.shape[0] == 2 and not np.allclose(kernel[0], kernel[1])
     assert int(state.updates) > 0 and np.all(np.isfinite(m["critic_loss"][1:]))
     # priorities are the critics' mean |TD|: refreshed, so not all at the initial maximum any more
-    stored = np.asarray(state.replay.priorities)[: int(replay.stored_count(state.replay))]
+    stored = np.asarray(state.replay.priorities)[: int(state.replay.size)]
     assert len(np.unique(stored)) > 10

@@ -26,7 +26,7 @@ import time
 import jax
 import yaml
 
-from pddpg_jax import rundir  # the rest (fused, checkpoint, train: seconds of imports) once the input is good
+from pddpg_jax import rundir  # the rest (checkpoint, train: seconds of imports) once the input is good
 from pddpg_jax.cli_config import RunOptions, UsageError, help_text, parse, resume_of
 from pddpg_jax.commands import stopping
 from pddpg_jax.commands.stopping import Deliveries  # noqa: F401  (tests use run.Deliveries)
@@ -243,10 +243,6 @@ class Session:
             print(f"run directory: {self.dir}\nreplay buffer: {_nbytes(self.state_shape.replay) / 2**20:,.1f} MiB "
                   f"({kept[opts.save_buffer]}); {cfg.num_chunks} chunks of {self.steps_per_chunk:,} env steps "
                   f"on {jax.devices()[0].platform}", flush=True)
-            from pddpg_jax import fused
-            note = fused.auto_note(cfg)
-            if note:
-                print(note, flush=True)
         return state, start_chunk
 
     def on_signal(self, signum, frame):
