@@ -226,10 +226,6 @@ class Session:
             print(f"run directory: {self.dir}\nreplay buffer: {_nbytes(self.state_shape.replay) / 2**20:,.1f} MiB "
                   f"({kept[opts.save_buffer]}); {cfg.num_chunks} chunks of {self.steps_per_chunk:,} env steps "
                   f"on {jax.devices()[0].platform}", flush=True)
-            from pddpg_jax import fused
-            note = fused.auto_note(cfg)
-            if note:
-                print(note, flush=True)
         return state, start_chunk
 
     def stopped_at_once(self, what: str):
