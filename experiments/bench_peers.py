@@ -49,7 +49,7 @@ import jax
 import jax.numpy as jnp
 
 import report
-from pddpg_jax.sources import DMC_TASKS, missing_extra
+from pddpg_jax.env_registry import ENVS, missing_extra, names
 
 # Brax's training colab's train_fn table (google/brax notebooks/training.ipynb), per env.
 _PPO_COMMON = dict(episode_length=1000, normalize_observations=True, action_repeat=1, num_minibatches=32,
@@ -80,7 +80,7 @@ PEER_SETTINGS: dict[str, tuple[str, dict]] = {
 
 def dmc_task(env: str) -> str | None:
     """Playground's name of a `dmc/<task>` env (e.g. CheetahRun), else None."""
-    return DMC_TASKS.get(env[len("dmc/"):]) if env.startswith("dmc/") else None
+    return ENVS[env].task if env in names("dmc") else None
 
 
 def peers_of(env: str) -> list[str]:
@@ -279,7 +279,7 @@ def goal_lines(rows: list[dict]) -> list[str]:
 def main(argv=None) -> int:
     p = guard.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--envs", nargs="+", default=["ant", "humanoid", "halfcheetah", "hopper", "walker2d"],
-                   choices=sorted(PEER_SETTINGS) + [f"dmc/{t}" for t in DMC_TASKS], metavar="ENV",
+                   choices=sorted(PEER_SETTINGS) + list(names("dmc")), metavar="ENV",
                    help="Brax envs (" + ", ".join(sorted(PEER_SETTINGS)) + ") or dmc/<task>")
     p.add_argument("--agents", nargs="+", default=["peer", "pddpg"], choices=["peer", "sac", "ppo", "pddpg"],
                    help="peer: Brax's PPO or SAC, whichever Brax publishes settings of for the env "

@@ -12,6 +12,7 @@ import dataclasses
 import pathlib
 from typing import Sequence
 
+from pddpg_jax import env_registry
 from pddpg_jax.config import SECTIONS, Config, ConfigError, config_from_dict, from_dict, knob, noise_fields
 
 CONF_DIR = pathlib.Path(__file__).parent / "conf"
@@ -19,7 +20,7 @@ GROUPS = ("env", "noise", "algo", "preset")
 
 
 class UsageError(Exception):
-    """A bad command line; the message is one line for the user (a bad env= adds the valid ones, a line per source)."""
+    """A bad command line; the message is one line for the user."""
 
 
 @dataclasses.dataclass(frozen=True)
@@ -62,13 +63,11 @@ def base_config() -> dict:
 
 
 def group_options(group: str) -> list[str]:
-    """The group's options: its YAML files, those in a subfolder named folder/file (env=dmc/cheetah_run)."""
+    """The group's options: env's are the registry's names (env_registry); another group's are its YAML files."""
+    if group == "env":
+        return list(env_registry.names())
     root = CONF_DIR / group
     return sorted(p.relative_to(root).with_suffix("").as_posix() for p in root.rglob("*.yaml"))
-
-
-# Where an env group's options come from, by their folder under conf/env/ ("": Brax's own).
-ENV_SOURCES = {"": "Brax (MJX)", "dmc/": "DM Control Suite (the dmc extra)", "gymnax/": "gymnax (the gymnax extra)"}
 
 
 def env_lines(indent: str = "  ", width: int = 100) -> list[str]:
@@ -76,32 +75,38 @@ def env_lines(indent: str = "  ", width: int = 100) -> list[str]:
     730 characters."""
     import textwrap
 
-    by_source: dict[str, list[str]] = {}
-    for name in group_options("env"):
-        folder = name.rpartition("/")[0]
-        by_source.setdefault(f"{folder}/" if folder else "", []).append(name)
     lines = []
-    for folder, tasks in by_source.items():
-        lines += textwrap.wrap(f"{ENV_SOURCES.get(folder, folder)}: {', '.join(tasks)}", width, initial_indent=indent,
+    for key, source in env_registry.SOURCES.items():
+        lines += textwrap.wrap(f"{source.label}: {', '.join(env_registry.names(key))}", width, initial_indent=indent,
                                subsequent_indent=indent + "    ", break_on_hyphens=False)
     return lines
 
 
 def bad_group_option(group: str, value: str) -> str:
-    """The message for an unknown group option: the closest one, and the valid ones (env's by source, a line each)."""
+    """The one line for an unknown group option: the closest one, and the valid ones (env's: where to list them)."""
     import difflib
 
+    if group == "env":
+        return env_registry.bad_name(value)
     options = group_options(group)
     close = difflib.get_close_matches(value, options, n=1, cutoff=0.75)
     guess = f" (did you mean {group}={close[0]}?)" if close else ""
-    if group == "env":
-        return "\n".join([f"env={value!r} is not valid{guess}; the valid ones, by source:", *env_lines()])
     return f"{group}={value!r} is not valid{guess}; valid: {', '.join(options)}"
 
 
 def _store(name: str, node: dict) -> None:
     from hydra.core.config_store import ConfigStore
     ConfigStore.instance().store(name=name, node=node)
+
+
+def _store_env_groups() -> None:
+    """The env= options that the registry holds (those without a YAML recipe under conf/env/), as Hydra groups."""
+    from hydra.core.config_store import ConfigStore
+    for name in env_registry.names():
+        node = env_registry.group(name)
+        if node is not None:
+            folder, _, leaf = f"env/{name}".rpartition("/")  # dmc/cheetah_run: option cheetah_run of group env/dmc
+            ConfigStore.instance().store(group=folder, name=leaf, node=node, package="_global_")
 
 
 def _hydra_compose(config_name: str, overrides: Sequence[str], with_choices: bool = False):
@@ -111,6 +116,7 @@ def _hydra_compose(config_name: str, overrides: Sequence[str], with_choices: boo
     from omegaconf.errors import OmegaConfBaseException
 
     _store("base", base_config())
+    _store_env_groups()
     try:
         with initialize_config_dir(config_dir=str(CONF_DIR), version_base=None):
             cfg = hydra_compose(config_name=config_name, overrides=list(overrides), return_hydra_config=with_choices)
@@ -244,12 +250,15 @@ def _option_lines(section: str, cls) -> list[str]:
 def help_text() -> str:
     import textwrap
 
-    lines = ["usage: python -m pddpg_jax.run [key=value ...] [--print-config] [--help]", "",
+    lines = ["usage: python -m pddpg_jax.run [key=value ...] [--print-config] [--list-envs] [--help]", "",
              *textwrap.wrap("Train Prioritized DDPG (or DDPG) on a Brax/MJX environment, a DM Control Suite task "
                             "(env=dmc/<task>: MuJoCo Playground on MJX, pip install -e '.[dmc]') or a gymnax task "
                             "(env=gymnax/<id>: pip install -e '.[gymnax]').", 100), "", "Config groups:"]
     for g in GROUPS:
-        lines += [f"  {g}=, by source:", *env_lines("    ")] if g == "env" else [f"  {g}={'|'.join(group_options(g))}"]
+        if g == "env":
+            lines += [f"  {g}=, by source (--list-envs: one a line):", *env_lines("    ")]
+        else:
+            lines += [f"  {g}={'|'.join(group_options(g))}"]
     lines += ["", "Options (section.field=value, with the library's defaults; a group may change some):",
               f"  {'seed=0':<38} the run's seed",
               f"  {'resume=null':<38} a run directory to continue from its latest checkpoint"]

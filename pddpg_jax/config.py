@@ -21,16 +21,7 @@ from typing import Any, Mapping
 import jax.numpy as jnp
 from flax import struct
 
-from pddpg_jax import noise, sources
-
-ENV_NAMES = ("ant", "halfcheetah", "hopper", "humanoid", "humanoidstandup", "inverted_pendulum",
-             "inverted_double_pendulum", "pusher", "reacher", "swimmer", "walker2d", "fast")
-
-
-def all_env_names() -> tuple[str, ...]:
-    """Every env name: Brax's, then the sources' (dmc/<task>, gymnax/<id>: pddpg_jax.sources)."""
-    return ENV_NAMES + sources.SOURCE_ENV_NAMES
-
+from pddpg_jax import env_registry, noise
 
 NOISE_KINDS = tuple(noise.KINDS)  # none, gaussian, ou, adaptive
 RESET_MODES = ("fresh", "first", "ahead")  # envs.AutoReset: a new random start per episode, the first one, or
@@ -358,9 +349,8 @@ def validate(cfg: Config) -> None:
     """Raises ConfigError naming the first out-of-range field and its allowed range."""
     e, n, r, a, t = cfg.env, cfg.noise, cfg.replay, cfg.agent, cfg.train
     if isinstance(e.name, str):
-        _check(e.name in all_env_names(),
-               f"env={e.name!r} is not a known environment; valid: {', '.join(all_env_names())}")
-        missing = sources.missing_extra(e.name)
+        _check(e.name in env_registry.ENVS, env_registry.bad_name(e.name))
+        missing = env_registry.missing_extra(e.name)
         _check(missing is None, missing)
     _check(e.episode_length > 0, f"env.episode_length={e.episode_length} must be > 0")
     _check(e.action_repeat > 0, f"env.action_repeat={e.action_repeat} must be > 0")
@@ -368,7 +358,8 @@ def validate(cfg: Config) -> None:
     _check(e.solver_iterations >= 0, f"env.solver_iterations={e.solver_iterations} must be >= 0 (0: the env's own)")
     _check(e.ls_iterations >= 0, f"env.ls_iterations={e.ls_iterations} must be >= 0 (0: the env's own)")
     if e.solver_iterations or e.ls_iterations:
-        _check(e.backend == "mjx" and e.name != "fast" and e.name not in sources.SOURCE_ENV_NAMES,
+        brax_or_own = not isinstance(e.name, str) or env_registry.ENVS[e.name].source == "brax"
+        _check(e.backend == "mjx" and e.name != "fast" and brax_or_own,
                f"env.solver_iterations / env.ls_iterations set the MJX solver; env={e.name!r} with "
                f"backend={e.backend!r} has none (valid: a Brax MJX env other than fast)")
     _check(n.kind in NOISE_KINDS, f"noise={n.kind!r} is not a noise kind; valid: {', '.join(NOISE_KINDS)}")

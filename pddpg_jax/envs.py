@@ -1,7 +1,7 @@
 """Brax/MJX environments, vectorised, with auto-reset that keeps the true final observation.
 
-`make_env` also makes the other sources' envs by name (dmc/<task>, gymnax/<id>: pddpg_jax.sources),
-whose adapters have the Brax Env interface, so everything below runs on them unchanged.
+`make_env` makes every source's env by name (pddpg_jax.env_registry: Brax's, dmc/<task>, gymnax/<id>);
+each source's adapter has the Brax Env interface, so everything below runs on them unchanged.
 
 `vectorize` batches an env with Brax's EpisodeWrapper (time limit, step counter) and, unless
 auto_reset=False, wraps it in `AutoReset`: an env whose episode ends (termination or time limit) is
@@ -34,45 +34,23 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from pddpg_jax import sources
-from pddpg_jax.config import ENV_NAMES, RESET_MODES, all_env_names  # noqa: F401 (re-exported)
+from pddpg_jax import env_registry
+from pddpg_jax.config import RESET_MODES
 
 # MJX prints "Failed to import warp" when its optional Warp backend is absent; it is not used here.
 with warnings.catch_warnings(), contextlib.redirect_stdout(io.StringIO()):
     warnings.simplefilter("ignore")
-    from brax import envs as brax_envs
-    from brax.envs.base import Env, PipelineEnv, State, Wrapper
+    from brax.envs.base import Env, State, Wrapper
     from brax.envs.wrappers.training import EpisodeWrapper, VmapWrapper
 
 
 def make_env(name_or_env: Any, backend: str = "mjx", solver_iterations: int = 0, ls_iterations: int = 0) -> Env:
-    """A single (unbatched) env by name (Brax's, or a source's: dmc/<task>, gymnax/<id>), or the user's
-    own object with the Env interface. solver_iterations / ls_iterations > 0 replace the env's MJX
-    constraint-solver settings (Brax envs only). A source whose extra is not installed raises
-    sources.MissingExtra, one line naming the pip command."""
-    if not isinstance(name_or_env, str):
-        return with_solver(name_or_env, solver_iterations, ls_iterations)
-    if name_or_env in sources.SOURCE_ENV_NAMES:
-        return with_solver(sources.make(name_or_env), solver_iterations, ls_iterations)
-    if name_or_env not in ENV_NAMES:
-        raise ValueError(f"env={name_or_env!r} is not a known environment; valid: {', '.join(all_env_names())}")
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")  # brax warns that its own pipelines are unmaintained
-        if name_or_env == "fast":  # a toy env without physics, for tests
-            env = brax_envs.get_environment("fast")
-        elif name_or_env == "swimmer" and backend == "mjx":
-            env = _mjx_swimmer()
-        else:
-            env = brax_envs.get_environment(name_or_env, backend=backend)
+    """A single (unbatched) env by name (one of env_registry.ENVS: Brax's, dmc/<task>, gymnax/<id>), or the
+    user's own object with the Env interface. solver_iterations / ls_iterations > 0 replace the env's MJX
+    constraint-solver settings (Brax envs only). An unknown name raises ValueError, a source whose extra is
+    not installed env_registry.MissingExtra: one line each."""
+    env = env_registry.make(name_or_env, backend) if isinstance(name_or_env, str) else name_or_env
     return with_solver(env, solver_iterations, ls_iterations)
-
-
-def _mjx_swimmer() -> Env:
-    """Brax's Swimmer accepts only backend="generalized", but MJX simulates its model, fluid drag
-    (opt.viscosity and opt.density) included: build it as Brax does, then give it the MJX pipeline."""
-    env = brax_envs.get_environment("swimmer", backend="generalized")
-    PipelineEnv.__init__(env, sys=env.sys, backend="mjx", n_frames=env._n_frames)
-    return env
 
 
 def with_solver(env: Env, iterations: int = 0, ls_iterations: int = 0) -> Env:

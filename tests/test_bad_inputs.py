@@ -1,5 +1,5 @@
-"""Every bad input a user has met, from the command line: one line on stderr naming the bad value (a bad
-env= adds the valid ones, a line per source), the exit code, no traceback, and nothing written — neither
+"""Every bad input a user has met, from the command line: one line on stderr naming the bad value and the
+valid choices (a bad env=: the name it likely means, and --list-envs for all of them), the exit code, no traceback, and nothing written — neither
 in the working directory nor in a run directory the command was pointed at (issue 40's table; the cases
 that already worked before it are in it too).
 
@@ -21,11 +21,6 @@ TINY = ["env=fast", "train.total_steps=800", "train.num_envs=8", "train.iteratio
         "agent.critic_hidden=[16]", "train.num_eval_envs=2", "train.eval_every_chunks=1", "run.quiet=true"]
 
 
-def env_list_lines() -> int:
-    from pddpg_jax.cli_config import env_lines
-    return len(env_lines())
-
-
 def case(command, code=2, message="", lines=1, env=None, marks=()):
     """command: [entry point, *args]; an entry point ending in .py is an experiments/ script. {run}, {corrupt},
     {damaged} and {cwd} in an argument are the shared run, its copies and the working directory."""
@@ -36,12 +31,13 @@ def case(command, code=2, message="", lines=1, env=None, marks=()):
 
 CASES = [
     # --- the command line's options (they worked before issue 40) ---
-    case([RUN, "env=antt"], message="env='antt' is not valid (did you mean env=ant?); the valid ones, by source:",
-         lines=1 + env_list_lines()),
-    case([RUN, "env=dmc/cheetah_rn"], message="env='dmc/cheetah_rn' is not valid (did you mean env=dmc/cheetah_run?)",
-         lines=1 + env_list_lines()),
+    case([RUN, "env=antt"], message="env='antt' is not valid (did you mean env=ant?); python -m pddpg_jax.run "
+         "--list-envs lists the"),
+    case([RUN, "env=dmc/cheetah_rn"], message="env='dmc/cheetah_rn' is not valid (did you mean env=dmc/cheetah_run?)"),
     case([RUN, "env=gymnax/Pendulum-v0"], message="env='gymnax/Pendulum-v0' is not valid (did you mean "
-         "env=gymnax/Pendulum-v1?)", lines=1 + env_list_lines()),
+         "env=gymnax/Pendulum-v1?)"),
+    case([RUN, "env=dmc/CartpoleBalance"], message="env='dmc/CartpoleBalance' is not valid (its name here is "
+         "env=dmc/cartpole_balance); python -m pddpg_jax.run --list-envs"),
     case([RUN, "noise=loud"], message="noise='loud' is not valid; valid: adaptive, gaussian, none, ou"),
     case([RUN, "algo=ppo"], message="algo='ppo' is not valid; valid: ddpg, pddpg"),
     case([RUN, "preset=fast"], message="preset='fast' is not valid; valid: mjx, paper"),
@@ -172,7 +168,6 @@ def test_a_bad_input_is_one_line_its_exit_code_no_traceback_and_nothing_written(
     assert proc.returncode == code, (proc.returncode, proc.stderr)
     assert "Traceback" not in proc.stderr + proc.stdout and proc.stdout == "", (proc.stdout, proc.stderr)
     assert len(err) == lines and err[0].startswith("error: ") and fill(message) in err[0], proc.stderr
-    assert all(line.startswith("  ") and len(line) <= 100 for line in err[1:]), err  # a bad env's list, by source
     assert list(tmp_path.iterdir()) == [], "written in the working directory"
     assert {name: files(path) for name, path in runs.items()} == before, "a run directory was changed"
 

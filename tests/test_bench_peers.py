@@ -101,8 +101,8 @@ def test_each_peer_of_an_env_has_its_own_goal_line():
 
 def test_a_dmc_peer_without_playground_installed_is_one_line(capsys, monkeypatch):
     import pytest
-    from pddpg_jax import sources
-    monkeypatch.setattr(sources.importlib.util, "find_spec", lambda name: None)
+    from pddpg_jax import env_registry
+    monkeypatch.setattr(env_registry.importlib.util, "find_spec", lambda name: None)
     with pytest.raises(SystemExit) as e:
         bench_peers.main(["--envs", "dmc/walker_walk", "--out", "/tmp/unused"])
     err = capsys.readouterr().err

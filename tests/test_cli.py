@@ -112,6 +112,14 @@ def test_help_and_print_config_do_not_train(tmp_path):
     assert not list(tmp_path.iterdir())
 
 
+def test_list_envs_prints_the_registry_one_name_a_line(tmp_path):
+    from pddpg_jax import env_registry
+    proc = cli("--list-envs", cwd=tmp_path)
+    assert proc.returncode == 0 and "Traceback" not in proc.stderr, proc.stderr
+    assert proc.stdout.splitlines() == list(env_registry.names())
+    assert not list(tmp_path.iterdir())
+
+
 def test_existing_run_dir_is_not_overwritten(full_run):
     d, _ = full_run
     before = (d / "metrics.jsonl").read_text()

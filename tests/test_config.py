@@ -42,7 +42,7 @@ def test_every_noise_kind_trains_the_same_networks():
 
 @pytest.mark.parametrize("kwargs, message", [
     (dict(noise="loud"), "noise='loud' is not a noise kind; valid: none, gaussian, ou, adaptive"),
-    (dict(env="antt"), "env='antt' is not a known environment"),
+    (dict(env="antt"), r"env='antt' is not valid \(did you mean env=ant\?\); python -m pddpg_jax.run --list-envs"),
     (dict(replay={"alpha": -0.1}), r"replay.alpha=-0.1 must be in \[0, 1\]"),
     (dict(agent={"tau": 1.5}), r"agent.tau=1.5 must be in \(0, 1\]"),
     (dict(train={"batch_size": 10, "num_envs": 2}, replay={"capacity": 5}), "train.batch_size=10 must be <= replay.capacity=5"),
@@ -85,10 +85,23 @@ def test_an_env_object_is_recognised_without_evaluating_its_properties():
     assert CountingEnv.calls == 0
 
 
+def test_every_env_name_resolves_through_the_command_line_to_its_registry_group():
+    from pddpg_jax import env_registry
+    from pddpg_jax.cli_config import CONF_DIR
+    root = CONF_DIR / "env"
+    recipes = {p.relative_to(root).with_suffix("").as_posix() for p in root.rglob("*.yaml")}
+    assert recipes == {name for name in env_registry.names() if env_registry.group(name) is None}  # each group once
+    for name in env_registry.names():
+        resolved = compose([f"env={name}"])
+        assert resolved["choices"]["env"] == name and split(resolved)[0].env.name == name  # split validates the Config
+        for section, values in (env_registry.group(name) or {}).items():
+            assert {key: resolved[section][key] for key in values} == values, name
+
+
 def test_preset_paper_is_baselines_ddpg_on_every_env():
-    from pddpg_jax.config import ENV_NAMES
+    from pddpg_jax.env_registry import names
     lengths = {"reacher": 50, "pusher": 100}
-    configs = {env: split(compose([f"env={env}", "preset=paper"]))[0] for env in ENV_NAMES if env != "fast"}
+    configs = {env: split(compose([f"env={env}", "preset=paper"]))[0] for env in names("brax") if env != "fast"}
     for env, cfg in configs.items():
         assert cfg.env.episode_length == lengths.get(env, 1000), env
         # Nothing an env group sets survives the preset: all else is the same for every env, but the line

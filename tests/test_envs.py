@@ -1,6 +1,7 @@
 """Vectorised envs: auto-reset keeps the real final observation; termination and truncation stay apart;
 by default a finished env starts its next episode from a fresh random initial state."""
 import copy
+import dataclasses
 
 import jax
 import jax.numpy as jnp
@@ -9,13 +10,22 @@ import pytest
 
 from brax.envs.base import Env, State
 
-from pddpg_jax import envs
+from pddpg_jax import env_registry, envs
 from pddpg_jax.networks import to_env_action
 
 
-def test_unknown_env_names_the_valid_ones():
-    with pytest.raises(ValueError, match=r"env='antt' is not a known environment; valid: ant, halfcheetah"):
+def test_unknown_env_points_to_the_list_of_valid_ones():
+    with pytest.raises(ValueError, match=r"^env='antt' is not valid \(did you mean env=ant\?\); "
+                                         r"python -m pddpg_jax.run --list-envs lists the \d+ valid names$"):
         envs.make_env("antt")
+
+
+def test_make_env_makes_every_registry_name_with_its_sources_maker(monkeypatch):
+    made = {key: dataclasses.replace(source, make=lambda task, backend, key=key: (key, task, backend))
+            for key, source in env_registry.SOURCES.items()}
+    monkeypatch.setattr(env_registry, "SOURCES", made)
+    assert [envs.make_env(name) for name in env_registry.names()] == [
+        (spec.source, spec.task, "mjx") for spec in env_registry.ENVS.values()]
 
 
 @pytest.mark.parametrize("reset", envs.RESET_MODES)
@@ -232,7 +242,7 @@ def test_observation_size_matches_a_real_reset(name):
     assert envs.observation_size(env) == obs.shape[-1] == env.observation_size
 
 
-@pytest.mark.parametrize("name", [n for n in envs.ENV_NAMES if n != "fast"])
+@pytest.mark.parametrize("name", [n for n in env_registry.names("brax") if n != "fast"])
 def test_every_named_env_is_built_on_mjx(name):
     env = envs.make_env(name)
     assert env.backend == "mjx" and env.action_size > 0

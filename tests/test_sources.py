@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 import yaml
 
-from pddpg_jax import cli_config, envs, sources
+from pddpg_jax import cli_config, env_registry, envs
 from pddpg_jax.config import Config, ConfigError
 
 gymnax = pytest.importorskip("gymnax")
@@ -117,17 +117,18 @@ def _group(name):
 
 def test_every_dmc_task_has_a_group_with_playgrounds_episode_length_action_repeat_and_discount():
     from mujoco_playground.config import dm_control_suite_params
-    assert sorted(sources.DMC_TASKS.values()) == sorted(playground.registry.dm_control_suite.ALL_ENVS)
-    for task, name in sources.DMC_TASKS.items():
-        group, sac = _group(f"dmc/{task}"), dm_control_suite_params.brax_sac_config(name)
-        assert group["env"]["name"] == f"dmc/{task}"
-        assert group["env"]["episode_length"] == dmc.default_config(name).episode_length == 1000
+    tasks = {env_registry.ENVS[name].task: name for name in env_registry.names("dmc")}
+    assert sorted(tasks) == sorted(playground.registry.dm_control_suite.ALL_ENVS)
+    for task, name in tasks.items():
+        group, sac = env_registry.group(name), dm_control_suite_params.brax_sac_config(task)
+        assert name == f"dmc/{env_registry.snake_case(task)}" == group["env"]["name"]
+        assert group["env"]["episode_length"] == dmc.default_config(task).episode_length == 1000
         # Playground's config means action repeat 4 for the pendulum, but misspells its name
-        assert group["env"]["action_repeat"] == (4 if task == "pendulum_swingup" else sac.action_repeat)
+        assert group["env"]["action_repeat"] == (4 if task == "PendulumSwingup" else sac.action_repeat)
         assert group["agent"]["gamma"] == sac.discounting
 
 
-@pytest.mark.parametrize("env_id", sources.GYMNAX_IDS)
+@pytest.mark.parametrize("env_id", [env_registry.ENVS[name].task for name in env_registry.names("gymnax")])
 def test_gymnax_groups_keep_gymnax_time_limits(env_id):
     group = _group(f"gymnax/{env_id}")
     assert group["env"]["name"] == f"gymnax/{env_id}"
@@ -135,17 +136,26 @@ def test_gymnax_groups_keep_gymnax_time_limits(env_id):
 
 
 def test_the_command_line_lists_and_takes_every_source_name():
-    options = cli_config.group_options("env")
-    assert set(sources.SOURCE_ENV_NAMES) <= set(options)
-    assert all(name in cli_config.help_text() for name in sources.SOURCE_ENV_NAMES)
+    source_names = env_registry.names("dmc") + env_registry.names("gymnax")
+    assert set(source_names) <= set(cli_config.group_options("env"))
+    assert all(name in cli_config.help_text() for name in source_names)
     cfg, _, _, resolved = cli_config.parse(["env=dmc/cheetah_run"])
     assert (cfg.env.name, cfg.env.episode_length, cfg.agent.gamma) == ("dmc/cheetah_run", 1000, 0.99)
     assert resolved["choices"]["env"] == "dmc/cheetah_run"
     cfg = cli_config.parse(["env=gymnax/Pendulum-v1", "preset=paper"])[0]
     assert cfg.env.episode_length == 200  # the paper's gym time limits: Pendulum-v1's is 200
     with pytest.raises(cli_config.UsageError, match=r"^env='dmc/cheetah_rn' is not valid \(did you mean "
-                                                    r"env=dmc/cheetah_run\?\); the valid ones, by source:\n"):
+                                                    r"env=dmc/cheetah_run\?\); python -m pddpg_jax.run --list-envs"):
         cli_config.parse(["env=dmc/cheetah_rn"])
+
+
+def test_playgrounds_own_names_are_pointed_to_ours():
+    for task in playground.registry.dm_control_suite.ALL_ENVS:
+        ours = f"dmc/{env_registry.snake_case(task)}"
+        for given in (f"dmc/{task}", task):
+            with pytest.raises(cli_config.UsageError, match=rf"^env='{given}' is not valid \(its name here is "
+                                                            rf"env={ours}\); python -m pddpg_jax.run --list-envs"):
+                cli_config.parse([f"env={given}"])
 
 
 def test_a_missing_extra_is_one_line_naming_the_pip_command(monkeypatch):
@@ -154,11 +164,11 @@ def test_a_missing_extra_is_one_line_naming_the_pip_command(monkeypatch):
     with pytest.raises(ConfigError, match=r"^env=gymnax/Pendulum-v1 needs the gymnax package: "
                                           r"pip install -e '\.\[gymnax\]'$"):
         Config(env="gymnax/Pendulum-v1")
-    with pytest.raises(sources.MissingExtra, match=r"pip install -e '\.\[gymnax\]'"):
+    with pytest.raises(env_registry.MissingExtra, match=r"pip install -e '\.\[gymnax\]'"):
         envs.make_env("gymnax/Pendulum-v1")
     with pytest.raises(cli_config.UsageError, match=r"^env=gymnax/Pendulum-v1 needs the gymnax package"):
         cli_config.parse(["env=gymnax/Pendulum-v1"])
-    assert sources.missing_extra("dmc/cheetah_run") is None
+    assert env_registry.missing_extra("dmc/cheetah_run") is None
 
 
 def test_solver_settings_are_refused_for_source_envs():

@@ -26,7 +26,8 @@ import time
 import jax
 import yaml
 
-from pddpg_jax import rundir  # the rest (fused, checkpoint, train: seconds of imports) once the input is good
+from pddpg_jax import env_registry, rundir  # the rest (fused, checkpoint, train: seconds of imports) once the input
+# is good
 from pddpg_jax.cli_config import RunOptions, UsageError, help_text, parse, resume_of
 from pddpg_jax.commands import stopping
 from pddpg_jax.commands.stopping import Deliveries  # noqa: F401  (tests use run.Deliveries)
@@ -47,6 +48,9 @@ def main(argv: list[str] | None = None, trainer_hook=None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
     if "--help" in argv or "-h" in argv:
         print(help_text())
+        return 0
+    if "--list-envs" in argv:
+        print("\n".join(env_registry.names()))
         return 0
     with stopping.Stops() as stops:  # from the first moment: a stop while starting is one line, never a crash
         return _main(argv, trainer_hook, stops)

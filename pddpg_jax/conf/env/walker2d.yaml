@@ -1,6 +1,0 @@
-# @package _global_
-env:
-  name: walker2d
-  # 4 line-search steps instead of MuJoCo's 50, the solver's 4 iterations kept: the same trajectories
-  # under random actions to float precision, and fewer solver steps (experiments/results/env_step.md)
-  ls_iterations: 4
