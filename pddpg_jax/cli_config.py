@@ -2,9 +2,10 @@
 
 The defaults are the dataclasses' own (`pddpg_jax.config` and `RunOptions` below): they are
 given to Hydra as the config `base`, so the YAML files under conf/ hold only what a group
-changes. Errors of any kind (unknown group option or key, bad type, value out of range, a noise
-option of another noise kind) become one `UsageError` line naming the bad value and what is
-allowed; the CLI prints it and exits with 2.
+changes; the env group's options are the env registry's (pddpg_jax.env_registry), stored here as
+Hydra groups where they are not a YAML recipe under conf/env/. Errors of any kind (unknown group option
+or key, bad type, value out of range, a noise option of another noise kind) become one `UsageError` line
+naming the bad value and what is allowed; the CLI prints it and exits with 2.
 """
 from __future__ import annotations
 

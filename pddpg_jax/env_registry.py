@@ -11,6 +11,7 @@ conf/env/<name>.yaml: a tuned recipe, kept beside the reasons for each of its va
 """
 from __future__ import annotations
 
+import copy
 import dataclasses
 import importlib.util
 import re
@@ -142,7 +143,8 @@ def group(name: str) -> dict | None:
     spec = ENVS[name]
     if spec.group is None:
         return None
-    return {**spec.group, "env": {"name": name, **spec.group.get("env", {})}}
+    group = copy.deepcopy(dict(spec.group))  # the caller's to change
+    return {**group, "env": {"name": name, **group.get("env", {})}}
 
 
 def _squashed(name: str) -> str:
