@@ -25,7 +25,8 @@ import time
 import jax
 import yaml
 
-from pddpg_jax import rundir, stopping  # the rest (checkpoint, train: seconds of imports) once the input is good
+from pddpg_jax import env_registry, rundir, stopping  # the rest (checkpoint, train: seconds of imports) once the
+# input is good
 from pddpg_jax.cli_config import RunOptions, UsageError, help_text, parse, resume_config, resume_of
 from pddpg_jax.config import Config
 from pddpg_jax.runner import rounding_note
@@ -45,6 +46,9 @@ def main(argv: list[str] | None = None, trainer_hook=None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
     if "--help" in argv or "-h" in argv:
         print(help_text())
+        return 0
+    if "--list-envs" in argv:
+        print("\n".join(env_registry.names()))
         return 0
     with stopping.Stops() as stops:  # from the first moment: a stop while starting is one line, never a crash
         return _main(argv, trainer_hook, stops)
