@@ -120,6 +120,13 @@ def test_list_envs_prints_the_registry_one_name_a_line(tmp_path):
     assert not list(tmp_path.iterdir())
 
 
+@pytest.mark.parametrize("flag", ["--list-envs", "--help"])
+def test_a_listing_read_by_a_pipe_that_closes_early_is_no_error(flag):
+    proc = subprocess.run(f"{sys.executable} -m pddpg_jax.run {flag} | head -1; exit ${{PIPESTATUS[0]}}", shell=True,
+                          executable="/bin/bash", capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 0 and proc.stderr == "", proc.stderr
+
+
 def test_existing_run_dir_is_not_overwritten(full_run):
     d, _ = full_run
     before = (d / "metrics.jsonl").read_text()

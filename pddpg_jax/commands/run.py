@@ -45,13 +45,20 @@ class RunError(Exception):
 def main(argv: list[str] | None = None, trainer_hook=None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
     if "--help" in argv or "-h" in argv:
-        print(help_text())
-        return 0
+        return print_for_a_pipe(help_text())
     if "--list-envs" in argv:
-        print("\n".join(env_registry.names()))
-        return 0
+        return print_for_a_pipe("\n".join(env_registry.names()))
     with stopping.Stops() as stops:  # from the first moment: a stop while starting is one line, never a crash
         return _main(argv, trainer_hook, stops)
+
+
+def print_for_a_pipe(text: str) -> int:
+    """Prints `text`; a reader that stops early (`| head`) is no error (exit 0, no BrokenPipeError)."""
+    try:
+        print(text, flush=True)
+    except BrokenPipeError:
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())  # Python's exit flush must not fail again
+    return 0
 
 
 def _main(argv: list[str], trainer_hook, stops: stopping.Stops) -> int:
