@@ -15,15 +15,16 @@ import importlib
 _FROM_CONFIG = ("AgentConfig", "Config", "ConfigError", "EnvConfig", "Hyperparams", "NoiseConfig", "ReplayConfig",
                 "TrainConfig", "hyperparams")
 _FROM_TRAIN = ("make_train", "make_trainer", "Trainer", "TrainState")
+_FROM_CLI_CONFIG = ("config_from_cli",)  # the command line's Config (Hydra groups and key=value overrides)
 _MODULES = ("noise", "replay", "variants")
 
-__all__ = [*_FROM_CONFIG, *_FROM_TRAIN, *_MODULES]
+__all__ = [*_FROM_CONFIG, *_FROM_TRAIN, *_FROM_CLI_CONFIG, *_MODULES]
 
 
 def __getattr__(name):
     if name in _MODULES:
         return importlib.import_module(f"pddpg_jax.{name}")
-    for module, names in (("config", _FROM_CONFIG), ("train", _FROM_TRAIN)):
+    for module, names in (("config", _FROM_CONFIG), ("train", _FROM_TRAIN), ("cli_config", _FROM_CLI_CONFIG)):
         if name in names:
             return getattr(importlib.import_module(f"pddpg_jax.{module}"), name)
     raise AttributeError(f"module 'pddpg_jax' has no attribute {name!r}")

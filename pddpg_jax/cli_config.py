@@ -219,6 +219,18 @@ def parse(overrides: Sequence[str]) -> tuple[Config, RunOptions, str | None, dic
     return split(resolved) + (resolved,)
 
 
+def config_from_cli(overrides: Sequence[str] = ()) -> Config:
+    """The `Config` that `python -m pddpg_jax.run <overrides>` trains: the same groups, presets and
+    `section.field=value` overrides, e.g. `config_from_cli(["env=inverted_pendulum"])` is the CLI's CPU
+    recipe (a bare `Config(env="inverted_pendulum")` keeps the library's ant-sized defaults). How to run
+    (`run.*`, `resume=`) is the command line's alone and is refused here; bad input is a `UsageError`."""
+    overrides = list(overrides)
+    cli_only = [item for item in overrides if item.startswith(("run.", "resume="))]
+    if cli_only:
+        raise UsageError(f"{cli_only[0]!r} is a command-line option (how to run), not part of a Config")
+    return parse(overrides)[0]
+
+
 def split(resolved: dict) -> tuple[Config, RunOptions, str | None]:
     """(Config, RunOptions, resume) from a resolved dict; a bad value is a UsageError."""
     values = {k: v for k, v in resolved.items() if k != "choices"}
