@@ -34,7 +34,7 @@ BASES = [ROOT, ROOT / "experiments", RESULTS, ROOT / "pddpg_jax", ROOT / "pddpg_
 OUTPUTS = {"config.yaml", "sessions.jsonl", "metrics.jsonl", "metrics.csv", "tensorboard/", "learning_curve.png",
            "summary.md", "claims.md", "sweep.md", "sweep.csv", "sweep.png", "policy.gif", ".lock", "checkpoints/",
            "log.txt", "run.log", "peers.md", "curves.jsonl", "gpu.txt", "parts.txt", "card.txt", "command.txt",
-           "commit.txt", "experiment.yaml", "done", ".whl/", "/tmp"}
+           "commit.txt", "experiment.yaml", "done", "/tmp"}
 FOREIGN = {"baselines/ddpg", "training.py", "ddpg.py", "models.py", "common/mpi_running_mean_std.py",
            "rollout/return", "rollout/return_history"}
 # Paths that other branches of issue 41 create (the Pallas learner's move): allowed to be missing only while
