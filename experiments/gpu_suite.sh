@@ -27,8 +27,7 @@
 #   profile_tasks   profile_grid's chunk and evaluation alone (no parts, --repeats 2) for each of PROFILE_TASKS at
 #                   PROFILE_TASKS_NUM_ENVS (200) envs a run, PROFILE_TASK_SECONDS (110) each: $OUT/profile_<task>.md
 #   paper           PAPER_TASKS' grids under preset=paper (PAPER_SEEDS, default 10), each packed as $OUT/paper_<task>.tar.xz
-#   fused  ~6 min   bench_fused: the Pallas update beside XLA's at the MJX default and paper-grid shapes; then the
-#                   paper grid's program (hopper, 10 seeds) with agent.update_impl=fused (FUSED_GRID=0: not)
+#   fused  ~3 min   bench_fused: the experimental Pallas update beside XLA's at the MJX default and paper-grid shapes
 #   dmc_peers       bench_peers on DMC: Brax's SAC and PPO with Playground's configs, 3 seeds (DMC_PEERS_SEEDS), at the env
 #                   steps our committed runs reached (DMC_PEERS="task:steps ...", default walker_walk:627200
 #                   hopper_hop:780800 cheetah_run:1024000: one lane a task; lanes of several runs: see the part) for
@@ -158,9 +157,7 @@ part() {
              pack; done ;;  # with PACK, the archives travel inside it (OUT may be a folder that does not come back)
     fused) # the fused update beside XLA's (issue 23): MJX default and paper-grid shapes, then the grid program with it
            run_part fused 180 python3 experiments/bench_fused.py --rows ${FUSED_ROWS:-64} --num-warps ${FUSED_WARPS:-4} \
-             --out "$OUT/fused.md"
-           [[ ${FUSED_GRID:-1} == 1 ]] && run_part paper_speed_fused 150 python3 experiments/bench_paper.py --envs hopper --seeds 10 --repeats 3 \
-             --set agent.update_impl=fused --out "$OUT/paper_speed_fused.md" ;;
+             --out "$OUT/fused.md" ;;
     dmc_peers) # Brax's SAC and PPO with Playground's configs on each task at our runs' env steps (issue 30 item 5):
            # lanes sharing the card, each lane's runs one after another within PEERS_SECONDS in all (a seed's later
            # runs load cached compiles), then dmc.md beside ours. A lane: runs joined by ',', a run

@@ -114,7 +114,7 @@ def adaptive_parameter_noise(actor_apply, num_envs, adapt_factor, scales, pertur
     perturb_policy_ops at every episode start). Baselines makes ~500 updates per 1,000-step episode; a
     vectorised run stretches an episode over far more (80 envs x 40 updates per step: 40,000), and
     the copy drifts from the current actor by the actor's own change over that span: measured on
-    halfcheetah at preset=paper, 0.73 on average against delta 0.2 (README, "Parameter noise").
+    halfcheetah at preset=paper, 0.73 on average against delta 0.2 (docs/paper.md, "Parameter noise").
     `acting_distance` in the state (and the metrics) is that distance at the last step."""
     def init(key, params, hp):
         eps = sample_perturbations(key, params, num_envs)

@@ -8,7 +8,7 @@
   of the replay buffer and every device computes the same updates, so no gradient averaging is
   needed and the run equals the single-device one up to float rounding.
 
-Multi-host: call `jax.distributed.initialize()` first on every host (see the README); the meshes
+Multi-host: call `jax.distributed.initialize()` first on every host (see docs/devices.md); the meshes
 below then span `jax.devices()` of all hosts.
 """
 from __future__ import annotations

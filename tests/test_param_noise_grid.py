@@ -44,7 +44,7 @@ def acting_distances(perturbed_copy: bool):
 @pytest.mark.parametrize("perturbed_copy", [False])
 def test_the_grid_acts_within_one_and_a_half_delta_of_the_current_actor(perturbed_copy):
     """Each whole episode's mean acting distance, after the first, lies in [0.5, 1.5] x delta for both runs;
-    measured on a 2-core CPU: 0.19-0.23 x ... (README, "Parameter noise"); with perturbed_copy=true (the
+    measured on a 2-core CPU: 0.19-0.23 x ... (docs/paper.md, "Parameter noise"); with perturbed_copy=true (the
     planted bug) the same episodes averaged 0.36-0.40, above 1.5 delta = 0.3."""
     distances, changed, delta = acting_distances(perturbed_copy)
     # Every env's episode ends in the last iteration of chunks 7, 15, 23: the perturbations change there only.

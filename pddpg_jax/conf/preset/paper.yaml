@@ -3,7 +3,7 @@
 # defaults, models.py, ddpg.py, training.py) and, for prioritized replay, baselines' deepq. Every
 # field an env group may set is set here, so the preset means the same for every env; only
 # env.name and Gymnasium's episode lengths (preset_env/paper_<env>.yaml) differ.
-# Left as they are, each small (README, "The paper's preset and curves"): LayerNorm epsilon 1e-6 (TF contrib's
+# Left as they are, each small (docs/paper.md, "Differences from baselines"): LayerNorm epsilon 1e-6 (TF contrib's
 # layer_norm: 1e-12); Adam's epsilon added after bias correction (optax; MpiAdam adds it to the raw sqrt(v));
 # stratified PER draws (deepq 2018: i.i.d. proportional); uniform draws from every stored slot (baselines'
 # Memory.sample: slots 1 to n - 2).
@@ -40,7 +40,7 @@ noise:
   perturbed_copy: false       # each env holds its direction eps for its episode (drawn at its start, as ddpg.py's
                               # reset() -> perturb_policy_ops) and acts with the current actor and sigma. Baselines'
                               # held copy is at most ~500 updates old; at 80 envs x U=40 it would be up to 40,000 and
-                              # act ~3.6 delta from the current actor (measured: README, "Parameter noise")
+                              # act ~3.6 delta from the current actor (measured: docs/paper.md, "Parameter noise")
   ou_theta: 0.15              # noise.py OrnsteinUhlenbeckActionNoise(theta=.15, dt=1e-2)
   ou_dt: 0.01
   ou_mu: 0.0
