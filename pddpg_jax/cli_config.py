@@ -144,6 +144,22 @@ def _check_overrides(overrides: Sequence[str]) -> None:
             raise UsageError(f"{item!r}: options cannot be added or removed; set an existing one with key=value")
         if key in GROUPS and value not in group_options(key):
             raise UsageError(bad_group_option(key, value))
+        problem = unknown_key(key)
+        if problem:
+            raise UsageError(problem)
+
+
+def unknown_key(key: str) -> str | None:
+    """The one line for a key that is no group and no knob of the config's sections (None if it is one)."""
+    known = {**SECTIONS, "run": RunOptions}
+    section, dot, field = key.partition(".")
+    if key in (*GROUPS, "seed", "resume") or (section in known and field in {f.name for f in dataclasses.fields(
+            known[section])}):
+        return None
+    if dot and section in known:
+        fields = ", ".join(f.name for f in dataclasses.fields(known[section]))
+        return f"unknown key {key!r}; valid keys of {section}: {fields}"
+    return f"unknown key {key!r}; valid: {', '.join(dict.fromkeys([*GROUPS, *known]))}, seed, resume"
 
 
 def _check_noise_options(overrides: Sequence[str], kind: str) -> None:
@@ -201,16 +217,8 @@ def compose_onto(saved: dict, overrides: Sequence[str]) -> dict:
 
 
 def _one_line(e: Exception) -> str:
-    text = " ".join(str(e).split())
-    if "not in struct" in text or "Could not override" in text:
-        key = text.split("'")[1] if "'" in text else text
-        section = key.split(".")[0]
-        known = {**SECTIONS, "run": RunOptions}
-        if "." in key and section in known:
-            fields = ", ".join(f.name for f in dataclasses.fields(known[section]))
-            return f"unknown key {key!r}; valid keys of {section}: {fields}"
-        return f"unknown key {key!r}; valid: {', '.join(dict.fromkeys([*GROUPS, *known]))}, seed, resume"
-    return text
+    """Hydra's message (unknown keys are refused before composing: unknown_key) on one line."""
+    return " ".join(str(e).split())
 
 
 def resume_of(overrides: Sequence[str]) -> str | None:

@@ -18,21 +18,22 @@ import inspect
 import math
 from typing import Any, Mapping
 
+import jax
 import jax.numpy as jnp
 from flax import struct
 
-from pddpg_jax import env_registry, noise
+from pddpg_jax import env_registry, networks, noise, replay
 
 NOISE_KINDS = tuple(noise.KINDS)  # none, gaussian, ou, adaptive
 RESET_MODES = ("fresh", "ahead")  # envs.AutoReset: a new random start per episode, or one drawn ahead at each
 # training chunk's start
-ACTIVATIONS = ("relu", "tanh", "elu", "gelu", "swish")
+ACTIVATIONS = tuple(networks.ACTIVATIONS)
 # agent.matmul_precision -> jax.default_matmul_precision's value ("bfloat16" there is JAX's DEFAULT,
 # which is TF32 on an H100; the dot algorithm preset asks for bf16 inputs for real).
 MATMUL_PRECISIONS = {"default": None, "float32": "float32", "tensorfloat32": "tensorfloat32",
                      "bfloat16": "BF16_BF16_F32"}
-REPLAY_METHODS = ("cumsum", "blocks")
-INITIALIZERS = ("flax", "tf")  # agent.initializers (networks.py)
+REPLAY_METHODS = replay.METHODS
+INITIALIZERS = tuple(networks.INITIALIZERS)  # agent.initializers
 ADAPT_BATCHES = ("train", "uniform")  # noise.adapt_batch
 INT32_MAX = 2**31 - 1  # counters (env steps, updates) are int32 on the device
 
@@ -162,11 +163,25 @@ SECTIONS = {"env": EnvConfig, "noise": NoiseConfig, "replay": ReplayConfig,
 # inside one compiled program, everything else (sizes, U, noise kind...) is static.
 TRACED_FIELDS = {name: f"{section}.{name}" for section, cls in SECTIONS.items() for name in _fields_of(cls, "traced")}
 
-Hyperparams = struct.dataclass(type("Hyperparams", (), {
-    "__annotations__": {name: "jax.Array" for name in TRACED_FIELDS},
-    "__module__": __name__,
-    "__doc__": "The traced scalars of a Config (one float32 array per field marked traced): part of the training "
-               "state, so vmappable and saved. Fields: " + ", ".join(TRACED_FIELDS) + "."}))
+
+@struct.dataclass
+class Hyperparams:
+    """The traced scalars of a Config, one float32 array per knob marked traced (TRACED_FIELDS names where each
+    lives; tests/test_config.py holds the two to one list): part of the training state, so vmappable and saved."""
+    sigma: jax.Array
+    ou_theta: jax.Array
+    ou_dt: jax.Array
+    ou_mu: jax.Array
+    delta: jax.Array
+    alpha: jax.Array
+    beta0: jax.Array
+    gamma: jax.Array
+    tau: jax.Array
+    actor_lr: jax.Array
+    critic_lr: jax.Array
+    critic_l2: jax.Array
+    reward_scale: jax.Array
+
 
 
 def noise_fields(kind: str) -> tuple[str, ...]:

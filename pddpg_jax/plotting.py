@@ -29,12 +29,13 @@ from typing import NamedTuple
 
 import numpy as np
 
+from pddpg_jax.config import NOISE_KINDS
 from pddpg_jax.metrics_log import read_rows
 
 CURVES = {"reward_history": "reward history (mean return of the last 100 training episodes)",
           "overall_reward": "overall reward (mean return of all training episodes)",
           "eval_return": "eval return (deterministic actor)"}
-NOISES = ("none", "gaussian", "ou", "adaptive")
+NOISES = NOISE_KINDS  # the paper's order: none, gaussian, ou, adaptive
 ACTION_NOISES = NOISES[1:]  # the noises a "best noise" is chosen from
 # The paper's ten tasks, in its order: eight it names, humanoid and swimmer from the usual MuJoCo suite.
 # Any other env (the toy `fast` among them) is drawn if given but never counted among them.

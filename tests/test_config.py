@@ -147,3 +147,9 @@ def test_the_small_envs_take_the_quick_looks_cpu_recipe():
     assert (ip.train.num_envs, ip.train.total_steps, ip.agent.actor_hidden) == (8, 40_000, (64, 64))
     for cfg in (ip, reacher):
         assert sum(bool(cfg.evaluation_due(chunk)) for chunk in range(cfg.num_chunks)) == 20
+
+
+def test_hyperparams_declares_exactly_the_knobs_marked_traced():
+    import dataclasses
+    from pddpg_jax.config import TRACED_FIELDS, Hyperparams
+    assert [f.name for f in dataclasses.fields(Hyperparams)] == list(TRACED_FIELDS)

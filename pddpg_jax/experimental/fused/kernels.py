@@ -23,6 +23,7 @@ from jax import lax
 from jax.experimental import pallas as pl
 from jax.experimental.pallas import triton as pl_triton
 
+from pddpg_jax.config import INT32_MAX
 from pddpg_jax.experimental.fused.layout import MIN_DIM, Adam, Shapes, padded
 from pddpg_jax.experimental.fused.maths import (Products, actor_backward, actor_forward, critic_backward,
                                                 critic_forward)
@@ -31,7 +32,6 @@ ADAM_B1, ADAM_B2, ADAM_EPS = 0.9, 0.999, 1e-8  # optax.adam's defaults
 ROWS_PER_PROGRAM = 64                           # batch rows per program of a gradient kernel
 NUM_WARPS = 4                                   # Triton's default
 ADAM_BLOCK = 1024                               # parameters per program of an Adam kernel
-INT32_MAX = 2**31 - 1
 
 class Tiling(NamedTuple):
     """How a gradient program walks its rows. Every (rows, width) activation a program keeps for its
