@@ -6,7 +6,7 @@ import pytest
 
 import pddpg_jax as pj
 from helpers import small_config
-from pddpg_jax import nstep, replay
+from pddpg_jax import nstep
 
 E, T, OBS, GAMMA = 3, 14, 2, 0.9
 
@@ -57,7 +57,7 @@ def test_n_step_training_stores_n_step_transitions_and_learns_from_their_discoun
     gamma = 0.95
     cfg = cfg.replace(agent={"n_step": 3, "gamma": gamma})
     state, m = jax.jit(pj.make_trainer(cfg).train)(jax.random.PRNGKey(0))
-    stored = int(replay.stored_count(state.replay))
+    stored = int(state.replay.size)
     assert stored == (160 // 8 - 2) * 8  # the first n - 1 steps of each env emit nothing
     discount = np.asarray(state.replay.storage["discount"])[:stored]
     # fast's episodes last 12 steps: most transitions span 3 steps, those near an episode's end fewer

@@ -280,7 +280,7 @@ def path_tokens(page):
 
 
 def path_exists(page, token):
-    from pddpg_jax.config import all_env_names
+    from pddpg_jax.env_registry import names as all_env_names
     if token in OUTPUTS or token in FOREIGN or token in all_env_names() or placeholder(token) \
             or token.startswith(("runs/", "/tmp", "$")):
         return True
