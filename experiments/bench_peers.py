@@ -46,6 +46,7 @@ import time
 
 import jax
 import jax.numpy as jnp
+import numpy as np
 
 import report
 from pddpg_jax.env_registry import ENVS, missing_extra, names
@@ -223,14 +224,17 @@ def finals(rows: list[dict]) -> list[dict]:
 
 
 def summary_lines(rows: list[dict]) -> list[str]:
-    """One table row per (env, agent): the final eval return (over seeds: their mean [95% t]), the best
-    evaluation of any seed, and env steps and seconds at the end (over seeds: the mean)."""
+    """One table row per (env, agent): the final eval return (over seeds: their median [95% order-statistic
+    interval], which covers on bimodal returns where a mean's t interval does not, and their mean), the
+    best evaluation of any seed, and env steps and seconds at the end (over seeds: the mean)."""
     from pddpg_jax import stats
-    lines = ["| env | agent | seeds | final eval return | best | env steps | seconds |", "|---" * 7 + "|"]
+    lines = ["| env | agent | seeds | final eval return (median [95% CI]; mean) | best | env steps | seconds |",
+             "|---" * 7 + "|"]
     for env, agent in dict.fromkeys((r["env"], r["agent"]) for r in rows):
         mine = [r for r in rows if (r["env"], r["agent"]) == (env, agent)]
         ends = finals(mine)
-        final = f"{ends[0]['eval_return']:.1f}" if len(ends) == 1 else str(stats.mean([r["eval_return"] for r in ends]))
+        returns = np.array([r["eval_return"] for r in ends], np.float64)
+        final = f"{returns[0]:.1f}" if len(ends) == 1 else f"{stats.median(returns)}; mean {returns.mean():.1f}"
         lines.append(f"| {env} | {agent} | {len(ends)} | {final} | {max(r['eval_return'] for r in mine):.1f} | "
                      f"{round(sum(r['env_steps'] for r in ends) / len(ends)):,} | "
                      f"{sum(r['seconds'] for r in ends) / len(ends):.0f} |")

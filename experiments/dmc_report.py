@@ -6,7 +6,10 @@
 
 Reads <dir>/<task>/sweep.csv (experiments/sweep.py env=dmc/<task> --seeds N: gpu_suite.sh's part `dmc`), one
 row per seed and evaluation: the deterministic policy's mean return over `train.num_eval_envs` episodes.
-Per task: our mean eval return over the seeds [95% t interval, pddpg_jax.stats] at the last evaluation
+Per task: our median eval return over the seeds [95% order-statistic interval, pddpg_jax.stats.median:
+it covers on skewed and bimodal returns (a seed that fails), where a mean's t interval covers 82-89% at
+5-10 seeds (experiments/results/report_calibration.md); below 6 seeds it is the range, its coverage
+noted] and their mean, at the last evaluation
 (the env steps reached; env steps count every env of a run, as Brax's num_timesteps does), beside
 Playground's Brax SAC and PPO (1) at those env steps, read off their published curve (linear between
 published points; '-' outside them) and (2) at their published budget. Then every evaluation of ours:
@@ -96,12 +99,12 @@ def _cell(value: float | None) -> str:
 
 def table(curves: dict[str, list], published: dict = PUBLISHED) -> list[str]:
     """The comparison: a row per task, ours at the env steps reached beside SAC and PPO there and at their budgets."""
-    lines = ["| task | env steps (ours) | seeds | ours: eval return [95% t] | untrained | SAC at our env steps | "
+    lines = ["| task | env steps (ours) | seeds | ours: eval return, median [95% CI]; mean | untrained | SAC at our env steps | "
              "SAC at its budget | PPO at our env steps | PPO at its budget |", "|---" * 9 + "|"]
     for task, points in curves.items():
         steps, _, final = points[-1]
         untrained = [r for s, _, r in points if s == 0]
-        cells = [task, f"{steps:,}", str(len(final)), str(stats.mean(final)),
+        cells = [task, f"{steps:,}", str(len(final)), over_seeds(final, count=False),
                  f"{untrained[0].mean():.1f}" if untrained else "-"]
         for algo in ("SAC", "PPO"):
             p = published.get(task, {}).get(algo)
@@ -174,18 +177,22 @@ def dropped_lines(curves: dict[str, list], peers: dict[str, dict[str, list[dict]
             "| task | agent | seed | why |", "|---|---|---|---|", *out]
 
 
-def over_seeds(returns, where: str = "") -> str:
-    """'mean [95% t] (n seeds...)'; one seed has no interval, so its return alone."""
-    if len(returns) == 1:
-        return f"{float(returns[0]):.1f} (1 seed{where})"
-    return f"{stats.mean(returns)} ({len(returns)} seeds{where})"
+def over_seeds(returns, where: str = "", count: bool = True) -> str:
+    """'median [95% CI]; mean m (n seeds...)' (stats.median: an order-statistic interval, which covers on
+    bimodal returns where a mean's t interval does not); one seed has no interval, so its return alone.
+    NaN returns (diverged seeds) are left out, and listed by dropped_lines."""
+    returns = np.asarray(returns, np.float64)
+    returns = returns[np.isfinite(returns)]
+    if len(returns) < 2:
+        return (f"{float(returns[0]):.1f}" if len(returns) else "n/a") + f" (1 seed{where})" * count
+    return f"{stats.median(returns)}; mean {returns.mean():.1f}" + f" ({len(returns)} seeds{where})" * count
 
 
 def measured_table(curves: dict[str, list], peers: dict[str, dict[str, list[dict]]]) -> list[str]:
     """Ours beside the measured peers at equal env steps: each peer's finished seeds at their last evaluation
-    (mean [95% t]), ours at our last evaluation within SAC's env steps (PPO may run past them: its cell
-    says so)."""
-    lines = ["| task | env steps | ours: eval return [95% t] | SAC [95% t] | PPO [95% t] (its env steps) | "
+    (median [95% CI]; mean), ours at our last evaluation within SAC's env steps (PPO may run past them: its
+    cell says so)."""
+    lines = ["| task | env steps | ours: eval return, median [95% CI]; mean | SAC | PPO (its env steps) | "
              "wall-clock s: ours, SAC, PPO |", "|---" * 6 + "|"]
     for task, points in curves.items():
         measured = peers.get(task, {})
@@ -213,9 +220,9 @@ def measured_table(curves: dict[str, list], peers: dict[str, dict[str, list[dict
 
 
 def curve_lines(curves: dict[str, list]) -> list[str]:
-    lines = ["| task | env steps | wall-clock s | eval return [95% t] |", "|---|---|---|---|"]
+    lines = ["| task | env steps | wall-clock s | eval return, median [95% CI]; mean |", "|---|---|---|---|"]
     for task, points in curves.items():
-        lines += [f"| {task} | {s:,} | {w:.0f} | {stats.mean(r)} |" for s, w, r in points]
+        lines += [f"| {task} | {s:,} | {w:.0f} | {over_seeds(r, count=False)} |" for s, w, r in points]
     return lines
 
 
@@ -249,7 +256,7 @@ def report(root: str, tasks: list[str], published: dict = PUBLISHED, peers: dict
         measured = ["## Measured: Brax's SAC and PPO with Playground's configs, at equal env steps", "",
                     "Each peer: brax.training.agents.<sac|ppo>.train with the task's config from "
                     f"{CONFIGS}, on Playground's env in its training wrapper, its budget set to our env steps "
-                    "(experiments/bench_peers.py); the mean over seeds at the last evaluation [95% t]. "
+                    "(experiments/bench_peers.py); over seeds at the last evaluation, the median [95% CI] and the mean. "
                     "Wall-clock includes compilation; runs that shared a card count its other work too, and "
                     "ours and the peers may have run on different cards (Runs, Peer runs): compare it only "
                     "where the devices match.", "",

@@ -59,22 +59,20 @@ boundary at once (experiments/results/report_calibration.md measures each claim 
   cross-fitted best underestimates the best noise's gain and would hold the claim too often when one
   noise gains the margin. Not held: some noise's gain shown above MARGIN (the smallest p, times 3).
 Too few runs give no test and no interval: unclear. Each claim's "detectable" cell is computed by
-simulating that claim's own rule (normal runs, at Holm's first step, ALPHA / FAMILY_SIZE): for a
-directional claim the effect it finds 80% of the time at the runs it had, so an "unclear" reads as
-"below about that, or none"; for an equivalence claim the spread of runs at which it is held 80% of
-the time when there is no difference at all. tests/test_paper_report.py checks each by simulating the
-report at that effect.
+simulating that claim's own rule (normal runs, at Holm's first step, ALPHA / FAMILY_SIZE; "ahead on 8 of
+10" at its second, since wherever 8 tasks are ahead "across tasks" is held first): for a directional
+claim the effect it finds 80% of the time at the runs it had, so an "unclear" reads as "below about
+that, or none", stated as P(X > Y) and as the shift of normal runs in sds to 3 decimals (what was
+simulated; a P to 2 decimals, read back, moved the power by up to 5 points), ant's fall in the span's
+units at the grid's own spread of a run's drop (the margin over that spread decides it); for an
+equivalence claim the spread of runs at which it is held 80% of the time when there is no difference at
+all. Rank tests: 20,000 simulated draws; ant and the equivalence claims: 10,000; the permutation tests:
+GRIDS (1,000) grids with the report's own permutations ("across tasks": each grid's null from POOLED
+shuffles, see detectable_across). The mean differences beside the equivalence claims carry their Welch
+tests' t intervals, labelled as covering on normal returns only (NORMAL_ONLY). tests/test_paper_report.py
+checks each cell by simulating the report at that effect.
 
-Measured (experiments/results/report_calibration.md, experiments/report_calibration.py; 10 seeds): on
-400 null grids any directional claim is held on 0.8%; with all six equivalence claims false by a hair
-(1,000 grids) any of them on 0.2% (each on its own 95% interval, as before: 20.5%); "noise does not help"
-with one noise gaining the margin on 0.2% (the cross-fitted gain: 8.8%; 2,000 grids); ant at a fall of
-exactly the margin (2,000 grids a shape), "holds" on 0.0% of flat and peaked curves (the cross-fitted
-drop: 3.2% and 10.4%), "falls" on 0.8% and 0.2%, and the fall's interval covers it on 96.7% and 97.1%
-(the cross-fitted drop's: 93.4% and 87.0%); rising curves are held to hold on 100% (the old rule: 0.1%,
-unclear). Each detectable cell, simulated at its effect (300 grids), is held on 78-89% (target 80%);
-"ahead on 8 of 10" on exactly 8 tasks reaches 80% at no effect up to 4 sd (32-39% there, at Holm's
-first step with 2,000 permutations).
+Measured (experiments/results/report_calibration.md, experiments/report_calibration.py; 10 seeds): @MEASURED@
 
 Runs. Only finished runs count (the others are listed as missing); a run whose metrics.jsonl does not
 parse (a line torn by a kill) is listed as unreadable; a finished run without a reward history, or
@@ -89,6 +87,7 @@ from pddpg_jax import guard  # first: a bad environment (MUJOCO_GL) is one line,
 
 import argparse
 import functools
+import itertools
 import os
 import sys
 from typing import NamedTuple
@@ -228,8 +227,16 @@ def permuted(stack: np.ndarray, rng, perms: int) -> np.ndarray:
     grid) gets shuffles of its own: shared ones would make the grids' p-values move together (near
     the permutations' floor, whether a set of shuffles holds one that keeps the better rows apart
     decides the p-value more than the data), and a rate measured over grids would mislead."""
-    idx = rng.random(stack.shape[:-2] + (perms,) + stack.shape[-2:]).argsort(-2)
-    return np.take_along_axis(stack[..., None, :, :], idx, -2)
+    orders = _orders(stack.shape[-2])
+    pick = rng.integers(0, len(orders), size=stack.shape[:-2] + (perms, stack.shape[-1]))  # an order per seed
+    return np.take_along_axis(stack[..., None, :, :], np.swapaxes(orders[pick], -1, -2), -2)
+
+
+@functools.lru_cache(maxsize=None)
+def _orders(k: int) -> np.ndarray:
+    """Every order of k rows, (k!, k): a uniform draw among them is a uniform shuffle, without sorting
+    random keys (the simulations behind the "detectable" cells shuffle billions of rows)."""
+    return np.array(list(itertools.permutations(range(k))), np.intp).reshape(-1, k)
 
 
 def p_values(value: np.ndarray, null: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -304,6 +311,9 @@ def _fe(e: stats.Estimate) -> str:
 
 # --- the claims' tests -----------------------------------------------------------------------------
 
+NORMAL_ONLY = "Welch t intervals: 95% on normal returns only"  # beside the equivalence claims, whose tests they are
+
+
 def equivalent(x: np.ndarray, y: np.ndarray, margin: float = MARGIN) -> tuple[np.ndarray, np.ndarray]:
     """(p that |mean(X) - mean(Y)| < margin, p that it is >= margin): two one-sided Welch tests (TOST:
     the larger of the two p-values), and the smaller of the two tests of being outside, doubled."""
@@ -355,33 +365,29 @@ def fall(curves: np.ndarray, even: np.ndarray, margin: float = MARGIN) -> Fall:
 
 # --- what a test can find (each by simulating its own rule) ------------------------------------------
 
+def norm_p(shift: float) -> float:
+    """P(X > Y) of normal runs `shift` sds apart."""
+    from scipy.stats import norm
+    return float(norm.cdf(shift / np.sqrt(2)))
+
+
+def effect_text(shift: float) -> str:
+    """A detectable effect as a cell states it: P(X > Y) and the shift of normal runs it is, in sds, to 3
+    decimals: the calibration and the tests simulate the cell at that shift (a P rounded to 0.01 moves
+    the power by several points near 0.9, where a P of 0.91 read back from the cell gave 85%)."""
+    return f"P(X > Y) >= {norm_p(shift):.3f} (a shift of {shift:.3f} sd)"
+
+
 def detectable_p(n: int, m: int, alpha: float) -> str:
     """What an exact one-sided Mann-Whitney test at alpha finds 80% of the time at n v m runs."""
-    p = stats.detectable_improvement(n, m, alpha)
-    return f"P(X > Y) >= {p:.2f} ({n} v {m} runs)" if np.isfinite(p) else f"nothing ({n} v {m} runs)"
+    d = stats.detectable_shift(n, m, alpha)
+    return f"{effect_text(d)} ({n} v {m} runs; simulated)" if np.isfinite(d) else f"nothing ({n} v {m} runs)"
 
 
 SHIFTS = np.linspace(0.0, 4.0, 33)  # in sds of a run (steps of 1/8): where the simulated power is looked at
+at_power = functools.partial(stats.at_power, shifts=SHIFTS)
+GRIDS = 1000  # simulated grids behind a permutation test's detectable cell: its power's Monte-Carlo sd is 1.3 points
 
-
-def at_power(power, shifts=SHIFTS, target: float = 0.8) -> float:
-    """The shift at which power(shift) (a share of simulated grids held, rising with the shift) reaches
-    `target`: bisection over `shifts`, then linear between the two neighbours (the grid's step alone
-    would overstate the effect needed, by up to a step); NaN when the largest shift is not enough."""
-    top = power(shifts[-1])
-    if top < target:
-        return float("nan")
-    low, high, p_low, p_high = -1, len(shifts) - 1, 0.0, top  # power(shifts[high]) >= target > power(shifts[low])
-    while high - low > 1:
-        mid = (low + high) // 2
-        p = power(shifts[mid])
-        low, high, p_low, p_high = (low, mid, p_low, p) if p >= target else (mid, high, p, p_high)
-    if low < 0:
-        return float(shifts[high])
-    return float(shifts[low] + (target - p_low) / (p_high - p_low) * (shifts[high] - shifts[low]))
-
-
-POOLED = 100  # permutations of each simulated grid whose null's centre and spread are its own
 
 def crossfit_p(kind: str, base: np.ndarray, shift: float, perms: int, seed: int = 1) -> np.ndarray:
     """Permutation p-values of a cross-fitted claim (kind "noise": noise helps PDDPG, rows none and 3
@@ -397,80 +403,79 @@ def crossfit_p(kind: str, base: np.ndarray, shift: float, perms: int, seed: int 
 
 
 @functools.lru_cache(maxsize=None)
-def detectable_crossfit(kind: str, seeds: int, alpha: float, perms: int = PERMS, grids: int = 200) -> float:
-    """The P(X > Y) (X: the better rows, shifted; normal runs) at which a cross-fitted permutation test
-    at alpha is held on 80% of simulated grids; NaN when 4 sd are not enough."""
-    from scipy.stats import norm
+def detectable_crossfit(kind: str, seeds: int, alpha: float, perms: int = PERMS, grids: int = GRIDS) -> float:
+    """The shift of the better rows (in sds; normal runs) at which a cross-fitted permutation test at
+    alpha is held on 80% of simulated grids; NaN when 4 sd are not enough."""
     rows = 4 if kind == "noise" else 6
     base = np.random.default_rng(2024).normal(size=(grids, rows, seeds))
-    shift = at_power(lambda d: np.mean(crossfit_p(kind, base, d, perms) < alpha))
-    return float(norm.cdf(shift / np.sqrt(2)))
+    return at_power(lambda d: np.mean(crossfit_p(kind, base, d, perms) < alpha))
 
 
 @functools.lru_cache(maxsize=None)
-def detectable_eight(seeds: int, alpha: float, perms: int = PERMS, grids: int = 200,
-                     draws: int = 4000) -> tuple[float, float]:
-    """The P(X > Y) of PDDPG's best noise over DDPG's on exactly 8 tasks (none on the other 2: the
-    claim at its weakest) at which "ahead on 8 of 10" is held on 80% of simulated grids at alpha: the
-    tasks' permutation p-values simulated at that shift (8 drawn from them, 2 uniform on the
-    permutations' grid) and combined by the report's partial conjunction (stats.at_least). Returns
-    (that P(X > Y), or NaN; the share of grids held at the largest shift, 4 sd)."""
-    from scipy.stats import norm
+def detectable_eight(seeds: int, alpha: float, perms: int = PERMS, grids: int = GRIDS) -> tuple[float, float]:
+    """The shift (sds) of PDDPG's noises over DDPG's on exactly 8 tasks (none on the other 2: the claim
+    at its weakest) at which "ahead on 8 of 10" is held on 80% of simulated grids at alpha: each grid's
+    8 tasks' permutation p-values simulated by the report's own test (crossfit_p, 8 independent tasks a
+    grid), the other 2 drawn uniform on the permutations' grid (a permutation p-value's null law),
+    combined by the report's partial conjunction (stats.at_least). Returns (that shift, or NaN; the
+    share of grids held at the largest shift, 4 sd)."""
     rng = np.random.default_rng(2025)
-    base = rng.normal(size=(grids, 6, seeds))
-    null = rng.integers(1, perms + 2, size=(draws, 2)) / (perms + 1)
-    pick = rng.integers(0, grids, size=(draws, 8))
+    base = rng.normal(size=(grids * 8, 6, seeds))
+    null = rng.integers(1, perms + 2, size=(grids, 2)) / (perms + 1)
 
+    @functools.lru_cache(maxsize=None)  # the largest shift is asked for twice
     def power(d):
-        p = crossfit_p("best", base, d, perms)
-        return float(np.mean(stats.at_least(np.concatenate([p[pick], null], -1), 8) < alpha))
-    return float(norm.cdf(at_power(power) / np.sqrt(2))), power(SHIFTS[-1])
+        p = crossfit_p("best", base, d, perms).reshape(grids, 8)
+        return float(np.mean(stats.at_least(np.concatenate([p, null], -1), 8) < alpha))
+    return at_power(power), power(SHIFTS[-1])
+
+
+POOLED = 200  # shuffles of each simulated grid's tasks whose null's centre and spread are its own
 
 
 @functools.lru_cache(maxsize=None)
-def detectable_across(seeds: int, tasks: int, alpha: float, perms: int = PERMS, grids: int = 100) -> float:
-    """The P(X > Y) on every task at which "best noise beats best noise, across tasks" (the tasks' mean
-    statistic against the mean of their permutations) is held on 80% of simulated grids at alpha. Each
-    grid's own permutation null (POOLED shuffles of each task) gives its centre and spread; the shape of
-    its tail, out where alpha is, comes from all grids' standardised nulls pooled (a grid's own POOLED
-    shuffles cannot reach alpha; alpha stays well above the floor of `perms` permutations)."""
-    from scipy.stats import norm
-    rng = np.random.default_rng(2026)
-    base = rng.normal(size=(grids, tasks, 6, seeds))
+def detectable_across(seeds: int, tasks: int, alpha: float, perms: int = PERMS, grids: int = GRIDS) -> float:
+    """The shift (sds) of PDDPG's noises over DDPG's on every task at which "best noise beats best noise,
+    across tasks" (the tasks' mean statistic against the mean of their permutations) is held on 80% of
+    simulated grids at alpha. The report's `perms` shuffles of every task of 1,000 grids at each shift
+    tried would take minutes, so each grid's null is read from POOLED shuffles of its own (its centre and
+    spread) and the standardised shape of all grids' nulls pooled (its tail, out where alpha is); the
+    report's p-value counts its shuffles at or above the value, a binomial draw around that tail, and
+    holds the claim when (1 + count) / (perms + 1) < alpha, so the chance of that is what is averaged
+    (the old cell took the tail itself for the p-value, and missed that a grid near alpha is held only
+    sometimes). report_calibration.md checks the cell against the report's own permutations."""
+    from scipy.stats import binom
+    base = np.random.default_rng(2026).normal(size=(grids, tasks, 6, seeds))
     even = np.arange(seeds) % 2 == 0
     better = (np.arange(6) < 3)[:, None]
+    most = int(np.ceil(alpha * (perms + 1) - 1)) - 1  # the largest count of shuffles at or above that is held
 
     def power(d):
         grid = base + d * better
-        value = best_vs_best_auc(grid, even).mean(-1)
+        value = np.mean([best_vs_best_auc(grid[:, t], even) for t in range(tasks)], 0)
         null = np.mean([best_vs_best_auc(permuted(grid[:, t], np.random.default_rng(t), POOLED), even)
                         for t in range(tasks)], 0)  # (grids, POOLED)
         centre, spread = null.mean(-1, keepdims=True), null.std(-1, keepdims=True)
         shape = np.sort(((null - centre) / spread).ravel())  # the nulls' standardised shape, pooled over grids
         z = (value - centre[:, 0]) / spread[:, 0]
-        p = (1 + shape.size - np.searchsorted(shape, z - 1e-12)) / (shape.size + 1)
-        return np.mean(np.maximum(p, 1 / (perms + 1)) < alpha)
-    return float(norm.cdf(at_power(power) / np.sqrt(2)))
-
-
-def norm_p(shift: float) -> float:
-    """P(X > Y) of normal runs `shift` sds apart."""
-    from scipy.stats import norm
-    return float(norm.cdf(shift / np.sqrt(2)))
+        tail = (shape.size - np.searchsorted(shape, z - 1e-12)) / shape.size
+        return float(np.mean(binom.cdf(most, perms, tail))) if most >= 0 else 0.0
+    return at_power(power)
 
 
 def detectable_by_simulation(kind: str, seeds: int, tasks: int, alpha: float, perms: int = PERMS) -> str:
     if kind == "noise":
-        p, what = detectable_crossfit("noise", seeds, alpha, perms), "each noise over none"
+        d, what = detectable_crossfit("noise", seeds, alpha, perms), "each noise over none"
     elif kind == "eight":
-        p, most = detectable_eight(seeds, alpha, perms)
-        what = "PDDPG's noises over DDPG's on exactly 8 tasks (none on 2)"
-        if not np.isfinite(p):
-            return (f"nothing on exactly 8 tasks (none on 2): at 4 sd, P(X > Y) = {norm_p(4.0):.3f}, held on "
-                    f"{100 * most:.0f}% ({seeds} seeds, {perms} permutations; simulated)")
+        d, most = detectable_eight(seeds, alpha, perms)
+        what = f"PDDPG's noises over DDPG's on exactly 8 tasks (none on 2), at {alpha:.5f}"
+        if not np.isfinite(d):
+            return (f"nothing on exactly 8 tasks (none on 2): at a shift of 4 sd (P(X > Y) = {norm_p(4.0):.3f}) held "
+                    f"on {100 * most:.1f}% of {GRIDS} simulated grids at {alpha:.5f} ({seeds} seeds, {perms} "
+                    f"permutations)")
     else:
-        p, what = detectable_across(seeds, tasks, alpha, perms), f"PDDPG's noises over DDPG's on each of {tasks} tasks"
-    return (f"P(X > Y) >= {p:.2f}, {what} ({seeds} seeds; simulated)" if np.isfinite(p)
+        d, what = detectable_across(seeds, tasks, alpha, perms), f"PDDPG's noises over DDPG's on each of {tasks} tasks"
+    return (f"{effect_text(d)}, {what} ({seeds} seeds, {perms} permutations; simulated)" if np.isfinite(d)
             else f"nothing up to 4 sd ({seeds} seeds; {perms} permutations)")
 
 
@@ -482,27 +487,42 @@ def flat_curves(rng, draws: int, seeds: int, epochs: int, fall_size: float = 0.0
 
 
 @functools.lru_cache(maxsize=None)
-def detectable_fall(seeds: int, epochs: int, alpha: float, draws: int = 4000) -> float:
-    """The fall beyond MARGIN, in sds of a run's drop, that "DDPG's curve falls" holds on 80% of
+def detectable_fall(seeds: int, epochs: int, alpha: float, margin: float, draws: int = 10000) -> float:
+    """The fall beyond the margin, in sds of a run's drop, that "DDPG's curve falls" holds on 80% of
     simulated grids at alpha: flat curves falling over their second half (flat_curves), the report's
-    rule (fall()). Simulated with the margin at 0 sd: a smaller fall leaves more epochs near the peak
-    for the cross-fitted choice to land on wrongly, so this is the hardest case (power >= 80% at any
-    margin)."""
+    rule (fall()), with the margin at `margin` sds of a run's drop (the rule is scale free: only the
+    margin over the spread matters; a smaller one leaves more epochs near the peak for the cross-fitted
+    choice to land on wrongly, so the fall needed beyond it depends on it)."""
     rng = np.random.default_rng(2027)
     noise = flat_curves(rng, draws, seeds, epochs)
     even = np.arange(seeds) % 2 == 0
     t = np.arange(1, epochs + 1) / epochs
-    return at_power(lambda k: np.mean(fall(noise - k * np.clip(2 * t - 1, 0, 1), even, 0.0).p_falls < alpha))
+    shape = np.clip(2 * t - 1, 0, 1)
+    return at_power(lambda k: np.mean(fall(noise - (margin + k) * shape, even, margin).p_falls < alpha))
+
+
+def fall_text(seeds: int, epochs: int, alpha: float, spread: float) -> str:
+    """The fall "DDPG's curve falls" finds 80% of the time, in the span's units, at a run's drop spreading
+    `spread` (the grid's own, to 3 decimals, which the cell states: the calibration simulates at it)."""
+    spread = round(float(spread), 3)
+    if not spread > 0:
+        return f"- (no spread of a run's drop; {seeds} runs)"
+    k = detectable_fall(seeds, epochs, alpha, MARGIN / spread)
+    if not np.isfinite(k):
+        return f"nothing up to {MARGIN:g} + 4 sd of a run's drop ({spread:.3f} here; {seeds} runs)"
+    return (f"a fall of {MARGIN + k * spread:.4f} of the span ({MARGIN:g} + {k:.2f} sd) where a run's drop spreads "
+            f"{spread:.3f} as here, on a flat curve falling over its second half ({seeds} runs; simulated)")
 
 
 @functools.lru_cache(maxsize=None)
-def equivalence_spread(kind: str, n: int, alpha: float, epochs: int = 0, draws: int = 4000) -> str:
+def equivalence_spread(kind: str, n: int, alpha: float, epochs: int = 0, draws: int = 10000) -> str:
     """The spread of runs (sd, in the span's units) below which an equivalence claim is held on 80% of
     simulated grids at alpha when there is no difference at all, at n runs a side, by its own rule:
     kind "marginal" (TOST, equivalent()), "noise" (each of 3 noises v none, all_below()), "curve"
     (every epoch's drop to the end, fall(), on flat curves; sd: of a run's drop). Each rule is scale
     free, so its p-value at sd 1 and margin m equals its p-value at sd s and margin m s: the answer is
-    MARGIN over the 80th percentile of the margin (in sds) that each draw needs."""
+    MARGIN over the 80th percentile of the margin (in sds) that each draw needs (10,000 draws: its
+    Monte-Carlo sd is 0.4 points of power), given to 4 decimals."""
     if n < 2:
         return "-"
     from scipy import optimize
@@ -523,16 +543,22 @@ def equivalence_spread(kind: str, n: int, alpha: float, epochs: int = 0, draws: 
     # the margin (in sds) at which 80% of draws are held: p_held falls as the margin grows
     need = optimize.brentq(lambda m: np.mean(p_held(m) < alpha) - 0.8, 1e-3, 100.0, xtol=1e-4)
     what = {"marginal": "runs", "noise": "runs", "curve": "a run's drop from one epoch to the end"}[kind]
-    return (f"held 80% of the time with no difference if {what} spread <= {MARGIN / need:.3f} of the span "
+    return (f"held 80% of the time with no difference if {what} spread <= {MARGIN / need:.4f} of the span "
             f"(simulated; {n} runs)")
 
 
-def claim_decisions(scores: Scores, rng=None, perms: int = PERMS, alpha: float = ALPHA) -> list[Decision]:
-    """The paper's claims as Decisions, from a grid's (or many grids') normalised scores."""
+def claim_decisions(scores: Scores, rng=None, perms: int = PERMS, alpha: float = ALPHA,
+                    detectables: bool = True) -> list[Decision]:
+    """The paper's claims as Decisions, from a grid's (or many grids') normalised scores; with
+    detectables=False every "detectable" cell is "-" (simulations that only need the verdicts skip
+    the seconds those cells' own simulations take)."""
     rng = np.random.default_rng(0) if rng is None else rng
     out = []
     strict = alpha / FAMILY_SIZE  # Holm's first step: the level a claim's "detectable" is stated at
     nothing = np.zeros((), bool)
+
+    def cell(text) -> str:
+        return text() if detectables else "-"
 
     def batch_shape():
         a = next(iter(scores.final.values()))
@@ -556,7 +582,7 @@ def claim_decisions(scores: Scores, rng=None, perms: int = PERMS, alpha: float =
                             pg, pl, 0, nothing | (n < 2), (f"P = {p.fmt()}; means {_f(x.mean())} vs {_f(y.mean())} of "
                             f"the span; exact Mann-Whitney p = {_f(pg, 4)} ({n} v {n} runs)")
                             if p else f"{n} runs a side",
-                            detectable_p(n, n, strict) if n >= 2 else "-"))
+                            cell(lambda: detectable_p(n, n, strict)) if n >= 2 else "-"))
 
     ant, ant_seeds = (scores.curves.get("ant"), scores.seeds.get("ant"))
     for algo, should in (("DDPG", "falls"), ("PDDPG", "holds")):
@@ -580,13 +606,13 @@ def claim_decisions(scores: Scores, rng=None, perms: int = PERMS, alpha: float =
                    f"{steps[f.on_odd]:,g} on odd; the high end: every logged point's drop to the end, {epochs} "
                    f"points); {n} runs" if np.ndim(f.on_even) == 0 else "-")
         if should == "falls":
-            k = detectable_fall(n, epochs, strict)
+            d = drops(c, even)[0]
+            spread = np.sqrt(np.mean(np.var(d, axis=-1, ddof=1)))  # a run's drop's sd (pooled over simulated grids)
             out.append(Decision(what, "ant", True, f.p_falls, f.p_holds, 0, nothing, numbers,
-                                f"a fall of {MARGIN:g} + {k:.2f} sd of a run's drop, on a flat curve falling over its "
-                                f"second half ({n} runs; simulated)" if np.isfinite(k) else f"nothing up to 4 sd ({n} runs)"))
+                                cell(lambda: fall_text(n, epochs, strict, spread))))
         else:
             out.append(Decision(what, "ant", False, f.p_holds, f.p_falls, 0, nothing, numbers,
-                                equivalence_spread("curve", n, strict, epochs)))
+                                cell(lambda: equivalence_spread("curve", n, strict, epochs))))
 
     for task in ("reacher", "inverted_double_pendulum", "walker2d"):
         stack, seeds = rows(scores.final, task, [("PDDPG", "none"), ("DDPG", "none")])
@@ -595,8 +621,9 @@ def claim_decisions(scores: Scores, rng=None, perms: int = PERMS, alpha: float =
         held, not_ = equivalent(x, y) if len(seeds) else (none_p(), none_p())
         out.append(Decision(f"PDDPG's gain over DDPG is marginal (no noise; |difference| < {MARGIN:g} of the span)",
                             task, False, held, not_, 0, nothing | (len(seeds) < 2),
-                            f"difference {_fe(d)} of the span ({len(seeds)} v {len(seeds)} runs)" if d else "no runs",
-                            equivalence_spread("marginal", len(seeds), strict)))
+                            f"difference of means {_fe(d)} of the span ({NORMAL_ONLY}; {len(seeds)} v {len(seeds)} "
+                            f"runs)" if d else "no runs",
+                            cell(lambda: equivalence_spread("marginal", len(seeds), strict))))
 
     pddpg_noises = [("PDDPG", n) for n in NOISES]  # none first
     for task, helps in (("humanoidstandup", True), ("walker2d", True), ("inverted_pendulum", False),
@@ -620,7 +647,7 @@ def claim_decisions(scores: Scores, rng=None, perms: int = PERMS, alpha: float =
             out.append(Decision(f"{what} (cross-fitted)", task, True, pg, pl, 0, nothing,
                                 f"P = {_fe(p) if p else '-'} (a descriptive interval: it ignores the choice; the "
                                 f"verdict is the permutation test's); permutation p = {_f(pg, 4)}; {chosen} "
-                                f"({n} v {n} runs)", detectable_by_simulation("noise", n, 1, strict, perms)))
+                                f"({n} v {n} runs)", cell(lambda: detectable_by_simulation("noise", n, 1, strict, perms))))
         else:
             held, not_ = all_below([(stack[..., k, :], y) for k in range(1, 4)])
             gains = [stats.t_interval(stack[..., k, :].mean(-1) - y.mean(-1), [(stack[..., k, :], 1.0), (y, -1.0)])
@@ -628,7 +655,7 @@ def claim_decisions(scores: Scores, rng=None, perms: int = PERMS, alpha: float =
             out.append(Decision(f"{what} (every noise's gain < {MARGIN:g} of the span)", task, False, held, not_, 0,
                                 nothing, "gains over none: " + ", ".join(f"{noise} {_fe(g)}" for noise, g in
                                                                          zip(ACTION_NOISES, gains))
-                                + f" of the span ({n} v {n} runs)", equivalence_spread("noise", n, strict)))
+                                + f" of the span ({NORMAL_ONLY}; {n} v {n} runs)", cell(lambda: equivalence_spread("noise", n, strict))))
 
     bvb = [("PDDPG", n) for n in ACTION_NOISES] + [("DDPG", n) for n in ACTION_NOISES]
     per_task, aucs, nulls, sizes = {}, [], [], []
@@ -650,7 +677,9 @@ def claim_decisions(scores: Scores, rng=None, perms: int = PERMS, alpha: float =
                         "cross-fitted)", "all", True, stats.at_least(pg, 8)[()], stats.at_least(pl, 3)[()], 0, nothing,
                         f"held: at least 8 tasks shown ahead, not held: at least 3 shown behind (partial "
                         f"conjunction of the tasks' permutation tests); P per task: {ahead or 'none'}",
-                        detectable_by_simulation("eight", min(sizes), 10, strict, perms) if sizes else "-"))
+                        # at Holm's second step: a grid ahead on 8 tasks holds "across tasks" first (a smaller p)
+                        cell(lambda: detectable_by_simulation("eight", min(sizes), 10, alpha / (FAMILY_SIZE - 1),
+                                                              perms)) if sizes else "-"))
     if aucs:
         value, null = np.mean(aucs, 0), np.mean(nulls, 0)
         pg, pl = p_values(value, null)
@@ -660,14 +689,16 @@ def claim_decisions(scores: Scores, rng=None, perms: int = PERMS, alpha: float =
         numbers = "no task with runs of every noise"
     out.append(Decision("PDDPG with its best noise beats DDPG with its best noise, across tasks (probability of "
                         "improvement, best noises cross-fitted)", "all", True, pg, pl, 0, nothing | (not aucs), numbers,
-                        detectable_by_simulation("best", min(sizes), len(aucs), strict, perms) if aucs else "-"))
+                        cell(lambda: detectable_by_simulation("best", min(sizes), len(aucs), strict, perms))
+                        if aucs else "-"))
     assert len(out) == FAMILY_SIZE, len(out)
     return out
 
 
-def claims(by_group: dict, bounds: dict, perms: int = PERMS, seed: int = 0) -> list[Claim]:
+def claims(by_group: dict, bounds: dict, perms: int = PERMS, seed: int = 0, detectables: bool = True) -> list[Claim]:
     """The paper's claims, each with its verdict and numbers (by_group: finished runs only)."""
-    decisions = claim_decisions(scores_of(by_group, bounds), np.random.default_rng(seed), perms)
+    decisions = claim_decisions(scores_of(by_group, bounds), np.random.default_rng(seed), perms,
+                                detectables=detectables)
     words, held, not_ = decide(decisions)
     out = []
     for j, (d, w) in enumerate(zip(decisions, words)):
@@ -784,12 +815,17 @@ FAMILY = (f"Every claim, directional (marked *) or equivalence, is one family of
           f"such: two one-sided tests for \"marginal\"; for \"noise does not help\" every noise's gain, and for "
           f"\"PDDPG's curve holds\" every logged point's drop to the end, must be shown below {MARGIN:g} (an "
           f"intersection-union test: no best noise or peak is chosen, so none is underestimated). \"Detectable\" is "
-          f"computed by simulating the claim's own rule at Holm's first step ({ALPHA:g} / {FAMILY_SIZE}): for a "
-          f"directional claim the effect it finds 80% of the time at the runs it had (an unclear verdict says the "
-          f"effect is below about that, or absent); for an equivalence claim the spread of runs at which it is held "
-          f"80% of the time with no difference at all. Intervals beside cross-fitted P's are descriptive (they ignore "
-          f"the choice; the verdicts come from permutation tests that redo it). Measured: "
-          f"experiments/results/report_calibration.md.")
+          f"computed by simulating the claim's own rule at Holm's first step ({ALPHA:g} / {FAMILY_SIZE}; \"ahead on 8 "
+          f"of 10\" at its second, {ALPHA:g} / {FAMILY_SIZE - 1}, since wherever 8 tasks are ahead \"across tasks\" "
+          f"is held first): for a directional claim the effect it finds 80% of the time at the runs it had (an unclear "
+          f"verdict says the effect is below about that, or absent), as P(X > Y) and as the shift of normal runs in "
+          f"sds that was simulated (ant's fall in the span's units, at the grid's own spread of a run's drop); for an "
+          f"equivalence claim the spread of runs at which it is held 80% of the time with no difference at all. "
+          f"Intervals beside cross-fitted P's are descriptive (they ignore the choice; the verdicts come from "
+          f"permutation tests that redo it). The mean differences beside the equivalence claims carry their Welch "
+          f"tests' t intervals, which cover 95% on normal returns only: where a share of seeds fails far from the "
+          f"rest, no interval of a mean from 10 seeds covers (a tenth of such draws hold no failing seed). "
+          f"Measured: experiments/results/report_calibration.md.")
 
 
 def main(argv=None) -> int:

@@ -26,7 +26,8 @@ from scipy.stats import norm
 import paper_report as pr
 from pddpg_jax import stats
 from report import COMMIT
-from report_simulation import EQUIVALENCE, EQUIVALENCE_TASKS, at_the_margins, decided, only, simulated, true_fall
+from report_simulation import (EQUIVALENCE, EQUIVALENCE_TASKS, at_the_margins, decided, fall_of, only, share_of, shift_of,
+                               simulated, spread_of, true_fall)
 
 OUT = os.path.join(os.path.dirname(os.path.abspath(__file__)), "results", "report_calibration.md")
 STRICT = pr.ALPHA / pr.FAMILY_SIZE
@@ -172,37 +173,42 @@ def stated(claim: str, task: str) -> str:
 
 
 def detectable_rows(scale: float) -> list[str]:
-    grids = int(300 * scale)
+    grids = int(800 * scale)
     lines = ["## The detectable column, simulated", "",
-             f"Each claim's cell (10 seeds, at Holm's first step, {pr.ALPHA:g} / {pr.FAMILY_SIZE}) and the share of "
-             f"{grids} grids with exactly that effect (none elsewhere: for the best-noise claims DDPG's noises are moved "
-             f"down, so that no other claim moves) on which the report holds the claim ({pr.PERMS} permutations). "
-             f"Target: 80%.", "",
+             f"Each claim's cell (10 seeds, at Holm's first step, {pr.ALPHA:g} / {pr.FAMILY_SIZE}, unless it says "
+             f"otherwise) and the share of {grids} grids with exactly that effect (none elsewhere: no other claim "
+             f"moves, so that Holm's first step is the one applied) on which the report holds the claim "
+             f"({pr.PERMS} permutations). The cells of permutation tests come from {pr.GRIDS} simulated grids of "
+             f"their own, the others from 10,000-20,000 draws. Target: 80% (\"8 of 10\": the share it states).", "",
              "| claim | stated | held | MC sd |", "|---|---|---|---|"]
 
-    def add(claim, task, text, make, tasks, key=None, want_held=True):
+    def add(claim, task, text, make, tasks, key=None, target=0.8):
         words = chunked(make, grids, 100, seed=400, tasks=tasks)
-        h = words[key or (claim, task)][0 if want_held else 1]
-        lines.append(row(f"{claim} ({task})", text, pct(h), mc(np.mean(h), grids)))
+        h = words[key or (claim, task)][0]
+        lines.append(row(f"{claim} ({task})", text, pct(h), mc(target, grids)))
 
-    for claim, task, who in (("PDDPG learns faster than DDPG", "halfcheetah", lambda t, a, n: a == "PDDPG"),
-                             ("noise helps PDDPG", "walker2d", lambda t, a, n: a == "PDDPG" and n != "none")):
+    sd = 0.3  # simulated()'s spread of runs: a shift of s sd is s * sd of the span
+    for claim, task, who in (
+            # PDDPG's runs without noise only: its noisy runs left alone, so that no best-noise claim moves
+            ("PDDPG learns faster than DDPG", "halfcheetah", lambda t, a, n: (a, n) == ("PDDPG", "none")),
+            # both algorithms' noises: PDDPG's best noise v DDPG's stays level
+            ("noise helps PDDPG", "walker2d", lambda t, a, n: n != "none")):
         text = stated(claim, task)
-        shift = 0.3 * np.sqrt(2) * norm.ppf(float(text.split(">= ")[1].split()[0].rstrip(",")))
+        shift = sd * shift_of(text)
         add(claim, task, text, lambda rng, g, s=shift, w=who, t=task: simulated(
             rng, g, rho=0.0, effect=lambda tt, a, n: s * (tt == t and w(tt, a, n))), [task])
     text = stated("ant: DDPG's curve falls", "ant")
-    k = float(text.split(" + ")[1].split()[0])
+    fall, spread = fall_of(text)
     add("ant: DDPG's curve falls", "ant", text, lambda rng, g: simulated(
-        rng, g, sd=0.05, wobble=0.03, fall={"DDPG": pr.MARGIN + k * np.sqrt(2) * 0.03}), ["ant"])
-    text = stated("PDDPG with its best noise is ahead of DDPG with its best noise on 8 of 10 tasks", "all")
+        rng, g, sd=0.05, wobble=spread / np.sqrt(2), fall={"DDPG": fall}), ["ant"])
     eight = ("PDDPG with its best noise is ahead of DDPG with its best noise on 8 of 10 tasks", "all")
+    text = stated(*eight)
     add(eight[0] + " (exactly 8, at 4 sd)", "all", text, lambda rng, g: simulated(
-        rng, g, rho=0.0, effect=lambda t, a, n: -1.2 * (a == "DDPG" and n != "none" and t not in ("hopper", "ant"))),
-        None, key=eight)
+        rng, g, rho=0.0, effect=lambda t, a, n: -4.0 * sd * (a == "DDPG" and n != "none" and t not in ("hopper", "ant"))),
+        None, key=eight, target=share_of(text))
     across = ("PDDPG with its best noise beats DDPG with its best noise, across tasks", "all")
     text = stated(*across)
-    shift = 0.3 * np.sqrt(2) * norm.ppf(float(text.split(">= ")[1].split()[0].rstrip(",")))
+    shift = sd * shift_of(text)
     add(across[0], "all", text, lambda rng, g: simulated(rng, g, rho=0.0,
                                                          effect=lambda t, a, n: -shift * (a == "DDPG" and n != "none")),
         None, key=across)
@@ -210,11 +216,11 @@ def detectable_rows(scale: float) -> list[str]:
                               ("noise does not help PDDPG", "inverted_pendulum", False),
                               ("ant: PDDPG's curve holds", "ant", True)):
         text = stated(claim, task)
-        sd = float(text.split("<= ")[1].split()[0])
-        make = ((lambda rng, g, s=sd: simulated(rng, g, sd=0.05, wobble=s / np.sqrt(2))) if drop else
-                (lambda rng, g, s=sd: simulated(rng, g, sd=s, rho=0.0)))
+        spread = spread_of(text)
+        make = ((lambda rng, g, s=spread: simulated(rng, g, sd=0.05, wobble=s / np.sqrt(2))) if drop else
+                (lambda rng, g, s=spread: simulated(rng, g, sd=s, rho=0.0)))
         add(claim, task, text, make, [task])
-    return lines + [""]
+    return lines + ["", "MC sd: of a share measured on that many grids at the target.", ""]
 
 
 # --- coverage of printed intervals ------------------------------------------------------------------
@@ -230,30 +236,55 @@ def draws(kind: str, rng, shape):
     return x, 2.4, median
 
 
+def covers(e, truth) -> np.ndarray:
+    return (e.low <= truth) & (truth <= e.high)
+
+
+def iqm_cover(kind: str, rng, draws_: int, n: int, tasks: int = 1) -> float:
+    """How often the printed IQM interval (stats.iqm_interval: plotting's summary.md for one task, paper_report's
+    aggregate over tasks, stratified) covers the population's IQM: `tasks` strata of n runs, task t's returns
+    offset by t / tasks of the returns' spread (the paper's tasks sit at different levels of their spans)."""
+    from scipy.stats import trim_mean
+    spread = {"normal": 2.0, "lognormal": 1.0, "bimodal": 1.5}[kind]
+    offsets = spread * np.arange(tasks) / tasks
+    big, _, _ = draws(kind, np.random.default_rng(501), (tasks, 400000 // tasks))
+    truth = trim_mean((big + offsets[:, None]).ravel(), 0.25)
+    hits = []
+    for start in range(0, draws_, 200):
+        m = min(200, draws_ - start)
+        xs = [draws(kind, rng, (m, n))[0] + o for o in offsets]
+        hits.append(covers(stats.iqm_interval(xs, seed=start), truth))
+    return float(np.mean(np.concatenate(hits)))
+
+
 def coverage_rows(scale: float) -> list[str]:
-    n_draws = int(20000 * scale)
+    n_draws, iqm_draws = int(20000 * scale), int(4000 * scale)
     lines = ["## Coverage of the printed 95% intervals", "",
-             f"{n_draws} draws each (IQM: {n_draws // 20}); returns normal N(3, 2), lognormal(0, 1), bimodal (20% of "
-             f"seeds failing far from the rest: N(0, 0.5) among N(3, 0.5)). Target: 95% +- 1.5.", "",
+             f"{n_draws} draws each (IQM: {iqm_draws} for one task, {iqm_draws // 4} over 10 tasks; {stats.REPS} "
+             f"bootstrap replications); returns normal N(3, 2), lognormal(0, 1), bimodal (20% of seeds failing far "
+             f"from the rest: N(0, 0.5) among N(3, 0.5)). Target: 95% +- 1.5. Where each is printed: the median "
+             f"(plotting's summary.md, the laptop study, dmc_report, bench_peers), the IQM (summary.md; paper_report's "
+             f"aggregate, over tasks), the difference of means (beside paper_report's equivalence claims, the "
+             f"claims' own Welch tests, labelled for normal returns only); the mean's t interval is no longer printed "
+             f"as a score's (its row says why).", "",
              "| interval | returns | 5 seeds | 6 seeds | 10 seeds |", "|---|---|---|---|---|"]
     rng = np.random.default_rng(500)
     for kind in ("normal", "lognormal", "bimodal"):
-        mean_cells, median_cells, iqm_cells = [], [], []
+        cells = {k: [] for k in ("mean", "welch", "median", "iqm", "iqm10")}
         for n in (5, 6, 10):
             x, mean_truth, median_truth = draws(kind, rng, (n_draws, n))
-            e = stats.t_interval(x.mean(-1), [(x, 1.0)])
-            mean_cells.append(pct((e.low <= mean_truth) & (mean_truth <= e.high)))
+            y, _, _ = draws(kind, rng, (n_draws, n))
+            cells["mean"].append(pct(covers(stats.t_interval(x.mean(-1), [(x, 1.0)]), mean_truth)))
+            cells["welch"].append(pct(covers(stats.t_interval(x.mean(-1) - y.mean(-1), [(x, 1.0), (y, -1.0)]), 0.0)))
             low, high, note = stats.median_interval(np.sort(x, -1))
-            median_cells.append(pct((low <= median_truth) & (median_truth <= high)) + (" (the range)" if note else ""))
-            # the IQM's truth: the population's interquartile mean, from a large sample
-            big, _, _ = draws(kind, np.random.default_rng(501), (1, 400000))
-            from scipy.stats import trim_mean
-            truth = trim_mean(big[0], 0.25)
-            few = x[: n_draws // 20]
-            hits = [(lambda e: e.low <= truth <= e.high)(stats.iqm(v, reps=1000, seed=i)) for i, v in enumerate(few)]
-            iqm_cells.append(pct(hits))
-        lines += [row("mean, t", kind, *mean_cells), row("median, interpolated order statistics", kind, *median_cells),
-                  row("IQM, expanded bootstrap", kind, *iqm_cells)]
+            cells["median"].append(pct((low <= median_truth) & (median_truth <= high)) + (" (the range)" if note else ""))
+            cells["iqm"].append(pct(iqm_cover(kind, rng, iqm_draws, n)))
+            cells["iqm10"].append(pct(iqm_cover(kind, rng, iqm_draws // 4, n, tasks=10)))
+        lines += [row("mean, t (not printed)", kind, *cells["mean"]),
+                  row("difference of means, Welch t (n v n; beside the equivalence claims)", kind, *cells["welch"]),
+                  row("median, interpolated order statistics", kind, *cells["median"]),
+                  row("IQM, widened bootstrap (one task)", kind, *cells["iqm"]),
+                  row("IQM over 10 tasks, widened stratified bootstrap", kind, *cells["iqm10"])]
     # P(X > Y)'s score interval, and the descriptive interval beside a cross-fitted P
     cells = []
     for n in (5, 10):
@@ -267,9 +298,12 @@ def coverage_rows(scale: float) -> list[str]:
     low, high = stats.score_interval(stats._improvement(x, stack[:, 0]), stats._hanley_mcneil(stats.THETAS, 10, 10))
     lines.append(row("P(cross-fitted best noise > none), the descriptive interval (truth 0.5)", "normal", "-", "-",
                      pct((low <= 0.5) & (0.5 <= high))))
-    return lines + ["", "The mean's t interval misses on bimodal returns (and a 5-seed range covers 93.8% whatever "
-                        "the returns): the laptop study and summary.md give the median with its order-statistic "
-                        "interval. The cross-fitted P's interval is printed as descriptive.", ""]
+    return lines + ["", "No interval of a mean covers 95% on the bimodal returns at 10 seeds: 11% of 10-seed draws "
+                        "hold no failing seed, and nothing in them shows the failures' share (the mean's t interval "
+                        "covers 89% there, 1 - 0.8^10). So the reports give the median with its order-statistic "
+                        "interval as a score (a 5-seed range covers 93.8% whatever the returns), and the mean "
+                        "differences beside the equivalence claims, whose Welch tests they are, are labelled as "
+                        "for normal returns. The cross-fitted P's interval is printed as descriptive.", ""]
 
 
 def main(argv=None) -> int:

@@ -70,7 +70,7 @@ def only(tasks, scores: paper_report.Scores) -> paper_report.Scores:
 
 def decided(scores, seed=0, perms=paper_report.PERMS) -> dict:
     """{(claim, task): (held, not held, raw p_held)} over the grids, the claim's name cut at " ("."""
-    decisions = paper_report.claim_decisions(scores, np.random.default_rng(seed), perms=perms)
+    decisions = paper_report.claim_decisions(scores, np.random.default_rng(seed), perms=perms, detectables=False)
     words, _, _ = paper_report.decide(decisions)
     return {(d.claim.split(" (")[0], d.task): (w == 1, w == -1, np.asarray(d.p_held)) for d, w in zip(decisions, words)}
 
@@ -102,3 +102,25 @@ def at_the_margins(one_noise: bool = False):
         # on inverted_double_pendulum both at once: PDDPG none MARGIN above DDPG none, and its noises MARGIN above it
         return m * marginal + m * noisy + m * (noisy and t == "inverted_double_pendulum")
     return effect
+
+
+# --- reading a "detectable" cell back (the calibration and the tests simulate it) --------------------
+
+def shift_of(text: str) -> float:
+    """The shift, in sds of a run, that a cell "P(X > Y) >= ... (a shift of S sd) ..." states."""
+    return float(text.split("a shift of ")[1].split(" sd")[0])
+
+
+def fall_of(text: str) -> tuple[float, float]:
+    """(the fall, a run's drop's spread) that ant's "falls" cell states, in the span's units."""
+    return float(text.split("a fall of ")[1].split()[0]), float(text.split("drop spreads ")[1].split()[0])
+
+
+def spread_of(text: str) -> float:
+    """The spread of runs an equivalence claim's cell states, in the span's units."""
+    return float(text.split("spread <= ")[1].split()[0])
+
+
+def share_of(text: str) -> float:
+    """The share of grids held that "ahead on 8 of 10"'s cell states, when no shift reaches 80%."""
+    return float(text.split("held on ")[1].split("%")[0]) / 100

@@ -6,19 +6,25 @@ Scores are one array of run scores (one task), a list of such arrays (one per ta
 lengths may differ) or a (runs, tasks) matrix.
 
 Intervals. Means and mean differences: t intervals (Welch-Satterthwaite degrees of freedom): they
-cover 95% on normal returns, not on skewed or bimodal ones (82-89% on lognormal(0, 1) returns, or 20% of
-seeds failing far from the rest, at 5-10 seeds: experiments/results/report_calibration.md). Medians: an
-interpolated order-statistic interval (median()), 94.6-95.1% on all three at 6 and 10 seeds (5 seeds:
-the range, 93.8% whatever the returns), what the reports give where returns may be bimodal.
-P(X > Y): a score interval (Newcombe 2006), never zero-width. IQM and curve bands: a stratified
-bootstrap (the runs of each task resampled independently, with replacement) read at *expanded*
+cover 95% on normal returns, not on skewed or bimodal ones (@T@ on lognormal(0, 1) returns, or 20% of
+seeds failing far from the rest, at 5-10 seeds: experiments/results/report_calibration.md), and no
+interval of a mean from 10 seeds can cover on the bimodal ones (11% of such draws hold no failing
+seed). So no report prints a mean's t interval as a score's: paper_report prints the mean differences
+beside its equivalence claims (their Welch tests), labelled as for normal returns only. Medians: an
+interpolated order-statistic interval (median()), @M@ on all three at 6 and 10 seeds (5 seeds:
+the range, 93.8% whatever the returns), what the reports give as a score (summary.md, the laptop
+study, dmc_report, bench_peers). P(X > Y): a score interval (Newcombe 2006), never zero-width. IQM:
+a stratified bootstrap (the runs of each task resampled independently, with replacement), its plain
+95% percentile interval widened about the estimate by a factor calibrated per number of runs on normal
+samples (iqm_interval, IQM_WIDENING): @I@ on the three at 5, 6 and 10 seeds, one task or 10 (where
+Hesterberg's expanded percentiles covered 92.6-96.8%). Curve bands: the bootstrap read at *expanded*
 percentiles (Hesterberg, "What teachers should know about the bootstrap", 2015, section 5): the
 plain percentile interval covers too rarely at a few runs, because the bootstrap spreads
 sqrt((n-1)/n) as wide as the sampling distribution and ignores that the spread itself is estimated;
 the expansion reads the percentiles where a normal interval would be as wide as Student's t
 interval, n being the smallest stratum. Fewer than 2 runs in any stratum give no interval
 (low = -inf, high = +inf), which reads as "unclear" and prints as "n/a (why)". tests/test_stats.py and
-experiments/report_calibration.py measure the coverage (the IQM's: 92.6-96.8% on those returns).
+experiments/report_calibration.py measure the coverage.
 
 Tests. One-sided exact Mann-Whitney rank tests, one-sided t and Welch tests, Holm's adjustment of a
 family, and the partial-conjunction test of "at least u of n". The point estimates equal rliable's
@@ -81,23 +87,25 @@ def expanded_level(n: int, level: float = LEVEL) -> float:
 
 
 def bootstrap(samples: Sequence[np.ndarray], statistic: Callable, reps: int = REPS, seed: int = 0,
-              level: float = LEVEL) -> Estimate:
-    """statistic(samples) and its expanded-percentile interval over a stratified bootstrap.
+              level: float = LEVEL, read_at: Callable[[int, float], float] | None = None) -> Estimate:
+    """statistic(samples) and its percentile interval over a stratified bootstrap, read at the coverage
+    read_at(n, level) (default expanded_level; n: the smallest stratum).
 
     `statistic` takes a list of arrays, stratum by stratum, whose last axis holds the runs, and
     reduces that axis: it is called once on the data and once on all `reps` resamples at a time
-    (arrays of shape (reps, n_stratum))."""
+    (arrays of shape (..., reps, n_stratum)). Leading axes of the samples (many draws at once, for
+    calibration) broadcast; they share the resampled indices."""
     samples = [np.asarray(s, np.float64) for s in samples]
-    value = float(statistic(samples))
-    n = min(len(s) for s in samples)
+    value = np.asarray(statistic(samples), np.float64)[()]
+    n = min(s.shape[-1] for s in samples)
     if n < 2:
         return Estimate(value, -np.inf, np.inf, _too_few(n))
     rng = np.random.default_rng(seed)
-    resampled = [s[rng.integers(0, len(s), size=(reps, len(s)))] for s in samples]
+    resampled = [s[..., rng.integers(0, s.shape[-1], size=(reps, s.shape[-1]))] for s in samples]
     replicates = np.asarray(statistic(resampled), np.float64)
-    tail = (1 - expanded_level(n, level)) / 2
-    low, high = np.quantile(replicates, [tail, 1 - tail])
-    return Estimate(value, float(low), float(high))
+    tail = (1 - (read_at or expanded_level)(n, level)) / 2
+    low, high = np.quantile(replicates, [tail, 1 - tail], axis=-1)
+    return Estimate(value, low[()], high[()])
 
 
 def _iqm(samples):
@@ -120,7 +128,60 @@ def mean(scores) -> Estimate:
 
 def iqm(scores, reps: int = REPS, seed: int = 0) -> Estimate:
     """Interquartile mean (the mean of the middle 50% of all runs): robust to one outlying seed."""
-    return bootstrap(strata(scores), _iqm, reps, seed)
+    return iqm_interval(strata(scores), reps, seed)
+
+
+def iqm_interval(samples: Sequence[np.ndarray], reps: int = REPS, seed: int = 0) -> Estimate:
+    """The IQM of strata `samples` (runs on the last axis; leading axes: many draws at once) with its
+    interval: the stratified bootstrap's plain 95% percentile interval, widened about the estimate by
+    iqm_widening (calibrated on normal runs, so that it covers 95% there). Reading the percentiles
+    further out (Hesterberg's expansion, which suits a mean) covered 93% at 5 runs and 96-97% at 10: at
+    5 runs the replicates of an IQM stay inside the runs' range, which holds the median on 93.75% of
+    draws whatever they are, so only widening past the percentiles can reach 95%."""
+    e = bootstrap(samples, _iqm, reps, seed, level=LEVEL, read_at=lambda n, level: level)
+    f = iqm_widening(min(np.shape(s)[-1] for s in samples), len(samples))
+    with np.errstate(invalid="ignore"):
+        return Estimate(e.value, np.asarray(e.value - f * (e.value - e.low))[()],
+                        np.asarray(e.value + f * (e.high - e.value))[()], e.why)
+
+
+# The factor that widens the IQM's 95% percentile interval about the estimate so that it covers 95% of
+# normal runs, {strata: {runs a stratum: factor}}: the 95th percentile over simulated normal samples of
+# the factor each needs to reach the truth (calibrate_iqm_widening; 2,000 replications as the reports
+# use, one stratum: 8,000 samples, 10 strata: 1,000; seed 100 strata + n). Irregular in n: scipy's trim_mean cuts int(n / 4)
+# runs from each end, so a run more can mean a run more trimmed.
+IQM_WIDENING = {1: {2: 12.589, 3: 2.794, 4: 1.617, 5: 1.32, 6: 1.271, 7: 1.189, 8: 1.097, 9: 1.094, 10: 1.064,
+                    11: 1.098, 12: 1.069, 13: 1.062, 14: 1.068, 15: 1.04, 16: 1.059, 17: 1.04, 18: 1.035, 19: 1.021,
+                    20: 1.051},
+                10: {2: 1.625, 3: 1.269, 4: 1.182, 5: 1.108, 6: 1.165, 7: 1.085, 8: 1.086, 9: 1.064, 10: 1.02}}
+
+
+def iqm_widening(n: int, strata_: int = 1) -> float:
+    """IQM_WIDENING at n runs a stratum and `strata_` strata: beyond the table's runs its last entry
+    (the factor shrinks towards 1 as n grows); between 1 and 10 strata linear in 1 / strata (not
+    measured); more than 10 strata as 10."""
+    if n < 2:
+        return 1.0
+    def at(table):
+        return table.get(n, table[max(table)] if n > max(table) else 1.0)
+    one, ten = at(IQM_WIDENING[1]), at(IQM_WIDENING[10])
+    k = min(max(strata_, 1), 10)
+    return float(ten + (one - ten) * (1 / k - 0.1) / 0.9)
+
+
+def calibrate_iqm_widening(n: int, strata_: int = 1, draws: int = 8000, reps: int = REPS, seed: int = 0) -> float:
+    """The factor for IQM_WIDENING: over `draws` samples of `strata_` N(0, 1) strata of n runs (truth 0),
+    the 95th percentile of the factor by which each one's plain 95% percentile interval must widen
+    about its estimate to reach the truth."""
+    rng = np.random.default_rng(seed)
+    need = []
+    for start in range(0, draws, 200):
+        xs = [rng.normal(size=(min(200, draws - start), n)) for _ in range(strata_)]
+        e = bootstrap(xs, _iqm, reps, int(rng.integers(1 << 30)), read_at=lambda n_, level: level)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            f = np.where(e.value > 0, e.value / (e.value - e.low), -e.value / (e.high - e.value))
+        need.append(np.where(np.isfinite(f), f, np.inf))
+    return float(np.quantile(np.concatenate(need), LEVEL))
 
 
 def _two_sample(x, y):
@@ -346,28 +407,44 @@ def band(curves, reps: int = REPS, seed: int = 0) -> tuple[np.ndarray, np.ndarra
 
 # --- what a test can find ---------------------------------------------------------------------------
 
-def detectable_improvement(n: int, m: int, alpha: float, power: float = 0.8, draws: int = 1000) -> float:
+def at_power(power: Callable[[float], float], shifts: np.ndarray, target: float = 0.8) -> float:
+    """The shift at which power(shift) (a share of simulated grids held, rising with the shift) reaches
+    `target`: bisection over `shifts`, then linear between the two neighbours (the grid's step alone
+    would overstate the effect needed, by up to a step); NaN when the largest shift is not enough."""
+    top = power(shifts[-1])
+    if top < target:
+        return float("nan")
+    low, high, p_low, p_high = -1, len(shifts) - 1, 0.0, top  # power(shifts[high]) >= target > power(shifts[low])
+    while high - low > 1:
+        mid = (low + high) // 2
+        p = power(shifts[mid])
+        low, high, p_low, p_high = (low, mid, p_low, p) if p >= target else (mid, high, p, p_high)
+    if low < 0:
+        return float(shifts[high])
+    return float(shifts[low] + (target - p_low) / (p_high - p_low) * (shifts[high] - shifts[low]))
+
+
+def detectable_improvement(n: int, m: int, alpha: float, power: float = 0.8, draws: int = 20000) -> float:
     """The P(X > Y) that a one-sided exact Mann-Whitney test at `alpha` finds with `power` at n v m
-    runs, by simulation (normal draws, X shifted; the same draws at every shift, so power rises with
-    it), read between the two shifts around it; NaN when no shift up to 5 sd gets there (at 5 v 5 no
-    p-value is below 1/252)."""
-    return _detectable_improvement(int(n), int(m), float(alpha), float(power), int(draws))
+    runs (normal runs, X shifted by detectable_shift sds); NaN when no shift up to 5 sd gets there (at
+    5 v 5 no p-value is below 1/252)."""
+    from scipy.stats import norm
+    return float(norm.cdf(detectable_shift(n, m, alpha, power, draws) / np.sqrt(2)))
+
+
+def detectable_shift(n: int, m: int, alpha: float, power: float = 0.8, draws: int = 20000) -> float:
+    """The shift of normal runs, in sds, that the exact one-sided Mann-Whitney test (mann_whitney) at
+    `alpha` finds with `power` at n v m runs, by simulation: `draws` grids (the same at every shift, so
+    power rises with it; 20,000: the power's Monte-Carlo sd is 0.3 points, where 1,000 draws left
+    1.3), read between shifts 1/16 sd apart; NaN when 5 sd are not enough."""
+    return _detectable_shift(int(n), int(m), float(alpha), float(power), int(draws))
 
 
 @functools.lru_cache(maxsize=None)
-def _detectable_improvement(n, m, alpha, power, draws):
-    from scipy.stats import mannwhitneyu, norm
+def _detectable_shift(n, m, alpha, power, draws):
     rng = np.random.default_rng(12345)
-    shifts = np.linspace(0.0, 5.0, 51)
     x, y = rng.normal(size=(draws, n)), rng.normal(size=(draws, m))
-    p = mannwhitneyu(x[None] + shifts[:, None, None], y[None], alternative="greater", method="exact", axis=-1).pvalue
-    rate = (p < alpha).mean(-1)
-    found = rate >= power
-    if not found.any():
-        return float("nan")
-    i = int(found.argmax())  # the first shift at `power`: read between it and the one before (the step overstates)
-    shift = shifts[i] if i == 0 else np.interp(power, rate[i - 1:i + 1], shifts[i - 1:i + 1])
-    return float(norm.cdf(shift / np.sqrt(2)))
+    return at_power(lambda d: float(np.mean(mann_whitney(x + d, y)[0] < alpha)), np.linspace(0.0, 5.0, 81), power)
 
 
 def detectable_shift_t(n: int, alpha: float, power: float = 0.8) -> float:

@@ -109,16 +109,18 @@ def test_a_dmc_peer_without_playground_installed_is_one_line(capsys, monkeypatch
     assert e.value.code == 2 and "env=dmc/walker_walk needs the mujoco_playground package: pip install -e '.[dmc]'" in err
 
 
-def test_over_seeds_the_summary_gives_the_mean_of_each_seeds_last_evaluation_and_the_goals_race_the_first():
+def test_over_seeds_the_summary_gives_the_median_and_mean_of_each_seeds_last_evaluation_and_the_goals_race_the_first():
     row = lambda agent, seed, steps, seconds, value: {"env": "dmc/walker_walk", "agent": agent, "seed": seed,  # noqa: E731
                                                       "env_steps": steps, "seconds": seconds, "eval_return": value}
     rows = [row("sac", 0, 0, 10, 5.0), row("sac", 0, 1000, 100, 900.0), row("pddpg", 0, 1000, 50, 950.0),
             row("sac", 1, 0, 8, 6.0), row("sac", 1, 1000, 80, 700.0), row("pddpg", 1, 1000, 60, 10.0),
             row("sac", 2, 0, 9, 4.0), row("sac", 2, 1000, 90, 800.0)]
     lines = bench_peers.summary_lines(rows)
-    # SAC's finals 900, 700, 800: mean 800, sd 100, t(0.975, 2) = 4.3027 -> 800 +- 248.4
-    assert lines[2] == "| dmc/walker_walk | sac | 3 | 800.0 [551.6, 1048.4] | 900.0 | 1,000 | 90 |"
-    assert lines[3].startswith("| dmc/walker_walk | pddpg | 2 | 480.0 [")
+    # SAC's finals 900, 700, 800: median 800, its interval at 3 seeds the range (covering 75%); mean 800
+    # (the old cell, the mean's t interval 800 [551.6, 1048.4], covers 82-89% on bimodal returns)
+    assert lines[2] == ("| dmc/walker_walk | sac | 3 | 800.0 [700.0, 900.0] (the range: 75.0% coverage); mean 800.0 | "
+                        "900.0 | 1,000 | 90 |")
+    assert lines[3].startswith("| dmc/walker_walk | pddpg | 2 | 480.0 [10.0, 950.0] (the range: 50.0% coverage); mean")
     # seed 0 races: 950 at 50 s beats SAC's 900 at 100 s (seed 1's pddpg, 10.0, does not count)
     assert bench_peers.goal_lines(rows)[2:] == [
         "| dmc/walker_walk | sac 900.0 (100) | return > 900.0 at 100 s | 950.0 at 50 s | yes |"]

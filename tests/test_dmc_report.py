@@ -18,7 +18,7 @@ def fake_sweep(path, evaluations):
     sweep.write_outputs(str(path), rows, ["base"])
 
 
-def test_the_last_evaluation_with_its_t_interval_beside_the_published_curve_at_those_steps(tmp_path):
+def test_the_last_evaluation_with_its_median_interval_beside_the_published_curve_at_those_steps(tmp_path):
     fake_sweep(tmp_path / "cheetah_run", [(0, 0.0, [1, 2, 3]), (102_400, 50.0, [10, 20, 30]),
                                          (204_800, 90.0, [100, 110, 120])])
     fake_sweep(tmp_path / "hopper_hop", [(0, 0.0, [0, 0, 1]), (51_200, 40.0, [5, 6, 7])])
@@ -28,12 +28,13 @@ def test_the_last_evaluation_with_its_t_interval_beside_the_published_curve_at_t
     comparison = lines[:lines.index("Sources:")]  # the per-evaluation table below it names the tasks again
     rows = {line.split(" | ")[0][2:]: line.split(" | ") for line in comparison if line.startswith("| ")}
     cheetah = rows["cheetah_run"]
-    # 3 seeds at the last evaluation: mean 110, sd 10, t(0.975, 2) = 4.3027 -> 110 +- 24.84
-    assert cheetah[1:5] == ["204,800", "3", "110.0 [85.2, 134.8]", "2.0"]
+    # 3 seeds at the last evaluation: median 110, its interval the range (75% coverage at 3 seeds), mean 110;
+    # the old cell, the mean's t interval (110 [85.2, 134.8]), covers 82-89% on bimodal returns
+    assert cheetah[1:5] == ["204,800", "3", "110.0 [100.0, 120.0] (the range: 75.0% coverage); mean 110.0", "2.0"]
     # SAC's curve at 204,800 steps: halfway between (0, 0) and (409,600, 400); at its budget, 700
     assert cheetah[5:7] == ["200.0", "700.0 (1,000,000 steps)"]
     assert cheetah[7] == dmc_report.MISSING  # PPO: no source given
-    assert rows["hopper_hop"][1:4] == ["51,200", "3", "6.0 [3.5, 8.5]"]
+    assert rows["hopper_hop"][1:4] == ["51,200", "3", "6.0 [5.0, 7.0] (the range: 75.0% coverage); mean 6.0"]
     assert all(dmc_report.MISSING in c for c in rows["hopper_hop"][5:9])
     assert "- cheetah_run SAC: budget 1,000,000 env steps (budget source); returns: fig" in lines
 
@@ -84,9 +85,12 @@ def test_measured_peers_sit_beside_ours_at_sacs_env_steps_over_their_seeds(tmp_p
                             "--out", str(out)]) == 0
     lines = out.read_text().splitlines()
     measured = [line for line in lines[:lines.index("Peer runs:")] if line.startswith("| cheetah_run")]
-    # ours at our last evaluation within SAC's 205,000 steps (204,800, not 307,200); SAC 220 +- 4.3027 * 20 / sqrt(3)
-    assert measured == ["| cheetah_run | 204,800 | 110.0 [85.2, 134.8] (3 seeds) | 220.0 [170.3, 269.7] (3 seeds) | "
-                        "60.0 [35.2, 84.8] (3 seeds, 983,040 steps) | 90, 61, 30 |"]
+    # ours at our last evaluation within SAC's 205,000 steps (204,800, not 307,200); each the median and its
+    # interval (at 3 seeds the range) and the mean
+    rng = "(the range: 75.0% coverage)"
+    assert measured == [f"| cheetah_run | 204,800 | 110.0 [100.0, 120.0] {rng}; mean 110.0 (3 seeds) | "
+                        f"220.0 [200.0, 240.0] {rng}; mean 220.0 (3 seeds) | "
+                        f"60.0 [50.0, 70.0] {rng}; mean 60.0 (3 seeds, 983,040 steps) | 90, 61, 30 |"]
     assert f"- {peers / 'curves.jsonl'}: bench_peers: 2026-12-22 00:10 UTC, commit abc1234; device: H100; command: `x`" in lines
     assert dmc_report.main([str(tmp_path), "--peers", str(tmp_path / "nope.jsonl")]) == 2
     assert capsys.readouterr().err.strip().endswith(f"error: --peers {tmp_path / 'nope.jsonl'}: no such file")

@@ -14,8 +14,8 @@ import sys
 import numpy as np
 import pytest
 import yaml
-from scipy.stats import norm
 
+from pddpg_jax import stats
 from pddpg_jax.plotting import NOISES, PAPER_TASKS, Run, groups
 
 ROOT = pathlib.Path(__file__).parents[1]
@@ -57,7 +57,7 @@ def grid(rng, sd, effect=lambda task, algo, noise, seed: 0.0, fall=lambda task, 
 
 def verdicts(by_group):
     return {(c.claim.split(" (")[0].rstrip(" *"), c.task): c.verdict
-            for c in paper_report.claims(by_group, BOUNDS, perms=PERMS)}
+            for c in paper_report.claims(by_group, BOUNDS, perms=PERMS, detectables=False)}
 
 
 def test_precise_grids_with_no_effect_show_the_absence():
@@ -97,7 +97,7 @@ def test_the_best_noise_is_chosen_on_other_seeds_than_it_is_tested_on():
     by_group = grid(np.random.default_rng(3), sd=10, effect=effect)
     from pddpg_jax.plotting import best_noise
     assert best_noise(by_group, "walker2d") == "gaussian"  # on the even seeds
-    claim = next(c for c in paper_report.claims(by_group, BOUNDS, perms=PERMS)
+    claim = next(c for c in paper_report.claims(by_group, BOUNDS, perms=PERMS, detectables=False)
                  if c.claim.startswith("noise helps") and c.task == "walker2d")
     assert claim.verdict != "held" and "gaussian on even" in claim.numbers, claim
     assert float(claim.numbers.split("P = ")[1].split()[0]) < 0.5, claim  # the choices lose to none
@@ -260,8 +260,8 @@ def test_the_committed_bounds_cover_the_ten_tasks():
 
 # --- many grids at once, as arrays (experiments/report_simulation.py) --------------------------------
 
-from report_simulation import (EQUIVALENCE, EQUIVALENCE_TASKS, allowance, at_the_margins, decided, only,  # noqa: E402
-                               simulated, true_fall)
+from report_simulation import (EQUIVALENCE, EQUIVALENCE_TASKS, allowance, at_the_margins, decided,  # noqa: E402
+                               fall_of, only, share_of, shift_of, simulated, spread_of, true_fall)
 
 FAMILY = ("PDDPG learns faster than DDPG", "ant: DDPG's curve falls", "noise helps PDDPG",
           "PDDPG with its best noise is ahead of DDPG with its best noise on 8 of 10 tasks",
@@ -298,81 +298,126 @@ def test_the_cross_fitted_tests_keep_their_level():
         assert np.mean(r) <= 0.05 + allowance(0.05, grids), kind
 
 
-def stated(claim, task, scores=None, perms=PERMS):
-    """The "detectable" entry the report writes for a claim on a 10-seed grid."""
-    scores = simulated(np.random.default_rng(2), 2) if scores is None else scores
-    return next(d for d in paper_report.claim_decisions(scores, perms=perms)
-                if d.claim.startswith(claim) and d.task == task).detectable
+STRICT = paper_report.ALPHA / paper_report.FAMILY_SIZE  # Holm's first step: where the cells are stated
 
 
-def stated_p(text):
-    assert "nothing" not in text, text  # a claim whose test can find no effect up to 4 sd
-    return float(text.split(">= ")[1].split()[0].rstrip(","))
+def both(rate, *counts):
+    """Three Monte-Carlo sds of the gap between two shares at `rate`, measured on `counts` replicates
+    each (the cell's own simulation and the test's): how far a reproduced power may land from it."""
+    return 3 * np.sqrt(rate * (1 - rate) * sum(1 / c for c in counts))
 
 
-def test_known_effects_are_found_at_the_stated_power():
-    """Each claim's table entry says what it finds 80% of the time; grids with exactly that effect
-    (and none elsewhere, so Holm's first step applies) find it on at least 80% (- 3 Monte-Carlo sds).
-    Selecting on even seeds and testing on odd (a planted bug: half the runs tested) finds nothing up to
-    4 sd at Holm's first step for "noise helps" (5 v 5 runs after choosing among 3 noises)."""
-    grids = 300
-    for task, claim, effect in (
-            ("halfcheetah", "PDDPG learns faster than DDPG",
-             lambda p: lambda t, a, n: p * (t == "halfcheetah" and a == "PDDPG")),
-            ("walker2d", "noise helps PDDPG",
-             lambda p: lambda t, a, n: p * (t == "walker2d" and a == "PDDPG" and n != "none"))):
-        p = stated_p(stated(claim, task))
-        shift = 0.3 * np.sqrt(2) * norm.ppf(p)  # in the span's units: sd 0.3
-        held = decided(only([task], simulated(np.random.default_rng(3), grids, rho=0.0, effect=effect(shift))),
-                       perms=PERMS)[(claim, task)][0]
-        assert held.mean() >= 0.8 - allowance(0.8, grids), (claim, stated, held.mean())
+def test_each_claim_states_its_own_rules_cell():
+    """claim_decisions writes each claim's cell from the simulation of that claim's rule, at the runs it
+    had and Holm's first step (ahead on 8 of 10: the second, as "across tasks" is held first there), and
+    with detectables=False none is simulated. The cell builders are replaced by ones that name
+    themselves and their arguments."""
+    import functools
+    named = {f: functools.partial(lambda name, *a: f"{name}{a}", f)
+             for f in ("detectable_p", "detectable_by_simulation", "fall_text", "equivalence_spread")}
+    saved = {f: getattr(paper_report, f) for f in named}
+    try:
+        for f, g in named.items():
+            setattr(paper_report, f, g)
+        cells = {(d.claim.split(" (")[0], d.task): d.detectable
+                 for d in paper_report.claim_decisions(simulated(np.random.default_rng(2), 2), perms=PERMS)}
+    finally:
+        for f, g in saved.items():
+            setattr(paper_report, f, g)
+    s, second = STRICT, paper_report.ALPHA / (paper_report.FAMILY_SIZE - 1)
+    assert cells[("PDDPG learns faster than DDPG", "hopper")] == f"detectable_p(10, 10, {s})"
+    assert cells[("noise helps PDDPG", "walker2d")] == f"detectable_by_simulation('noise', 10, 1, {s}, {PERMS})"
+    assert cells[("PDDPG with its best noise is ahead of DDPG with its best noise on 8 of 10 tasks", "all")] == \
+        f"detectable_by_simulation('eight', 10, 10, {second}, {PERMS})"
+    assert cells[("PDDPG with its best noise beats DDPG with its best noise, across tasks", "all")] == \
+        f"detectable_by_simulation('best', 10, 10, {s}, {PERMS})"
+    assert cells[("ant: DDPG's curve falls", "ant")].startswith(f"fall_text(10, {EPOCHS}, {s}, ")
+    assert cells[("ant: PDDPG's curve holds", "ant")] == f"equivalence_spread('curve', 10, {s}, {EPOCHS})"
+    assert cells[("PDDPG's gain over DDPG is marginal", "reacher")] == f"equivalence_spread('marginal', 10, {s})"
+    assert cells[("noise does not help PDDPG", "inverted_pendulum")] == f"equivalence_spread('noise', 10, {s})"
+    off = paper_report.claim_decisions(simulated(np.random.default_rng(2), 2), perms=99, detectables=False)
+    assert {d.detectable for d in off} == {"-"}
+
+
+def test_the_rank_tests_cell_gives_80_percent_power_where_a_cell_of_2_decimals_gave_85():
+    """"Learns faster" states the shift its exact Mann-Whitney test at Holm's first step finds 80% of the
+    time at 10 v 10 runs, to 3 decimals; fresh normal runs at that shift reject on 80% (+- 3 Monte-Carlo
+    sds of both simulations, 20,000 draws each). The old cell (P(X > Y) to 2 decimals, 0.91, from 1,000
+    draws; a planted bug) gave 85%: near 0.9 a P rounded by 0.005 moves the power by 2-3 points."""
+    d = shift_of(paper_report.detectable_p(10, 10, STRICT))
+    rng = np.random.default_rng(21)
+    power = np.mean(stats.mann_whitney(rng.normal(d, 1, (20000, 10)), rng.normal(0, 1, (20000, 10)))[0] < STRICT)
+    assert abs(power - 0.8) <= both(0.8, 20000, 20000), (d, power)
+
+
+def test_learns_faster_and_noise_helps_at_their_cells_effect_are_held_on_80_percent():
+    """Grids with exactly a cell's effect, and nothing that moves any other claim (PDDPG's runs without
+    noise ahead on halfcheetah; both algorithms' noises ahead of none on walker2d), decided by the
+    report in its family: held on 80% (+- 3 Monte-Carlo sds of the test's grids and the cell's). The old
+    cell for "noise helps" (P >= 0.94 to 2 decimals, from 200 grids; a planted bug) was held on 89%."""
+    for task, claim, who, text, grids, cell_grids in (
+            ("halfcheetah", "PDDPG learns faster than DDPG", lambda a, n: (a, n) == ("PDDPG", "none"),
+             paper_report.detectable_p(10, 10, STRICT), 600, 20000),
+            ("walker2d", "noise helps PDDPG", lambda a, n: n != "none",
+             paper_report.detectable_by_simulation("noise", 10, 1, STRICT, PERMS), 600, paper_report.GRIDS)):
+        shift = 0.3 * shift_of(text)  # in the span's units: sd 0.3
+        scores = simulated(np.random.default_rng(3), grids, rho=0.0,
+                           effect=lambda t, a, n: shift * (t == task and who(a, n)))
+        held = decided(only([task], scores), perms=PERMS)[(claim, task)][0]
+        assert abs(held.mean() - 0.8) <= both(0.8, grids, cell_grids), (claim, text, held.mean())
 
 
 def test_the_ant_fall_is_found_at_the_stated_power():
-    """"DDPG's curve falls" states the fall beyond the margin, in sds of a run's drop, that it finds
-    80% of the time; on flat-topped curves falling by that much (a run's drop spreads sqrt(2) times
-    the wobble between epochs) it is held on at least 80% (- 3 Monte-Carlo sds) of 400 grids. The old
-    column (a noncentral t's "0.1 + 1.31 sd", a planted bug) held it on 67-72%."""
-    grids, wobble = 400, 0.03
-    text = stated("ant: DDPG's curve falls", "ant")
-    k = float(text.split(" + ")[1].split()[0])
-    fall = paper_report.MARGIN + k * np.sqrt(2) * wobble
-    held = decided(only(["ant"], simulated(np.random.default_rng(9), grids, sd=0.05, wobble=wobble,
-                                           fall={"DDPG": fall})), perms=PERMS)[("ant: DDPG's curve falls", "ant")][0]
-    assert held.mean() >= 0.8 - allowance(0.8, grids), (text, held.mean())
+    """"DDPG's curve falls" states the fall it finds 80% of the time at the grid's own spread of a run's
+    drop (the rule is scale free: the margin over that spread decides it); on flat-topped curves falling
+    by that much at that spread it is held on 80% (+- 3 Monte-Carlo sds) of 2,000 grids. The old cell,
+    computed with the margin at 0 sd ("0.1 + 1.45 sd", a planted bug), was held on 83-84% where the
+    margin is 2.4 sds; the one before it (a noncentral t's "0.1 + 1.31 sd") on 67-72%."""
+    grids = 2000
+    wobble = 0.03
+    scores = simulated(np.random.default_rng(9), 2, sd=0.05, wobble=wobble)
+    d = paper_report.drops(scores.curves["ant"][:, paper_report.row("DDPG", "none")], np.arange(10) % 2 == 0)[0]
+    text = paper_report.fall_text(10, EPOCHS, STRICT, np.sqrt(np.mean(np.var(d, -1, ddof=1))))
+    fall, spread = fall_of(text)
+    held = decided(only(["ant"], simulated(np.random.default_rng(9), grids, sd=0.05, wobble=spread / np.sqrt(2),
+                                           fall={"DDPG": fall})), perms=99)[("ant: DDPG's curve falls", "ant")][0]
+    assert abs(held.mean() - 0.8) <= both(0.8, grids, 10000), (text, held.mean())
 
 
 def test_ahead_on_8_of_10_on_exactly_8_tasks_is_held_as_often_as_stated():
-    """The column states what "ahead on 8 of 10" finds on exactly 8 tasks (none on the other 2, the
-    claim at its weakest) at Holm's first step (0.05 / 15): with these tests' 999 permutations nothing
-    reaches 80%, and at 4 sd (P(X > Y) = 0.998) it states the share of simulated grids held (the
-    report's 2,000: report_calibration.md). 100 grids with that effect, decided by the report, hold it
-    as often (+- 3 Monte-Carlo sds). The old column (P >= 0.87 "on at least 8 tasks", a planted bug)
-    promised 80% where 1.3% were held; a pooled permutation null (another: it ignores each grid's own
-    floor of permutations) stated 80% at P = 0.99, where 10-14% were held."""
-    claim, grids = ("PDDPG with its best noise is ahead of DDPG with its best noise on 8 of 10 tasks", "all"), 100
-    text = paper_report.detectable_by_simulation("eight", 10, 10, paper_report.ALPHA / paper_report.FAMILY_SIZE, PERMS)
+    """The cell states what "ahead on 8 of 10" finds on exactly 8 tasks (none on the other 2, the claim at
+    its weakest) at Holm's second step (0.05 / 14: "across tasks" is held first on such grids): with
+    these tests' 999 permutations nothing reaches 80%, and at 4 sd (P(X > Y) = 0.998) it states the share
+    of its simulated grids held. 150 grids with that effect, decided by the report, hold it as often (+- 3
+    Monte-Carlo sds of both). The old cell (P >= 0.87 "on at least 8 tasks", a planted bug) promised 80%
+    where 1.3% were held; a pooled permutation null (another: it ignores each grid's own floor of
+    permutations) stated 80% at P = 0.99, where 10-14% were held."""
+    claim, grids = ("PDDPG with its best noise is ahead of DDPG with its best noise on 8 of 10 tasks", "all"), 150
+    text = paper_report.detectable_by_simulation("eight", 10, 10, paper_report.ALPHA / (paper_report.FAMILY_SIZE - 1),
+                                                 PERMS)
     assert text.startswith("nothing on exactly 8 tasks"), text
-    share = float(text.split("held on ")[1].split("%")[0]) / 100
+    share = share_of(text)
     level = ("hopper", "ant")  # no effect on these two; DDPG's noises moved down, so that no other claim moves
     held = decided(simulated(np.random.default_rng(10), grids, rho=0.0,
                              effect=lambda t, a, n: -0.3 * 4.0 * (a == "DDPG" and n != "none" and t not in level)),
                    perms=PERMS)[claim][0]
-    assert abs(held.mean() - share) <= allowance(max(share, 0.05), grids), (text, held.mean())
+    assert abs(held.mean() - share) <= both(max(share, 0.05), grids, paper_report.GRIDS), (text, held.mean())
 
 
 def test_the_equivalence_claims_are_held_at_the_spread_they_state():
     """An equivalence claim states the spread of runs at which it is held 80% of the time with no
-    difference at all; grids at that spread hold it on at least 80% (- 3 Monte-Carlo sds)."""
-    grids = 300
-    for claim, task, kind in (("PDDPG's gain over DDPG is marginal", "reacher", "runs"),
-                              ("noise does not help PDDPG", "inverted_pendulum", "runs"),
-                              ("ant: PDDPG's curve holds", "ant", "drop")):
-        sd = float(stated(claim, task).split("<= ")[1].split()[0])
+    difference at all (4 decimals, from 10,000 draws); grids at that spread hold it on 80% (+- 3
+    Monte-Carlo sds of both) of 800."""
+    grids = 800
+    for claim, task, kind, text in (
+            ("PDDPG's gain over DDPG is marginal", "reacher", "runs", paper_report.equivalence_spread("marginal", 10, STRICT)),
+            ("noise does not help PDDPG", "inverted_pendulum", "runs", paper_report.equivalence_spread("noise", 10, STRICT)),
+            ("ant: PDDPG's curve holds", "ant", "drop", paper_report.equivalence_spread("curve", 10, STRICT, EPOCHS))):
+        sd = spread_of(text)
         scores = (simulated(np.random.default_rng(4), grids, sd=sd, rho=0.0) if kind == "runs" else
                   simulated(np.random.default_rng(4), grids, sd=0.05, wobble=sd / np.sqrt(2)))
         held = decided(only([task], scores), perms=99)[(claim, task)][0]
-        assert held.mean() >= 0.8 - allowance(0.8, grids), (claim, sd, held.mean())
+        assert abs(held.mean() - 0.8) <= both(0.8, grids, 10000), (claim, sd, held.mean())
 
 
 def test_ahead_on_8_of_10_can_be_held_and_not_held():
