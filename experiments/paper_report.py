@@ -415,17 +415,18 @@ def detectable_crossfit(kind: str, seeds: int, alpha: float, perms: int = PERMS,
 def detectable_eight(seeds: int, alpha: float, perms: int = PERMS, grids: int = GRIDS) -> tuple[float, float]:
     """The shift (sds) of PDDPG's noises over DDPG's on exactly 8 tasks (none on the other 2: the claim
     at its weakest) at which "ahead on 8 of 10" is held on 80% of simulated grids at alpha: each grid's
-    8 tasks' permutation p-values simulated by the report's own test (crossfit_p, 8 independent tasks a
-    grid), the other 2 drawn uniform on the permutations' grid (a permutation p-value's null law),
+    10 tasks' permutation p-values simulated by the report's own test (crossfit_p, 10 independent tasks
+    a grid, 2 of them without the shift: their p-values are not uniform, since the statistic's ties count
+    against it, and uniform ones held the claim on 37% of grids where the report held it on 32%),
     combined by the report's partial conjunction (stats.at_least). Returns (that shift, or NaN; the
     share of grids held at the largest shift, 4 sd)."""
     rng = np.random.default_rng(2025)
-    base = rng.normal(size=(grids * 8, 6, seeds))
-    null = rng.integers(1, perms + 2, size=(grids, 2)) / (perms + 1)
+    base = rng.normal(size=(grids * 10, 6, seeds))
+    null = crossfit_p("best", base[grids * 8:], 0.0, perms).reshape(grids, 2)
 
     @functools.lru_cache(maxsize=None)  # the largest shift is asked for twice
     def power(d):
-        p = crossfit_p("best", base, d, perms).reshape(grids, 8)
+        p = crossfit_p("best", base[:grids * 8], d, perms).reshape(grids, 8)
         return float(np.mean(stats.at_least(np.concatenate([p, null], -1), 8) < alpha))
     return at_power(power), power(SHIFTS[-1])
 

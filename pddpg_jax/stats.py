@@ -148,12 +148,12 @@ def iqm_interval(samples: Sequence[np.ndarray], reps: int = REPS, seed: int = 0)
 # The factor that widens the IQM's 95% percentile interval about the estimate so that it covers 95% of
 # normal runs, {strata: {runs a stratum: factor}}: the 95th percentile over simulated normal samples of
 # the factor each needs to reach the truth (calibrate_iqm_widening; 2,000 replications as the reports
-# use, one stratum: 8,000 samples, 10 strata: 1,000; seed 100 strata + n). Irregular in n: scipy's trim_mean cuts int(n / 4)
+# use, one stratum: 8,000 samples, 10 strata: 4,000; seed 100 strata + n). Irregular in n: scipy's trim_mean cuts int(n / 4)
 # runs from each end, so a run more can mean a run more trimmed.
 IQM_WIDENING = {1: {2: 12.589, 3: 2.794, 4: 1.617, 5: 1.32, 6: 1.271, 7: 1.189, 8: 1.097, 9: 1.094, 10: 1.064,
                     11: 1.098, 12: 1.069, 13: 1.062, 14: 1.068, 15: 1.04, 16: 1.059, 17: 1.04, 18: 1.035, 19: 1.021,
                     20: 1.051},
-                10: {2: 1.625, 3: 1.269, 4: 1.182, 5: 1.108, 6: 1.165, 7: 1.085, 8: 1.086, 9: 1.064, 10: 1.02}}
+                10: {2: 1.644, 3: 1.274, 4: 1.169, 5: 1.131, 6: 1.091, 7: 1.085, 8: 1.097, 9: 1.047, 10: 1.049}}
 
 
 def iqm_widening(n: int, strata_: int = 1) -> float:

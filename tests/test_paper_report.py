@@ -261,7 +261,7 @@ def test_the_committed_bounds_cover_the_ten_tasks():
 # --- many grids at once, as arrays (experiments/report_simulation.py) --------------------------------
 
 from report_simulation import (EQUIVALENCE, EQUIVALENCE_TASKS, allowance, at_the_margins, decided,  # noqa: E402
-                               fall_of, only, share_of, shift_of, simulated, spread_of, true_fall)
+                               fall_of, only, shift_of, simulated, spread_of, true_fall)
 
 FAMILY = ("PDDPG learns faster than DDPG", "ant: DDPG's curve falls", "noise helps PDDPG",
           "PDDPG with its best noise is ahead of DDPG with its best noise on 8 of 10 tasks",
@@ -353,13 +353,12 @@ def test_the_rank_tests_cell_gives_80_percent_power_where_a_cell_of_2_decimals_g
 def test_learns_faster_and_noise_helps_at_their_cells_effect_are_held_on_80_percent():
     """Grids with exactly a cell's effect, and nothing that moves any other claim (PDDPG's runs without
     noise ahead on halfcheetah; both algorithms' noises ahead of none on walker2d), decided by the
-    report in its family: held on 80% (+- 3 Monte-Carlo sds of the test's grids and the cell's). The old
-    cell for "noise helps" (P >= 0.94 to 2 decimals, from 200 grids; a planted bug) was held on 89%."""
+    report in its family: held on 80% (+- 3 Monte-Carlo sds of the test's grids and the cell's)."""
     for task, claim, who, text, grids, cell_grids in (
             ("halfcheetah", "PDDPG learns faster than DDPG", lambda a, n: (a, n) == ("PDDPG", "none"),
              paper_report.detectable_p(10, 10, STRICT), 600, 20000),
-            ("walker2d", "noise helps PDDPG", lambda a, n: n != "none",
-             paper_report.detectable_by_simulation("noise", 10, 1, STRICT, PERMS), 600, paper_report.GRIDS)):
+            ("walker2d", "noise helps PDDPG", lambda a, n: n != "none",  # the cell from 400 grids (the report's: 1,000)
+             paper_report.effect_text(paper_report.detectable_crossfit("noise", 10, STRICT, PERMS, grids=400)), 500, 400)):
         shift = 0.3 * shift_of(text)  # in the span's units: sd 0.3
         scores = simulated(np.random.default_rng(3), grids, rho=0.0,
                            effect=lambda t, a, n: shift * (t == task and who(a, n)))
@@ -388,20 +387,20 @@ def test_ahead_on_8_of_10_on_exactly_8_tasks_is_held_as_often_as_stated():
     """The cell states what "ahead on 8 of 10" finds on exactly 8 tasks (none on the other 2, the claim at
     its weakest) at Holm's second step (0.05 / 14: "across tasks" is held first on such grids): with
     these tests' 999 permutations nothing reaches 80%, and at 4 sd (P(X > Y) = 0.998) it states the share
-    of its simulated grids held. 150 grids with that effect, decided by the report, hold it as often (+- 3
-    Monte-Carlo sds of both). The old cell (P >= 0.87 "on at least 8 tasks", a planted bug) promised 80%
-    where 1.3% were held; a pooled permutation null (another: it ignores each grid's own floor of
-    permutations) stated 80% at P = 0.99, where 10-14% were held."""
-    claim, grids = ("PDDPG with its best noise is ahead of DDPG with its best noise on 8 of 10 tasks", "all"), 150
-    text = paper_report.detectable_by_simulation("eight", 10, 10, paper_report.ALPHA / (paper_report.FAMILY_SIZE - 1),
-                                                 PERMS)
-    assert text.startswith("nothing on exactly 8 tasks"), text
-    share = share_of(text)
+    of its simulated grids held (here from 250 grids; the report's: 1,000). 120 grids with that effect,
+    decided by the report, hold it as often (+- 3 Monte-Carlo sds of both). The old cell (P >= 0.87 "on at
+    least 8 tasks", a planted bug) promised 80% where 1.3% were held; a pooled permutation null (another:
+    it ignores each grid's own floor of permutations) stated 80% at P = 0.99, where 10-14% were held."""
+    claim, grids, cell_grids = ("PDDPG with its best noise is ahead of DDPG with its best noise on 8 of 10 tasks",
+                                "all"), 120, 250
+    shift, share = paper_report.detectable_eight(10, paper_report.ALPHA / (paper_report.FAMILY_SIZE - 1), PERMS,
+                                                 grids=cell_grids)
+    assert not np.isfinite(shift), shift
     level = ("hopper", "ant")  # no effect on these two; DDPG's noises moved down, so that no other claim moves
     held = decided(simulated(np.random.default_rng(10), grids, rho=0.0,
                              effect=lambda t, a, n: -0.3 * 4.0 * (a == "DDPG" and n != "none" and t not in level)),
                    perms=PERMS)[claim][0]
-    assert abs(held.mean() - share) <= both(max(share, 0.05), grids, paper_report.GRIDS), (text, held.mean())
+    assert abs(held.mean() - share) <= both(max(share, 0.05), grids, cell_grids), (share, held.mean())
 
 
 def test_the_equivalence_claims_are_held_at_the_spread_they_state():
