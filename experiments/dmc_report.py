@@ -99,7 +99,8 @@ def _cell(value: float | None) -> str:
 
 def table(curves: dict[str, list], published: dict = PUBLISHED) -> list[str]:
     """The comparison: a row per task, ours at the env steps reached beside SAC and PPO there and at their budgets."""
-    lines = ["| task | env steps (ours) | seeds | ours: eval return, median [95% CI]; mean | untrained | SAC at our env steps | "
+    lines = ["| task | env steps (ours) | seeds | ours: eval return, median [95% CI]; mean | untrained | "
+             "SAC at our env steps | "
              "SAC at its budget | PPO at our env steps | PPO at its budget |", "|---" * 9 + "|"]
     for task, points in curves.items():
         steps, _, final = points[-1]

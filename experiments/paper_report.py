@@ -72,7 +72,18 @@ shuffles, see detectable_across). The mean differences beside the equivalence cl
 tests' t intervals, labelled as covering on normal returns only (NORMAL_ONLY). tests/test_paper_report.py
 checks each cell by simulating the report at that effect.
 
-Measured (experiments/results/report_calibration.md, experiments/report_calibration.py; 10 seeds): @MEASURED@
+Measured (experiments/results/report_calibration.md, experiments/report_calibration.py; 10 seeds): on
+400 null grids any directional claim is held on 1.0%; with all six equivalence claims false by a hair
+(1,000 grids) any of them on 0.2% (each on its own 95% interval, as before: 20.5%); "noise does not help"
+with one noise gaining the margin on 0.2% (the cross-fitted gain: 8.8%; 2,000 grids); ant at a fall of
+exactly the margin (2,000 grids a shape), "holds" on 0.0% of flat and peaked curves (the cross-fitted
+drop: 3.2% and 10.4%), "falls" on 0.8% and 0.2%, and the fall's interval covers it on 96.7% and 97.1%
+(the cross-fitted drop's: 93.4% and 87.0%); rising curves are held to hold on 100% (the old rule: 0.1%,
+unclear). Each detectable cell, simulated at its effect with nothing else moved (800 grids: Monte-Carlo
+sd 1.4 points), is held on 77.5-83.2% (target 80%; before, 77.7-89.3% on 300 grids); "ahead on 8 of 10"
+on exactly 8 tasks reaches 80% at no effect up to 4 sd, and at 4 sd is held on 32.2% where its cell
+states 33.6% (before: 32.0% where it stated 39%). The mean differences' Welch intervals cover 95.0-95.5%
+on normal returns (97-98% on lognormal or bimodal ones, where both sides share the shape).
 
 Runs. Only finished runs count (the others are listed as missing); a run whose metrics.jsonl does not
 parse (a line torn by a kill) is listed as unreadable; a finished run without a reward history, or
@@ -345,6 +356,16 @@ class Fall(NamedTuple):
     on_odd: np.ndarray
 
 
+def drops_to_end(curves: np.ndarray) -> np.ndarray:
+    """Every logged point's drop to the end, run by run: (..., epochs - 1, seeds)."""
+    return np.swapaxes(curves[..., :-1] - curves[..., -1:], -1, -2)
+
+
+def holds_p(to_end: np.ndarray, margin: float = MARGIN) -> np.ndarray:
+    """p that every point's mean drop to the end is below margin (IUT: the largest of their t tests' p)."""
+    return stats.t_test_above(to_end, margin)[1].max(-1)
+
+
 def fall(curves: np.ndarray, even: np.ndarray, margin: float = MARGIN) -> Fall:
     """A curve's fall from its peak to its end, curves (..., seeds, epochs). "Holds" (D < margin) is an
     intersection over epochs of "this epoch's mean is less than margin above the end's", held when
@@ -354,12 +375,11 @@ def fall(curves: np.ndarray, even: np.ndarray, margin: float = MARGIN) -> Fall:
     underestimate D. The interval's ends are each a 97.5% bound, so it covers D at least 95%."""
     d, on_even, on_odd = drops(curves, even)
     p_falls, _ = stats.t_test_above(d, margin)
-    to_end = np.swapaxes(curves[..., :-1] - curves[..., -1:], -1, -2)  # (..., epochs - 1, seeds)
-    _, below = stats.t_test_above(to_end, margin)
+    to_end = drops_to_end(curves)
     each = stats.t_interval(to_end.mean(-1), [(to_end, 1.0)])
     low = stats.t_interval(d.mean(-1), [(d, 1.0)]).low
     high = np.maximum(np.max(each.high, -1), 0.0)  # the last epoch's drop to itself is 0
-    return Fall(p_falls, below.max(-1), stats.Estimate(d.mean(-1)[()], np.minimum(low, high)[()], high[()]),
+    return Fall(p_falls, holds_p(to_end, margin), stats.Estimate(d.mean(-1)[()], np.minimum(low, high)[()], high[()]),
                 on_even, on_odd)
 
 
@@ -534,13 +554,13 @@ def equivalence_spread(kind: str, n: int, alpha: float, epochs: int = 0, draws: 
             return equivalent(x, y, margin)[0]
         if kind == "noise":
             return all_below([(x[:, k], y) for k in range(3)], margin)[0]
-        return fall(c, np.arange(n) % 2 == 0, margin).p_holds
+        return holds_p(to_end, margin)  # fall()'s p_holds, without the rest of fall()
     if kind == "marginal":
         x, y = rng.normal(size=(draws, n)), rng.normal(size=(draws, n))
     elif kind == "noise":
         x, y = rng.normal(size=(draws, 3, n)), rng.normal(size=(draws, n))
     else:
-        c = flat_curves(rng, draws, n, epochs)
+        to_end = drops_to_end(flat_curves(rng, draws, n, epochs))
     # the margin (in sds) at which 80% of draws are held: p_held falls as the margin grows
     need = optimize.brentq(lambda m: np.mean(p_held(m) < alpha) - 0.8, 1e-3, 100.0, xtol=1e-4)
     what = {"marginal": "runs", "noise": "runs", "curve": "a run's drop from one epoch to the end"}[kind]
@@ -656,7 +676,8 @@ def claim_decisions(scores: Scores, rng=None, perms: int = PERMS, alpha: float =
             out.append(Decision(f"{what} (every noise's gain < {MARGIN:g} of the span)", task, False, held, not_, 0,
                                 nothing, "gains over none: " + ", ".join(f"{noise} {_fe(g)}" for noise, g in
                                                                          zip(ACTION_NOISES, gains))
-                                + f" of the span ({NORMAL_ONLY}; {n} v {n} runs)", cell(lambda: equivalence_spread("noise", n, strict))))
+                                + f" of the span ({NORMAL_ONLY}; {n} v {n} runs)",
+                                cell(lambda: equivalence_spread("noise", n, strict))))
 
     bvb = [("PDDPG", n) for n in ACTION_NOISES] + [("DDPG", n) for n in ACTION_NOISES]
     per_task, aucs, nulls, sizes = {}, [], [], []

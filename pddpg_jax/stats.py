@@ -6,18 +6,19 @@ Scores are one array of run scores (one task), a list of such arrays (one per ta
 lengths may differ) or a (runs, tasks) matrix.
 
 Intervals. Means and mean differences: t intervals (Welch-Satterthwaite degrees of freedom): they
-cover 95% on normal returns, not on skewed or bimodal ones (@T@ on lognormal(0, 1) returns, or 20% of
+cover 95% on normal returns, not on skewed or bimodal ones (82-89% on lognormal(0, 1) returns, or 20% of
 seeds failing far from the rest, at 5-10 seeds: experiments/results/report_calibration.md), and no
 interval of a mean from 10 seeds can cover on the bimodal ones (11% of such draws hold no failing
 seed). So no report prints a mean's t interval as a score's: paper_report prints the mean differences
 beside its equivalence claims (their Welch tests), labelled as for normal returns only. Medians: an
-interpolated order-statistic interval (median()), @M@ on all three at 6 and 10 seeds (5 seeds:
+interpolated order-statistic interval (median()), 94.8-95.2% on all three at 6 and 10 seeds (5 seeds:
 the range, 93.8% whatever the returns), what the reports give as a score (summary.md, the laptop
 study, dmc_report, bench_peers). P(X > Y): a score interval (Newcombe 2006), never zero-width. IQM:
 a stratified bootstrap (the runs of each task resampled independently, with replacement), its plain
 95% percentile interval widened about the estimate by a factor calibrated per number of runs on normal
-samples (iqm_interval, IQM_WIDENING): @I@ on the three at 5, 6 and 10 seeds, one task or 10 (where
-Hesterberg's expanded percentiles covered 92.6-96.8%). Curve bands: the bootstrap read at *expanded*
+samples (iqm_interval, IQM_WIDENING): 94.0-96.0% on the three at 5, 6 and 10 seeds for one task,
+93.8-95.7% over 10 tasks (where Hesterberg's expanded percentiles covered 92.6-96.8% for one task).
+Curve bands: the bootstrap read at *expanded*
 percentiles (Hesterberg, "What teachers should know about the bootstrap", 2015, section 5): the
 plain percentile interval covers too rarely at a few runs, because the bootstrap spreads
 sqrt((n-1)/n) as wide as the sampling distribution and ignores that the spread itself is estimated;
@@ -120,7 +121,8 @@ def _improvement(x: np.ndarray, y: np.ndarray) -> np.ndarray:
 
 
 def mean(scores) -> Estimate:
-    """The mean score (of each task's mean, over tasks), with its t interval (see t_interval)."""
+    """The mean score (of each task's mean, over tasks), with its t interval (see t_interval): for normal
+    returns only (82-89% on skewed or bimodal ones), so the reports give stats.median instead."""
     xs = strata(scores)
     return t_interval(float(np.mean([x.mean() for x in xs])) if all(len(x) for x in xs) else float("nan"),
                       [(x, 1.0 / len(xs)) for x in xs])
@@ -148,8 +150,8 @@ def iqm_interval(samples: Sequence[np.ndarray], reps: int = REPS, seed: int = 0)
 # The factor that widens the IQM's 95% percentile interval about the estimate so that it covers 95% of
 # normal runs, {strata: {runs a stratum: factor}}: the 95th percentile over simulated normal samples of
 # the factor each needs to reach the truth (calibrate_iqm_widening; 2,000 replications as the reports
-# use, one stratum: 8,000 samples, 10 strata: 4,000; seed 100 strata + n). Irregular in n: scipy's trim_mean cuts int(n / 4)
-# runs from each end, so a run more can mean a run more trimmed.
+# use, one stratum: 8,000 samples, 10 strata: 4,000; seed 100 strata + n). Irregular in n: scipy's
+# trim_mean cuts int(n / 4) runs from each end, so a run more can mean a run more trimmed.
 IQM_WIDENING = {1: {2: 12.589, 3: 2.794, 4: 1.617, 5: 1.32, 6: 1.271, 7: 1.189, 8: 1.097, 9: 1.094, 10: 1.064,
                     11: 1.098, 12: 1.069, 13: 1.062, 14: 1.068, 15: 1.04, 16: 1.059, 17: 1.04, 18: 1.035, 19: 1.021,
                     20: 1.051},

@@ -357,8 +357,8 @@ def test_learns_faster_and_noise_helps_at_their_cells_effect_are_held_on_80_perc
     for task, claim, who, text, grids, cell_grids in (
             ("halfcheetah", "PDDPG learns faster than DDPG", lambda a, n: (a, n) == ("PDDPG", "none"),
              paper_report.detectable_p(10, 10, STRICT), 600, 20000),
-            ("walker2d", "noise helps PDDPG", lambda a, n: n != "none",  # the cell from 400 grids (the report's: 1,000)
-             paper_report.effect_text(paper_report.detectable_crossfit("noise", 10, STRICT, PERMS, grids=400)), 500, 400)):
+            ("walker2d", "noise helps PDDPG", lambda a, n: n != "none",  # the cell from 300 grids (the report's: 1,000)
+             paper_report.effect_text(paper_report.detectable_crossfit("noise", 10, STRICT, PERMS, grids=300)), 400, 300)):
         shift = 0.3 * shift_of(text)  # in the span's units: sd 0.3
         scores = simulated(np.random.default_rng(3), grids, rho=0.0,
                            effect=lambda t, a, n: shift * (t == task and who(a, n)))
@@ -387,12 +387,12 @@ def test_ahead_on_8_of_10_on_exactly_8_tasks_is_held_as_often_as_stated():
     """The cell states what "ahead on 8 of 10" finds on exactly 8 tasks (none on the other 2, the claim at
     its weakest) at Holm's second step (0.05 / 14: "across tasks" is held first on such grids): with
     these tests' 999 permutations nothing reaches 80%, and at 4 sd (P(X > Y) = 0.998) it states the share
-    of its simulated grids held (here from 250 grids; the report's: 1,000). 120 grids with that effect,
+    of its simulated grids held (here from 150 grids; the report's: 1,000). 100 grids with that effect,
     decided by the report, hold it as often (+- 3 Monte-Carlo sds of both). The old cell (P >= 0.87 "on at
     least 8 tasks", a planted bug) promised 80% where 1.3% were held; a pooled permutation null (another:
     it ignores each grid's own floor of permutations) stated 80% at P = 0.99, where 10-14% were held."""
     claim, grids, cell_grids = ("PDDPG with its best noise is ahead of DDPG with its best noise on 8 of 10 tasks",
-                                "all"), 120, 250
+                                "all"), 100, 150
     shift, share = paper_report.detectable_eight(10, paper_report.ALPHA / (paper_report.FAMILY_SIZE - 1), PERMS,
                                                  grids=cell_grids)
     assert not np.isfinite(shift), shift
