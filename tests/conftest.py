@@ -7,13 +7,6 @@ os.environ.setdefault("JAX_PLATFORMS", "cpu")
 _cache = pathlib.Path(__file__).resolve().parent.parent / ".jax_cache"
 os.environ.setdefault("JAX_COMPILATION_CACHE_DIR", str(_cache))
 os.environ.setdefault("JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS", "1")
-# LLVM at optimisation level 1 instead of 2: the suite's programs are small and run briefly, and XLA compiles
-# them faster (512 envs' parameter perturbations: 5.0 s -> 1.2 s; test_noise, test_variants and swimmer's
-# test: 168 s -> 154 s cold) while the one long run, the learning test, runs as fast (100 s v 106 s cold,
-# 2-core CPU); the HLO, and so what is computed, is the same. Kept in
-# XLA_FLAGS so that the CLI subprocesses the tests start compile the same way.
-if "--xla_backend_optimization_level" not in os.environ.get("XLA_FLAGS", ""):
-    os.environ["XLA_FLAGS"] = (os.environ.get("XLA_FLAGS", "") + " --xla_backend_optimization_level=1").strip()
 
 import jax  # noqa: E402
 
