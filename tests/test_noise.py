@@ -1,6 +1,4 @@
 """Exploration noise: OU statistics, Gaussian independence, parameter perturbations and sigma adaptation."""
-import functools
-
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -109,11 +107,9 @@ def test_resampling_gives_the_same_perturbations_whichever_batch_draws_them_and_
     done = jnp.stack([starting(5, 40), starting(*range(10)), starting(*range(100))])  # default batches: 2, 32, all
     keys = jax.random.split(jax.random.PRNGKey(3), 3)
     vmapped = jax.jit(jax.vmap(noise.resample_where, in_axes=(0, 0, None, 0)))(keys, eps, params, done)
-    # jitted (one program per batch sizes, shared by the three runs): op by op, the conds cost 40 s on a CPU
-    ways = [jax.jit(functools.partial(noise.resample_where, batch_sizes=sizes)) for sizes in [None, (), (2,), (256,)]]
     for i in range(3):
         one = jax.tree.map(lambda x: x[i], eps)
-        results = [way(keys[i], one, params, done[i]) for way in ways]
+        results = [noise.resample_where(keys[i], one, params, done[i], sizes) for sizes in [None, (), (2,), (256,)]]
         results.append(jax.tree.map(lambda x: x[i], vmapped))
         for result in results[1:]:
             np.testing.assert_array_equal(_kernel(result), _kernel(results[0]))
