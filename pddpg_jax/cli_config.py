@@ -50,6 +50,10 @@ class RunOptions:
             raise ConfigError(f"run.keep_checkpoints={self.keep_checkpoints} must be >= 1")
 
 
+# Every section a `section.field=value` key can name: the Config's and the command line's own.
+KEY_SECTIONS = {**SECTIONS, "run": RunOptions}
+
+
 def _plain(value):
     return list(value) if isinstance(value, tuple) else value
 
@@ -151,15 +155,13 @@ def _check_overrides(overrides: Sequence[str]) -> None:
 
 def unknown_key(key: str) -> str | None:
     """The one line for a key that is no group and no knob of the config's sections (None if it is one)."""
-    known = {**SECTIONS, "run": RunOptions}
     section, dot, field = key.partition(".")
-    if key in (*GROUPS, "seed", "resume") or (section in known and field in {f.name for f in dataclasses.fields(
-            known[section])}):
+    names = [f.name for f in dataclasses.fields(KEY_SECTIONS[section])] if section in KEY_SECTIONS else []
+    if key in (*GROUPS, "seed", "resume") or (dot and field in names):
         return None
-    if dot and section in known:
-        fields = ", ".join(f.name for f in dataclasses.fields(known[section]))
-        return f"unknown key {key!r}; valid keys of {section}: {fields}"
-    return f"unknown key {key!r}; valid: {', '.join(dict.fromkeys([*GROUPS, *known]))}, seed, resume"
+    if dot and section in KEY_SECTIONS:
+        return f"unknown key {key!r}; valid keys of {section}: {', '.join(names)}"
+    return f"unknown key {key!r}; valid: {', '.join(dict.fromkeys([*GROUPS, *KEY_SECTIONS]))}, seed, resume"
 
 
 def _check_noise_options(overrides: Sequence[str], kind: str) -> None:
@@ -283,7 +285,7 @@ def help_text() -> str:
     lines += ["", "Options (section.field=value, with the library's defaults; a group may change some):",
               f"  {'seed=0':<38} the run's seed",
               f"  {'resume=null':<38} a run directory to continue from its latest checkpoint"]
-    for section, cls in {**SECTIONS, "run": RunOptions}.items():
+    for section, cls in KEY_SECTIONS.items():
         lines += _option_lines(section, cls)
     lines += ["", "Examples:",
               "  python -m pddpg_jax.run env=ant noise=adaptive",
