@@ -85,14 +85,22 @@ def _orbax_quiet():
     """Holds back what orbax's worker threads print when one of their reads or writes fails: the same
     failure many times over (absl errors with tracebacks, asyncio's "Event loop is closed", "Future
     exception was never retrieved"). The caller says it once, in one line."""
-    absl = logging.getLogger("absl")
-    level = absl.level
-    absl.setLevel(logging.CRITICAL)
+    # Loggers, not only stderr: a handler made before (logging.basicConfig's) holds the stream it was given,
+    # and orbax's threads may drop a failed task (asyncio: "Task exception was never retrieved") before the
+    # caller's except clause runs.
+    loggers = [logging.getLogger(name) for name in ("absl", "asyncio")]
+    levels = [logger.level for logger in loggers]
+    for logger in loggers:
+        logger.setLevel(logging.CRITICAL)
+    failed = True
     try:
         with contextlib.redirect_stderr(io.StringIO()):
             yield
+        failed = False
     finally:
-        absl.setLevel(level)
+        for logger, level in zip(loggers, levels):
+            if not (failed and logger.name == "asyncio"):  # abandoned tasks complain up to the exit (_settle)
+                logger.setLevel(level)
 
 
 def _settle(mgr) -> None:
