@@ -11,7 +11,7 @@ import math
 import os
 
 COLUMNS = ("env_steps", "epoch", "wall_time", "env_steps_per_s", "train_return", "overall_reward", "reward_history",
-           "eval_return", "eval_return_std", "critic_loss", "actor_loss", "td_abs", "q", "beta",
+           "eval_return", "eval_return_std", "critic_loss", "actor_loss", "td_abs", "q", "beta", "is_weight",
            "param_noise_sigma", "param_noise_distance", "param_noise_acting_distance", "updates", "episodes", "replay_lost_final_obs")
 
 

@@ -77,7 +77,7 @@ class Parts(NamedTuple):
     evaluate_params: Callable         # (actor params, normalizer, key) -> eval metrics
 
 
-LEARNER_METRICS = ("critic_loss", "actor_loss", "td_abs", "q", "beta")
+LEARNER_METRICS = ("critic_loss", "actor_loss", "td_abs", "q", "beta", "is_weight")
 
 
 def buffer_layout(cfg: Config) -> dict:
@@ -232,7 +232,8 @@ def learn(parts: Parts, state: TrainState, key) -> tuple[TrainState, dict]:
             _, stored = runs.by_replay(lambda buf, r, i, td: (None, buf.update(r, i, td)), state.replay, hp,
                                        indices, td_abs)
         state = state.replace(agent=agent_state, replay=stored, noise=noise_state, updates=state.updates + 1)
-        return state, {**metrics, "beta": beta}
+        # the batch's mean IS weight (1 for uniform replay): how much of the TD loss PER's weights leave
+        return state, {**metrics, "beta": beta, "is_weight": runs.each(jnp.mean)(weights)}
 
     u = cfg.train.updates_per_iteration
     state, metrics = jax.lax.scan(one_update, state, runs.split(key, u))

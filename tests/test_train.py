@@ -83,6 +83,9 @@ def test_ddpg_switch_uses_uniform_replay_with_the_same_program_shape():
     # Same data collected up to the first update; prioritized sampling then changes the learning.
     assert not np.allclose(s_d.agent.critic["params"]["Dense_0"]["kernel"], s_p.agent.critic["params"]["Dense_0"]["kernel"])
     assert np.all(np.isfinite(m_d["critic_loss"])) and np.all(np.isfinite(m_p["critic_loss"]))
+    # The batches' mean IS weight: 1 under uniform replay, below 1 under PER (normalised by the buffer's largest).
+    np.testing.assert_array_equal(m_d["is_weight"], 1.0)
+    assert np.all((m_p["is_weight"] > 0) & (m_p["is_weight"] < 1)), m_p["is_weight"]
 
 
 def test_chunks_do_not_retrace(adaptive_trainer):
