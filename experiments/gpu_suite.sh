@@ -26,7 +26,8 @@
 #                   PROFILE_GRID_SECONDS (540); PROFILE_GRID_ARGS: more options (a CPU smoke: --quick)
 #   profile_tasks   profile_grid's chunk and evaluation alone (no parts, --repeats 2) for each of PROFILE_TASKS at
 #                   PROFILE_TASKS_NUM_ENVS (200) envs a run, PROFILE_TASK_SECONDS (110) each: $OUT/profile_<task>.md
-#   paper           PAPER_TASKS' grids under preset=paper (PAPER_SEEDS, default 10), each packed as $OUT/paper_<task>.tar.xz
+#   paper           PAPER_TASKS' grids under preset=paper (PAPER_SEEDS, default 10), each packed as $OUT/paper_<task>.tar.xz,
+#                   and its compiled programs as paper_cache_<task>.tar.xz beside PACK (PAPER_CACHE=<one, carried>: loaded)
 #   fused  ~3 min   bench_fused: the experimental Pallas update beside XLA's at the MJX default and paper-grid shapes
 #   dmc_peers       bench_peers on DMC: Brax's SAC and PPO with Playground's configs, 3 seeds (DMC_PEERS_SEEDS), at the env
 #                   steps our committed runs reached (DMC_PEERS="task:steps ...", default walker_walk:627200
@@ -140,10 +141,19 @@ part() {
            # runs' CSV and config, figures, summary, experiment.yaml, the card, the commit and the command
            # (experiments/paper_unpack.py puts it into experiments/results/paper/<task>/). A task's '/' is '_' in
            # these names (dmc/cartpole_swingup_sparse: paper_dmc_cartpole_swingup_sparse.tar.xz).
-           local task seconds=${PAPER_SECONDS:-480} dir name
+           # paper.py stops itself 25 s before the part's limit: after its deadline it took 8-15 s to finish the chunk and
+           # exit (three H100 calls, 2026-12-22); a finished grid's figures take ~5 s. A call holds PAPER_SECONDS=575.
+           # Each task's compiled programs go back too, as paper_cache_<task>.tar.xz beside PACK (when under 15 MB):
+           # a task run again on the same kind of card with PAPER_CACHE=<that file, carried> loads them instead of
+           # compiling (the start before its first chunk took 58-78 s, most of it compiling).
+           local task seconds=${PAPER_SECONDS:-480} dir name cache
            for task in ${PAPER_TASKS:?"PAPER_TASKS=task ..."}; do name=${task//\//_} dir=/tmp/paper/$name; rm -rf "$dir"
-             local cmd="python3 experiments/paper.py env=$task ${PAPER_ARGS:-} --seeds ${PAPER_SEEDS:-10} --out $dir --quiet --no-checkpoints --seconds $((seconds - 40))"
-             run_part "paper_$name" "$seconds" --ok "0 130" $cmd
+             cache=/tmp/paper_cache/$name; rm -rf "$cache"; mkdir -p "$cache"
+             [[ -n ${PAPER_CACHE:-} && -f $PAPER_CACHE ]] && tar xJf "$PAPER_CACHE" -C "$cache"
+             local cmd="python3 experiments/paper.py env=$task ${PAPER_ARGS:-} --seeds ${PAPER_SEEDS:-10} --out $dir --quiet --no-checkpoints --seconds $((seconds - 25))"
+             run_part "paper_$name" "$seconds" --ok "0 130" env JAX_COMPILATION_CACHE_DIR="$cache" $cmd
+             if [[ -n ${PACK:-} ]]; then local kept=$(dirname "$PACK")/paper_cache_$name.tar.xz
+               tar cJf "$kept" -C "$cache" . && (($(stat -c %s "$kept") > 15000000)) && rm -f "$kept"; fi
              mkdir -p "$dir"; cp "$OUT/gpu.txt" "$dir/card.txt"; echo "${PDDPG_COMMIT:-$(git rev-parse --short HEAD)}" > "$dir/commit.txt"
              { echo "$cmd"; date -u; } > "$dir/command.txt"; cp "$OUT/paper_$name.log" "$dir/log.txt"
              # metrics.jsonl stays behind (paper_unpack.py rebuilds it from metrics.csv, which holds the same
