@@ -101,26 +101,31 @@ def program_inputs(configs: dict, seeds: range):
     return hp, jax.numpy.stack([k for k, _ in keys]), jax.numpy.stack([k for _, k in keys])
 
 
-def compile_at_once(lowered: list) -> list:
-    """Each lowered program compiled, all at once (XLA compiles without the GIL)."""
-    with concurrent.futures.ThreadPoolExecutor(len(lowered)) as pool:
-        return list(pool.map(lambda program: program.compile(), lowered))
+def compile_as_lowered(lowerings: list) -> list:
+    """Each program lowered in turn (`lowerings`: functions returning a jax Lowered) and compiled in a thread
+    as soon as it is: tracing holds the GIL, XLA's compiles do not, so they overlap the next one's tracing."""
+    with concurrent.futures.ThreadPoolExecutor(len(lowerings)) as pool:
+        return [f.result() for f in [pool.submit(lower().compile) for lower in lowerings]]
 
 
 def compiled_programs(trainer: pj.Trainer, init_keys, hp, eval_keys):
-    """(init, run_chunk, evaluate) compiled ahead, all three at once: on an H100, compiling them one by one
-    as each is first called took about as long again as their longest."""
+    """(init, run_chunk, evaluate) compiled ahead, the chunk (the longest compile) traced first: hopper's grid
+    traces for ~20 s on a CPU core (the chunk 10, the evaluation 8), and on an H100 compiling the three one by
+    one as each was first called took about as long again as their longest."""
     shapes = jax.eval_shape(trainer.init, init_keys, hp)
-    return tuple(compile_at_once([jax.jit(trainer.init).lower(init_keys, hp),
-                                  jax.jit(trainer.run_chunk, donate_argnums=0).lower(shapes),
-                                  jax.jit(trainer.evaluate).lower(shapes, eval_keys)]))
+    run_chunk, evaluate, init = compile_as_lowered([
+        lambda: jax.jit(trainer.run_chunk, donate_argnums=0).lower(shapes),
+        lambda: jax.jit(trainer.evaluate).lower(shapes, eval_keys),
+        lambda: jax.jit(trainer.init).lower(init_keys, hp)])
+    return init, run_chunk, evaluate
 
 
 class Experiment:
     def __init__(self, out: str, configs: dict, seeds: range, seconds: float, checkpoint_every: int | None,
                  quiet: bool):
         self.out, self.configs, self.seeds = out, configs, seeds
-        self.deadline = time.perf_counter() + seconds
+        self.started = time.perf_counter()
+        self.deadline = self.started + seconds
         self.checkpoint_every, self.quiet = checkpoint_every, quiet
 
     def variant_dir(self, variant: str) -> str:
@@ -176,8 +181,10 @@ class Experiment:
                 rundir.record_session(where)
             print(f"resuming from env step {step:,}", flush=True)
         print(f"{len(names)} variants x {len(self.seeds)} seeds of {cfg.env.name} in one program ({len(runs)} runs), "
-              f"{cfg.num_chunks} chunks of {steps_per_chunk:,} env steps per run", flush=True)
-        progress = Progress(cfg.num_chunks * steps_per_chunk, start * steps_per_chunk, quiet=self.quiet)
+              f"{cfg.num_chunks} chunks of {steps_per_chunk:,} env steps per run; ready after "
+              f"{time.perf_counter() - self.started:.0f} s (tracing, compiling, the first state)", flush=True)
+        progress = Progress(cfg.num_chunks * steps_per_chunk, start * steps_per_chunk, quiet=self.quiet,
+                            started=self.started)
 
         def log(chunk: runner.Chunk):
             rows = [log.write({k: v[i] for k, v in chunk.metrics.items()}, chunk.evaluated) for i, log in enumerate(logs)]

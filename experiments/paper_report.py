@@ -85,7 +85,9 @@ on exactly 8 tasks reaches 80% at no effect up to 4 sd, and at 4 sd is held on 3
 states 33.6% (before: 32.0% where it stated 39%). The mean differences' Welch intervals cover 95.0-95.5%
 on normal returns (97-98% on lognormal or bimodal ones, where both sides share the shape).
 
-Runs. Only finished runs count (the others are listed as missing); a run whose metrics.jsonl does not
+Runs. Only finished runs count (the others are listed as missing; with --stopped, a task none of whose
+runs finished, a grid stopped by a deadline, is read at the last env step all its runs reached, and the
+report names that step); a run whose metrics.jsonl does not
 parse (a line torn by a kill) is listed as unreadable; a finished run without a reward history, or
 whose reward history turned NaN (null) after finite values (diverged), is listed as dropped with why.
 Runs that must not be pooled are refused in one line naming them and the field, exit 2: one (task,
@@ -100,6 +102,7 @@ import argparse
 import functools
 import itertools
 import os
+import platform
 import sys
 from typing import NamedTuple
 
@@ -107,9 +110,12 @@ import numpy as np
 import yaml
 
 from pddpg_jax import stats
+from pddpg_jax.config import ConfigError
 from pddpg_jax.plotting import (ACTION_NOISES, NOISES, PAPER_TASKS, curve, dropped_lines, final, find_runs,
-                                finished_and_missing, groups, interval_figure, missing_lines, refuse_pooling, RefusedRuns,
-                                unreadable_lines, usable_and_dropped)
+                                finished_and_missing, groups, interval_figure, missing_lines, read_stopped,
+                                refuse_pooling, RefusedRuns, stopped_lines, trained_on, unreadable_lines,
+                                usable_and_dropped)
+from pddpg_jax.rundir import RunDirError
 
 BOUNDS = os.path.join(os.path.dirname(os.path.abspath(__file__)), "results", "paper", "bounds.yaml")
 MARGIN = 0.1  # a tenth of a task's random-to-reference span: what "marginal" and "falls" are measured against
@@ -354,6 +360,7 @@ class Fall(NamedTuple):
     interval: stats.Estimate  # of D: low, the cross-fitted 97.5% bound; high, every epoch's 97.5% bound
     on_even: np.ndarray   # the cross-fitted peaks
     on_odd: np.ndarray
+    drops: np.ndarray     # each run's cross-fitted drop (..., seeds): its spread states the "detectable" cell
 
 
 def drops_to_end(curves: np.ndarray) -> np.ndarray:
@@ -380,7 +387,7 @@ def fall(curves: np.ndarray, even: np.ndarray, margin: float = MARGIN) -> Fall:
     low = stats.t_interval(d.mean(-1), [(d, 1.0)]).low
     high = np.maximum(np.max(each.high, -1), 0.0)  # the last epoch's drop to itself is 0
     return Fall(p_falls, holds_p(to_end, margin), stats.Estimate(d.mean(-1)[()], np.minimum(low, high)[()], high[()]),
-                on_even, on_odd)
+                on_even, on_odd, d)
 
 
 # --- what a test can find (each by simulating its own rule) ------------------------------------------
@@ -627,8 +634,7 @@ def claim_decisions(scores: Scores, rng=None, perms: int = PERMS, alpha: float =
                    f"{steps[f.on_odd]:,g} on odd; the high end: every logged point's drop to the end, {epochs} "
                    f"points); {n} runs" if np.ndim(f.on_even) == 0 else "-")
         if should == "falls":
-            d = drops(c, even)[0]
-            spread = np.sqrt(np.mean(np.var(d, axis=-1, ddof=1)))  # a run's drop's sd (pooled over simulated grids)
+            spread = np.sqrt(np.mean(np.var(f.drops, axis=-1, ddof=1)))  # a run's drop's sd (pooled over simulated grids)
             out.append(Decision(what, "ant", True, f.p_falls, f.p_holds, 0, nothing, numbers,
                                 cell(lambda: fall_text(n, epochs, strict, spread))))
         else:
@@ -783,6 +789,15 @@ def improvement(by_group: dict, bounds: dict) -> tuple[dict, list[str]]:
     return out, [t for t in TASKS if t in tasks_used]
 
 
+def where_computed(by_group: dict, tasks: list[str]) -> str:
+    """Which device each task's runs trained on (their returns and curves: every number below comes from
+    them), and where the report itself computed its statistics."""
+    return "Devices: " + "; ".join(f"{t}'s runs: {trained_on([r for g, rs in by_group.items() if g[0] == t for r in rs])}"
+                                   for t in tasks) + (
+        f"{'; ' if tasks else ''}the statistics, permutation tests and simulations: this script (numpy) on a CPU "
+        f"({platform.machine() or '?'}, {os.cpu_count()} cores).")
+
+
 PAIRING = ("Seeds are paired across variants: experiments/paper.py gives seed k the same key in all 8 variants "
            "(the same initial networks and first env states), so a seed's variants differ only by algorithm and "
            "noise. The permutation tests of the cross-fitted claims use it (they shuffle variants within a seed); "
@@ -790,22 +805,26 @@ PAIRING = ("Seeds are paired across variants: experiments/paper.py gives seed k 
            "conservative where seeds correlate across variants.")
 
 
-def report(paths: list[str], bounds: dict, out: str | None, reps: int = stats.REPS, perms: int = PERMS) -> list[str]:
-    """The markdown report, and (with `out`) its two figures there. Raises RefusedRuns for runs
-    that must not be pooled."""
+def report(paths: list[str], bounds: dict, out: str | None, reps: int = stats.REPS, perms: int = PERMS,
+           stopped: bool = False) -> list[str]:
+    """The markdown report, and (with `out`) its two figures there; with `stopped`, a task none of whose runs
+    finished is read where its grid stopped (plotting.read_stopped) and the report says so. Raises RefusedRuns
+    for runs that must not be pooled."""
     unreadable: list = []
     found = find_runs(paths, unreadable)
     refuse_pooling(found)
+    found, read_at = read_stopped(found) if stopped else (found, {})
     runs, missing = finished_and_missing(found)
     runs, dropped = usable_and_dropped(runs, "reward_history")
     others = sorted({r.env for r in runs + missing} - set(TASKS))
     runs = [r for r in runs if r.env in TASKS]
     by_group = groups(runs)
     done = [t for t in TASKS if any(g[0] == t for g in by_group)]
-    lines = [f"# The paper's claims on MJX ({len(done)} of 10 tasks with finished runs: {', '.join(done) or 'none'})", ""]
+    lines = [f"# The paper's claims on MJX ({len(done)} of 10 tasks with finished runs: {', '.join(done) or 'none'})", "",
+             *stopped_lines({t: s for t, s in read_at.items() if t in done})]
     if others:
         lines += [f"Not among the paper's ten tasks, left out: {', '.join(others)}.", ""]
-    lines += [PAIRING, ""]
+    lines += [where_computed(by_group, done), "", PAIRING, ""]
     scores, tasks = aggregate(by_group, bounds, reps)
     lines += ["## Aggregate across tasks", "",
               f"IQM of normalised final reward history ((score - random) / (reference - random), fixed bounds), "
@@ -855,16 +874,18 @@ def main(argv=None) -> int:
     p.add_argument("results", help="the directory holding the tasks' experiments")
     p.add_argument("--bounds", default=BOUNDS, help="per-task random and reference returns (YAML)")
     p.add_argument("--out", default=None, help="where the figures go (default: the results directory)")
+    p.add_argument("--stopped", action="store_true", help="read a task none of whose runs finished (a grid stopped "
+                   "by a deadline) at the last env step all its runs reached, saying so")
     args = p.parse_args(argv)
     if not os.path.isdir(args.results):
         print(f"error: {args.results!r} is not a directory", file=sys.stderr)
         return 2
     try:
-        lines = report([args.results], load_bounds(args.bounds), args.out or args.results)
+        lines = report([args.results], load_bounds(args.bounds), args.out or args.results, stopped=args.stopped)
     except (MissingBounds, FileNotFoundError) as e:
         print(f"error: {e} (bounds: {args.bounds})", file=sys.stderr)
         return 2
-    except RefusedRuns as e:
+    except (RefusedRuns, RunDirError, ConfigError) as e:  # runs not to pool; a run's config.yaml damaged or outdated
         print(f"error: {e}", file=sys.stderr)
         return 2
     print("\n".join(lines))

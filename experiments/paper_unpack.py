@@ -55,6 +55,8 @@ def main(argv=None) -> int:
     p.add_argument("archives", nargs="+")
     p.add_argument("--replace", action="store_true", help="drop what a task's directory held before")
     p.add_argument("--into", default=os.path.join(os.path.dirname(os.path.abspath(__file__)), "results", "paper"))
+    p.add_argument("--stopped", action="store_true", help="a task whose grid stopped before its end (no run "
+                   "finished): drawn at the last env step all its runs reached, as `python -m pddpg_jax.plot --stopped`")
     args = p.parse_args(argv)
     for archive in args.archives:  # every one before the first is unpacked: a bad input is exit 2, nothing written
         if not os.path.isfile(archive):
@@ -74,7 +76,7 @@ def main(argv=None) -> int:
             if "metrics.csv" in files and "metrics.jsonl" in files:  # a JSONL of a run the archive replaced
                 os.remove(os.path.join(here, "metrics.jsonl"))
         try:
-            print(plotting.figures_and_summary([target]))
+            print(plotting.figures_and_summary([target], stopped=args.stopped))
         except plotting.PlotError as e:
             print(f"error: {e}", file=sys.stderr)
         print(describe(target))

@@ -129,8 +129,9 @@ def host_seconds(metrics: dict, runs: int, repeats: int) -> float:
 
 
 def compile_all(named: dict) -> dict:
-    """{name: compiled} of {name: (jitted, args)}, all at once (paper.compile_at_once)."""
-    return dict(zip(named, paper.compile_at_once([fn.lower(*args) for fn, args in named.values()])))
+    """{name: compiled} of {name: (jitted, args)}, each compiling while the next is traced (paper.compile_as_lowered)."""
+    return dict(zip(named, paper.compile_as_lowered([lambda fn=fn, args=args: fn.lower(*args)
+                                                     for fn, args in named.values()])))
 
 
 def profile_row(overrides, names, seeds, num_envs, repeats, min_bytes, top, breakdown) -> tuple[list[str], dict]:

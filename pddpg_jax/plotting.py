@@ -1,14 +1,16 @@
 """Learning curves: one run's PNG, and for any set of runs the paper's figures and a table.
 
-    python -m pddpg_jax.plot RUN_DIR_OR_EXPERIMENT_DIR [...] [--out DIR]
+    python -m pddpg_jax.plot RUN_DIR_OR_EXPERIMENT_DIR [...] [--out DIR] [--stopped]
 
 Every run directory below the paths given (one holding config.yaml, as `python -m pddpg_jax.run` and
 experiments/paper.py write them) is read and grouped by env, algorithm (PDDPG or DDPG) and noise;
 seeds of a group are its runs. A run counts only once it has finished: its last logged env step has
 reached its config's train.total_steps. Unfinished runs are left out of every figure and number and
-listed as missing. In DIR (default: the first path), for each curve (reward_history: baselines'
-mean return of the last 100 training episodes; overall_reward: of all so far; eval_return: the
-deterministic actor's), one figure with one panel per env, as the paper's:
+listed as missing; with --stopped, a task none of whose runs finished (a grid stopped by a deadline) is
+read at the last env step all its runs reached, and summary.md names that step. In DIR (default: the
+first path), for each curve (reward_history: baselines' mean return of the last 100 training episodes;
+overall_reward: of all so far; eval_return: the deterministic actor's), one figure with one panel per
+env, as the paper's:
   fig1_<curve>.png  PDDPG vs DDPG without noise        (the paper's Fig. 1)
   fig2_<curve>.png  PDDPG under each noise             (Fig. 2)
   fig3_<curve>.png  PDDPG with its best noise vs DDPG with that noise and without   (Fig. 3)
@@ -238,6 +240,47 @@ def finished_and_missing(runs: list[Run]) -> tuple[list[Run], list[Run]]:
     return [r for r in runs if r.finished], [r for r in runs if not r.finished]
 
 
+class Stopped(NamedTuple):
+    """A task read where its grid stopped (read_stopped): every run's rows up to `step`, its last evaluation
+    at `last_eval` (0: none by then), where the runs were configured for `total_steps`."""
+    step: int
+    total_steps: int
+    last_eval: int
+
+
+def read_stopped(runs: list[Run]) -> tuple[list[Run], dict[str, Stopped]]:
+    """Each task (env) none of whose runs finished (a grid stopped by its call's deadline) read at the last
+    env step that all its runs reached: each run's rows cut there, that step taken as its end, so the task's
+    runs are scored side by side at one horizon. Returns the runs and, for every task so read, where
+    (Stopped), which every report states. A task with a finished run, or a run with no rows, is left as it
+    was (its unfinished runs stay missing)."""
+    by_env: dict = {}
+    for r in runs:
+        by_env.setdefault(r.env, []).append(r)
+    stopped = {}
+    for env, task_runs in by_env.items():
+        if any(r.finished for r in task_runs) or not all(r.rows for r in task_runs):
+            continue
+        step = min(r.last_step for r in task_runs)
+        evals = [max((int(row["env_steps"]) for row in r.rows if row["env_steps"] <= step
+                      and row.get("eval_return") is not None), default=0) for r in task_runs]
+        stopped[env] = Stopped(step, task_runs[0].total_steps, min(evals))
+    cut = [r._replace(rows=[row for row in r.rows if row["env_steps"] <= stopped[r.env].step],
+                      total_steps=stopped[r.env].step) if r.env in stopped else r for r in runs]
+    return cut, stopped
+
+
+def stopped_lines(stopped: dict[str, Stopped]) -> list[str]:
+    """Markdown: the tasks read where their grids stopped, not at train.total_steps."""
+    if not stopped:
+        return []
+    return ["Stopped grids, read at the last env step all their runs reached (every number of such a task is its "
+            "runs' value there, not at train.total_steps): " + "; ".join(
+                f"{env} at {s.step:,} of {s.total_steps:,} env steps ({s.step / s.total_steps:.1%}; "
+                + (f"its last evaluation at {s.last_eval:,})" if s.last_eval else "no evaluation by then)")
+                for env, s in sorted(stopped.items())) + ".", ""]
+
+
 def missing_lines(missing: list[Run]) -> list[str]:
     """Markdown: the unfinished runs, left out of every figure and number."""
     if not missing:
@@ -456,9 +499,14 @@ class PlotError(Exception):
     """Why nothing was drawn, in one line (exit 2 at the command line)."""
 
 
-def figures_and_summary(paths: list[str], out: str | None = None) -> str:
+STOPPED_HINT = "a grid stopped before its end: --stopped reads it at the last env step all its runs reached"
+
+
+def figures_and_summary(paths: list[str], out: str | None = None, stopped: bool = False) -> str:
     """The paper's figures and summary.md for the runs at or below `paths`, written to `out` (default: the first
-    path); returns the summary and what was written, to print. A PlotError says why nothing could be drawn."""
+    path); returns the summary and what was written, to print. With `stopped`, a task none of whose runs finished
+    is read where its grid stopped (read_stopped), and the summary says so. A PlotError says why nothing could be
+    drawn."""
     from pddpg_jax import rundir
     from pddpg_jax.config import ConfigError
 
@@ -473,6 +521,7 @@ def figures_and_summary(paths: list[str], out: str | None = None) -> str:
     try:
         found = find_runs(paths, unreadable)
         why = pooling_refusal(found)
+        found, read_at = read_stopped(found) if stopped else (found, {})
         runs, missing = finished_and_missing(found)
     except (rundir.RunDirError, ConfigError) as e:  # a run's config.yaml damaged, or edited into nonsense
         raise PlotError(str(e)) from None
@@ -480,11 +529,12 @@ def figures_and_summary(paths: list[str], out: str | None = None) -> str:
         raise PlotError(why)
     if not runs:
         raise PlotError(f"no finished run (config.yaml, and metrics.jsonl up to train.total_steps) under "
-                        f"{', '.join(paths)}" + (f"; {len(missing)} unfinished" if missing else ""))
+                        f"{', '.join(paths)}" + (f"; {len(missing)} unfinished" if missing else "")
+                        + (f" ({STOPPED_HINT})" if missing and not stopped else ""))
     os.makedirs(out, exist_ok=True)
     by_group = groups(runs)
     written = paper_figures(by_group, out)
-    lines = summary(by_group, missing) + unreadable_lines(unreadable)
+    lines = stopped_lines(read_at) + summary(by_group, missing) + unreadable_lines(unreadable)
     with open(os.path.join(out, "summary.md"), "w") as f:
         f.write("\n".join(lines) + "\n")
     return ("\n".join(lines) + f"\n\n{len(runs)} finished runs in {len(by_group)} groups, {len(missing)} unfinished; "

@@ -14,13 +14,14 @@ from rich.progress import BarColumn, MofNCompleteColumn, Progress as RichProgres
 
 class Progress:
     def __init__(self, total_steps: int, start_steps: int = 0, quiet: bool = False, terminal: bool | None = None,
-                 floor_seconds: float | None = None):
+                 floor_seconds: float | None = None, started: float | None = None):
         self.total = total_steps
         self.quiet = quiet
         self.since = None  # (time, steps) at the end of the first chunk that trained throughout
         # A floor on the whole run's time (cpu_cost): the ETA until a rate is measured ("ETA >11h", not "?").
         self.floor = floor_seconds
-        self.started = time.perf_counter()  # the first chunk's time includes its compiling
+        # the first chunk's time includes its compiling (`started`: when a caller that compiles ahead began)
+        self.started = time.perf_counter() if started is None else started
         self.first = True
         self.bar = None
         if not quiet and (sys.stdout.isatty() if terminal is None else terminal):

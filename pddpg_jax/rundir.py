@@ -34,7 +34,8 @@ LOCK = ".lock"
 # Knobs since removed, with the values that meant what the code now does: an older run directory's
 # config holding one of them reads as if it had never been there; any other value is refused.
 RETIRED = {("agent", "update_impl"): ("auto", "xla"), ("agent", "flat_optimizer"): (False,),
-           ("train", "unroll_updates"): (False,), ("noise", "copy_refresh_updates"): (0,)}
+           ("train", "unroll_updates"): (False,), ("noise", "copy_refresh_updates"): (0,),
+           ("train", "variants_as_data"): (False,)}  # a run alone; a grid now traces each variant's own code
 
 
 class RunDirError(Exception):

@@ -5,7 +5,6 @@ known effect it must find it at the power its table states, and runs it must not
 Two kinds of grid: run directories' rows (plot.Run), read as the report reads them, and many grids at
 once as arrays (paper_report.Scores, simulated in numpy), so that rates are measured on hundreds of
 grids in seconds. Rates get a Monte-Carlo allowance of 3 sds, fixed before looking."""
-import json
 import os
 import pathlib
 import subprocess
@@ -21,6 +20,7 @@ from pddpg_jax.plotting import NOISES, PAPER_TASKS, Run, groups
 ROOT = pathlib.Path(__file__).parents[1]
 sys.path.insert(0, str(ROOT / "experiments"))
 import paper_report  # noqa: E402
+from helpers import fake_run_dir  # noqa: E402
 
 REPS = 400  # bootstrap replications (IQM) in these tests (the report's default is 2,000)
 PERMS = 999  # permutations of a cross-fitted test (the report's 2,000): their p-values reach 1 / 1,000, below Holm's 0.05 / 15
@@ -141,17 +141,6 @@ def test_unfinished_runs_are_missing_not_final():
     assert "10 unfinished" in lines[0] and "| hopper | DDPG | none | 3 | 20,000 | 40,000 |" in "\n".join(lines)
 
 
-def fake_run_dir(path, env, algo, noise, seed, values, total, *overrides):
-    from pddpg_jax.cli_config import compose
-    path.mkdir(parents=True)
-    cfg = compose([f"env={env}", "preset=paper", f"algo={algo}", f"noise={noise}", f"seed={seed}",
-                   f"train.total_steps={total}", *overrides])
-    (path / "config.yaml").write_text(yaml.safe_dump(cfg))
-    rows = [{"env_steps": 2000 * (i + 1), "reward_history": None if v is None else float(v)}
-            for i, v in enumerate(values)]
-    (path / "metrics.jsonl").write_text("".join(json.dumps(r) + "\n" for r in rows))
-
-
 def report_cli(*args):
     env = {**os.environ, "PYTHONPATH": str(ROOT)}  # this checkout's pddpg_jax, not another installed one
     return subprocess.run([sys.executable, str(ROOT / "experiments" / "paper_report.py"), *map(str, args)],
@@ -169,11 +158,26 @@ def test_the_report_reads_run_directories_and_leaves_out_the_toy_env(tmp_path):
     assert "Not among the paper's ten tasks, left out: fast." in report
     assert "| hopper | PDDPG | none | 1 | 4,000 | 6,000 |" in report
     assert "seed k the same key in all 8 variants" in report
+    assert "Devices: hopper's runs: Trained on: not recorded: 1 run(s) trained before" in report  # no sessions.jsonl
+    assert "the statistics, permutation tests and simulations: this script (numpy) on a CPU" in report
     bounds = tmp_path / "bounds.yaml"
     bounds.write_text(yaml.safe_dump({"tasks": {"walker2d": {"random": 0.0, "reference": 1.0}}}))
     proc = report_cli(tmp_path / "hopper", "--bounds", bounds)
     assert proc.returncode == 2 and proc.stderr.startswith("error: no normalisation bounds for task 'hopper'")
     assert len(proc.stderr.splitlines()) == 1
+
+
+def test_a_stopped_grid_is_reported_where_it_stopped_only_when_asked(tmp_path):
+    """hopper's runs all stopped (at 4,000 and 6,000 of 8,000 env steps): missing by default; with
+    stopped=True read at 4,000, and the report's first lines say so."""
+    for seed, values in enumerate(([10, 20], [10, 20, 30])):
+        fake_run_dir(tmp_path / f"hopper/pddpg-none/seed{seed}", "hopper", "pddpg", "none", seed, values, 8000)
+    default = "\n".join(paper_report.report([str(tmp_path)], BOUNDS, out=None, reps=REPS, perms=PERMS))
+    assert "0 of 10 tasks with finished runs" in default and "Missing runs: 2 unfinished" in default
+    lines = paper_report.report([str(tmp_path)], BOUNDS, out=None, reps=REPS, perms=PERMS, stopped=True)
+    assert lines[0].endswith("(1 of 10 tasks with finished runs: hopper)")
+    assert lines[2].startswith("Stopped grids, read at the last env step all their runs reached")
+    assert "hopper at 4,000 of 8,000 env steps (50.0%; no evaluation by then)" in lines[2]
 
 
 def test_runs_of_one_seed_twice_or_of_different_lengths_are_refused(tmp_path):

@@ -1,5 +1,6 @@
 """pddpg_jax.plotting's figures: one panel per env in one figure per paper figure, labelled as the runs
 were configured; Fig. 3 draws its chosen noise on the seeds that did not choose it."""
+from helpers import fake_run_dir
 from pddpg_jax import plotting as plot
 from pddpg_jax.plotting import Run
 
@@ -98,3 +99,38 @@ def test_runs_whose_configs_differ_are_refused_in_one_line(tmp_path, capsys):
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and err[0].startswith("error: runs of hopper PDDPG none differ in replay.alpha: "), err
     assert "seed1" in err[0] and "seed0" in err[0] and not (tmp_path / "figures").exists()
+
+
+def test_a_stopped_grid_is_read_at_the_last_env_step_all_its_runs_reached():
+    """A task none of whose runs finished (its call's deadline stopped the grid) is read where the
+    shortest run stopped: rows beyond are not scored, so no run is scored further along than another;
+    a task with a finished run keeps its unfinished runs missing."""
+    def stopped_run(seed, epochs, env="hopper"):
+        r = run(env, "PDDPG", "none", seed, 0.0, epochs=epochs)
+        rows = [{**row, "reward_history": float(row["epoch"]), "eval_return": 10.0 * row["epoch"] if row["epoch"] in (1, 3)
+                 else None} for row in r.rows]
+        return r._replace(rows=rows, total_steps=2000 * 5)
+    hopper = [stopped_run(0, 3), stopped_run(1, 4)]
+    ant = [stopped_run(0, 5, "ant"), stopped_run(1, 2, "ant")]
+    runs, stopped = plot.read_stopped(hopper + ant)
+    assert stopped == {"hopper": plot.Stopped(6000, 10000, 6000)}
+    read, missing = plot.finished_and_missing(runs)
+    assert [(r.env, r.seed) for r in missing] == [("ant", 1)]
+    assert list(plot.final([r for r in read if r.env == "hopper"])) == [3.0, 3.0]  # seed 1's 4th epoch not read
+    assert list(plot.final([r for r in read if r.env == "hopper"], "eval_return")) == [30.0, 30.0]
+    line = plot.stopped_lines(stopped)[0]
+    assert "hopper at 6,000 of 10,000 env steps (60.0%; its last evaluation at 6,000)" in line
+    assert plot.read_stopped(ant) == (ant, {})
+
+
+def test_the_plot_command_reads_a_stopped_grid_only_when_asked(tmp_path, capsys):
+    from pddpg_jax.commands.plot import main
+    for algo in ("pddpg", "ddpg"):
+        for seed in range(2):
+            fake_run_dir(tmp_path / "hopper" / f"{algo}-none" / f"seed{seed}", "hopper", algo, "none", seed,
+                         [1.0, 2.0, 3.0][:2 + seed], 8000)
+    assert main([str(tmp_path)]) == 2
+    assert "4 unfinished (a grid stopped before its end: --stopped reads it" in capsys.readouterr().err
+    assert main([str(tmp_path), "--stopped"]) == 0
+    summary = (tmp_path / "summary.md").read_text()
+    assert "hopper at 4,000 of 8,000 env steps (50.0%" in summary and "| hopper | PDDPG | none | 2 |" in summary

@@ -305,7 +305,7 @@ def test_every_named_path_exists():
 def test_a_wrong_path_fails_the_check():
     page = ROOT / "docs" / "benchmarks.md"
     assert path_exists(page, "bench_replay.py") and path_exists(page, "experiments/results/train.md")
-    for wrong in ("bench_replay2.py", "experiments/results/paper/hopper/", "pddpg_jax/conf/env/antt.yaml"):
+    for wrong in ("bench_replay2.py", "experiments/results/paper/hoper/", "pddpg_jax/conf/env/antt.yaml"):
         assert not path_exists(page, wrong), wrong
 
 
