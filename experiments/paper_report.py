@@ -68,8 +68,9 @@ units at the grid's own spread of a run's drop (the margin over that spread deci
 equivalence claim the spread of runs at which it is held 80% of the time when there is no difference at
 all. Rank tests: 20,000 simulated draws; ant and the equivalence claims: 10,000; the permutation tests:
 GRIDS (1,000) grids with the report's own permutations ("across tasks": each grid's null from POOLED
-shuffles, see detectable_across). The mean differences beside the equivalence claims carry their Welch
-tests' t intervals, labelled as covering on normal returns only (NORMAL_ONLY). tests/test_paper_report.py
+shuffles, see detectable_across). The mean differences beside the equivalence claims carry studentized
+permutation intervals (stats.permutation_interval: 95% on skewed and bimodal returns too, where Welch's t
+interval, which their tests use, covers 97-98%). tests/test_paper_report.py
 checks each cell by simulating the report at that effect.
 
 Measured (experiments/results/report_calibration.md, experiments/report_calibration.py; 10 seeds): on
@@ -80,10 +81,12 @@ exactly the margin (2,000 grids a shape), "holds" on 0.0% of flat and peaked cur
 drop: 3.2% and 10.4%), "falls" on 0.8% and 0.2%, and the fall's interval covers it on 96.7% and 97.1%
 (the cross-fitted drop's: 93.4% and 87.0%); rising curves are held to hold on 100% (the old rule: 0.1%,
 unclear). Each detectable cell, simulated at its effect with nothing else moved (800 grids: Monte-Carlo
-sd 1.4 points), is held on 77.5-83.2% (target 80%; before, 77.7-89.3% on 300 grids); "ahead on 8 of 10"
+sd 1.4 points), is held on 77.5-83.2% (target 80%; 80.1% on average, a spread Monte-Carlo error gives: chi-square
+p 0.16; before, 77.7-89.3% on 300 grids); "ahead on 8 of 10"
 on exactly 8 tasks reaches 80% at no effect up to 4 sd, and at 4 sd is held on 32.2% where its cell
-states 33.6% (before: 32.0% where it stated 39%). The mean differences' Welch intervals cover 95.0-95.5%
-on normal returns (97-98% on lognormal or bimodal ones, where both sides share the shape).
+states 33.6% (before: 32.0% where it stated 39%). The mean differences' permutation intervals cover
+94.9-95.3% on normal, lognormal and bimodal returns (Welch's t intervals, printed before: 97-98% on the
+latter two), 93.0-94.2% where one side spreads 3x the other (Welch's: 94.7-95.0%).
 
 Runs. Only finished runs count (the others are listed as missing; with --stopped, a task none of whose
 runs finished, a grid stopped by a deadline, is read at the last env step all its runs reached, and the
@@ -328,7 +331,16 @@ def _fe(e: stats.Estimate) -> str:
 
 # --- the claims' tests -----------------------------------------------------------------------------
 
-NORMAL_ONLY = "Welch t intervals: 95% on normal returns only"  # beside the equivalence claims, whose tests they are
+PERMUTATION_INTERVALS = "studentized permutation intervals"  # beside the equivalence claims
+
+
+def difference(x: np.ndarray, y: np.ndarray) -> stats.Estimate:
+    """mean(X) - mean(Y) with its studentized permutation interval, which covers 95% on skewed and bimodal
+    returns where Welch's t interval covers 97-98% (stats.permutation_interval). Many simulated grids at
+    once (leading axes): the values alone, as no text of theirs is printed."""
+    if np.ndim(x) == 1:
+        return stats.permutation_interval(x, y)
+    return stats.Estimate(x.mean(-1) - y.mean(-1), -np.inf, np.inf)
 
 
 def equivalent(x: np.ndarray, y: np.ndarray, margin: float = MARGIN) -> tuple[np.ndarray, np.ndarray]:
@@ -632,7 +644,8 @@ def claim_decisions(scores: Scores, rng=None, perms: int = PERMS, alpha: float =
         numbers = (f"fall from the peak to the end: {_fe(f.interval)} of the span (the estimate and the low end: the "
                    f"drop from the peak chosen on the other half, at {steps[f.on_even]:,g} env steps on even seeds, "
                    f"{steps[f.on_odd]:,g} on odd; the high end: every logged point's drop to the end, {epochs} "
-                   f"points); {n} runs" if np.ndim(f.on_even) == 0 else "-")
+                   f"points; it covers a true fall on about 97% of simulated grids, a conservative 95% interval); {n} runs"
+                   if np.ndim(f.on_even) == 0 else "-")
         if should == "falls":
             spread = np.sqrt(np.mean(np.var(f.drops, axis=-1, ddof=1)))  # a run's drop's sd (pooled over simulated grids)
             out.append(Decision(what, "ant", True, f.p_falls, f.p_holds, 0, nothing, numbers,
@@ -644,11 +657,11 @@ def claim_decisions(scores: Scores, rng=None, perms: int = PERMS, alpha: float =
     for task in ("reacher", "inverted_double_pendulum", "walker2d"):
         stack, seeds = rows(scores.final, task, [("PDDPG", "none"), ("DDPG", "none")])
         x, y = stack[..., 0, :], stack[..., 1, :]
-        d = stats.t_interval(x.mean(-1) - y.mean(-1), [(x, 1.0), (y, -1.0)]) if len(seeds) else None
+        d = difference(x, y) if len(seeds) else None
         held, not_ = equivalent(x, y) if len(seeds) else (none_p(), none_p())
         out.append(Decision(f"PDDPG's gain over DDPG is marginal (no noise; |difference| < {MARGIN:g} of the span)",
                             task, False, held, not_, 0, nothing | (len(seeds) < 2),
-                            f"difference of means {_fe(d)} of the span ({NORMAL_ONLY}; {len(seeds)} v {len(seeds)} "
+                            f"difference of means {_fe(d)} of the span ({PERMUTATION_INTERVALS}; {len(seeds)} v {len(seeds)} "
                             f"runs)" if d else "no runs",
                             cell(lambda: equivalence_spread("marginal", len(seeds), strict))))
 
@@ -677,12 +690,11 @@ def claim_decisions(scores: Scores, rng=None, perms: int = PERMS, alpha: float =
                                 f"({n} v {n} runs)", cell(lambda: detectable_by_simulation("noise", n, 1, strict, perms))))
         else:
             held, not_ = all_below([(stack[..., k, :], y) for k in range(1, 4)])
-            gains = [stats.t_interval(stack[..., k, :].mean(-1) - y.mean(-1), [(stack[..., k, :], 1.0), (y, -1.0)])
-                     for k in range(1, 4)]
+            gains = [difference(stack[..., k, :], y) for k in range(1, 4)]
             out.append(Decision(f"{what} (every noise's gain < {MARGIN:g} of the span)", task, False, held, not_, 0,
                                 nothing, "gains over none: " + ", ".join(f"{noise} {_fe(g)}" for noise, g in
                                                                          zip(ACTION_NOISES, gains))
-                                + f" of the span ({NORMAL_ONLY}; {n} v {n} runs)",
+                                + f" of the span ({PERMUTATION_INTERVALS}; {n} v {n} runs)",
                                 cell(lambda: equivalence_spread("noise", n, strict))))
 
     bvb = [("PDDPG", n) for n in ACTION_NOISES] + [("DDPG", n) for n in ACTION_NOISES]
@@ -863,9 +875,9 @@ FAMILY = (f"Every claim, directional (marked *) or equivalence, is one family of
           f"sds that was simulated (ant's fall in the span's units, at the grid's own spread of a run's drop); for an "
           f"equivalence claim the spread of runs at which it is held 80% of the time with no difference at all. "
           f"Intervals beside cross-fitted P's are descriptive (they ignore the choice; the verdicts come from "
-          f"permutation tests that redo it). The mean differences beside the equivalence claims carry their Welch "
-          f"tests' t intervals, which cover 95% on normal returns only: where a share of seeds fails far from the "
-          f"rest, no interval of a mean from 10 seeds covers (a tenth of such draws hold no failing seed). "
+          f"permutation tests that redo it). The mean differences beside the equivalence claims carry studentized "
+          f"permutation intervals (the shifts that test does not reject: 95% whatever shape both sides share; the "
+          f"claims' own tests are Welch's). "
           f"Measured: experiments/results/report_calibration.md.")
 
 

@@ -182,9 +182,12 @@ def detectable_rows(scale: float) -> list[str]:
              f"their own, the others from 10,000-20,000 draws. Target: 80% (\"8 of 10\": the share it states).", "",
              "| claim | stated | held | MC sd |", "|---|---|---|---|"]
 
+    measured = []  # (held share, target) of each row
+
     def add(claim, task, text, make, tasks, key=None, target=0.8):
         words = chunked(make, grids, 100, seed=400, tasks=tasks)
         h = words[key or (claim, task)][0]
+        measured.append((float(np.mean(h)), target))
         lines.append(row(f"{claim} ({task})", text, pct(h), mc(target, grids)))
 
     sd = 0.3  # simulated()'s spread of runs: a shift of s sd is s * sd of the span
@@ -220,7 +223,21 @@ def detectable_rows(scale: float) -> list[str]:
         make = ((lambda rng, g, s=spread: simulated(rng, g, sd=0.05, wobble=s / np.sqrt(2))) if drop else
                 (lambda rng, g, s=spread: simulated(rng, g, sd=s, rho=0.0)))
         add(claim, task, text, make, [task])
-    return lines + ["", "MC sd: of a share measured on that many grids at the target.", ""]
+    return lines + ["", "MC sd: of a share measured on that many grids at the target.", "", together(measured, grids), ""]
+
+
+def together(measured: list[tuple[float, float]], grids: int) -> str:
+    """Whether the rows' misses are Monte-Carlo error: their mean, and a chi-square of their deviations
+    from the targets in units of the verification's own MC sd (the cells' own error, from their own
+    simulations, only adds to the spread: so this p is if anything low)."""
+    from scipy.stats import chi2
+    at_80 = [h for h, t in measured if t == 0.8]
+    z2 = sum((h - t) ** 2 / (t * (1 - t) / grids) for h, t in measured)
+    return (f"Together: the {len(at_80)} rows at 80% are held on {100 * np.mean(at_80):.1f}% on average (MC sd "
+            f"{100 * np.sqrt(0.16 / grids / len(at_80)):.1f}); the {len(measured)} rows' deviations from their "
+            f"targets give chi-square {z2:.1f} on {len(measured)} df (p = {chi2.sf(z2, len(measured)):.2f}): "
+            + ("as much as Monte-Carlo error alone gives." if chi2.sf(z2, len(measured)) >= 0.05 else
+               "more than Monte-Carlo error alone gives: some cell is off."))
 
 
 # --- coverage of printed intervals ------------------------------------------------------------------
@@ -264,27 +281,40 @@ def coverage_rows(scale: float) -> list[str]:
              f"bootstrap replications); returns normal N(3, 2), lognormal(0, 1), bimodal (20% of seeds failing far "
              f"from the rest: N(0, 0.5) among N(3, 0.5)). Target: 95% +- 1.5. Where each is printed: the median "
              f"(plotting's summary.md, the laptop study, dmc_report, bench_peers), the IQM (summary.md; paper_report's "
-             f"aggregate, over tasks), the difference of means (beside paper_report's equivalence claims, the "
-             f"claims' own Welch tests, labelled for normal returns only); the mean's t interval is no longer printed "
-             f"as a score's (its row says why).", "",
+             f"aggregate, over tasks), the difference of means (beside paper_report's equivalence claims: the "
+             f"studentized permutation interval, measured as its test's acceptance of the truth, which is what the "
+             f"interval is; Welch's t interval, no longer printed, is the one the claims' tests use); the mean's t "
+             f"interval is no longer printed as a score's (its row says why).", "",
              "| interval | returns | 5 seeds | 6 seeds | 10 seeds |", "|---|---|---|---|---|"]
     rng = np.random.default_rng(500)
     for kind in ("normal", "lognormal", "bimodal"):
-        cells = {k: [] for k in ("mean", "welch", "median", "iqm", "iqm10")}
+        cells = {k: [] for k in ("mean", "welch", "permutation", "median", "iqm", "iqm10")}
         for n in (5, 6, 10):
             x, mean_truth, median_truth = draws(kind, rng, (n_draws, n))
             y, _, _ = draws(kind, rng, (n_draws, n))
             cells["mean"].append(pct(covers(stats.t_interval(x.mean(-1), [(x, 1.0)]), mean_truth)))
             cells["welch"].append(pct(covers(stats.t_interval(x.mean(-1) - y.mean(-1), [(x, 1.0), (y, -1.0)]), 0.0)))
+            cells["permutation"].append(pct(permutation_covers(x, y, 0.0)))
             low, high, note = stats.median_interval(np.sort(x, -1))
             cells["median"].append(pct((low <= median_truth) & (median_truth <= high)) + (" (the range)" if note else ""))
             cells["iqm"].append(pct(iqm_cover(kind, rng, iqm_draws, n)))
             cells["iqm10"].append(pct(iqm_cover(kind, rng, iqm_draws // 4, n, tasks=10)))
         lines += [row("mean, t (not printed)", kind, *cells["mean"]),
-                  row("difference of means, Welch t (n v n; beside the equivalence claims)", kind, *cells["welch"]),
+                  row("difference of means, Welch t (n v n; not printed: the equivalence claims' tests)", kind,
+                      *cells["welch"]),
+                  row("difference of means, studentized permutation (n v n; beside the equivalence claims)", kind,
+                      *cells["permutation"]),
                   row("median, interpolated order statistics", kind, *cells["median"]),
                   row("IQM, widened bootstrap (one task)", kind, *cells["iqm"]),
                   row("IQM over 10 tasks, widened stratified bootstrap", kind, *cells["iqm10"])]
+    # both difference intervals where the sides' spreads differ (the permutation test's exchangeability fails)
+    welch, permutation = [], []
+    for n in (5, 6, 10):
+        x, y = rng.normal(0.0, 1.0, (n_draws, n)), rng.normal(0.0, 3.0, (n_draws, n))
+        welch.append(pct(covers(stats.t_interval(x.mean(-1) - y.mean(-1), [(x, 1.0), (y, -1.0)]), 0.0)))
+        permutation.append(pct(permutation_covers(x, y, 0.0)))
+    lines += [row("difference of means, Welch t", "N(0, 1) v N(0, 3)", *welch),
+              row("difference of means, studentized permutation", "N(0, 1) v N(0, 3)", *permutation)]
     # P(X > Y)'s score interval, and the descriptive interval beside a cross-fitted P
     cells = []
     for n in (5, 10):
@@ -301,9 +331,18 @@ def coverage_rows(scale: float) -> list[str]:
     return lines + ["", "No interval of a mean covers 95% on the bimodal returns at 10 seeds: 11% of 10-seed draws "
                         "hold no failing seed, and nothing in them shows the failures' share (the mean's t interval "
                         "covers 89% there, 1 - 0.8^10). So the reports give the median with its order-statistic "
-                        "interval as a score (a 5-seed range covers 93.8% whatever the returns), and the mean "
-                        "differences beside the equivalence claims, whose Welch tests they are, are labelled as "
-                        "for normal returns. The cross-fitted P's interval is printed as descriptive.", ""]
+                        "interval as a score (a 5-seed range covers 93.8% whatever the returns). The mean "
+                        "differences beside the equivalence claims carry studentized permutation intervals: exact "
+                        "where both sides share a shape (Welch's t over-covers on skewed and bimodal returns), "
+                        "near Welch's where their spreads differ. The cross-fitted P's interval is printed as "
+                        "descriptive.", ""]
+
+
+def permutation_covers(x: np.ndarray, y: np.ndarray, truth: float, chunk: int = 500) -> np.ndarray:
+    """Whether each draw's studentized permutation interval holds the truth: its test does not reject it
+    (the interval is the set of shifts it does not reject; tests/test_stats.py checks the two agree)."""
+    return np.concatenate([stats.permutation_p(x[i:i + chunk], y[i:i + chunk], truth) > 1 - stats.LEVEL
+                           for i in range(0, len(x), chunk)])
 
 
 def main(argv=None) -> int:

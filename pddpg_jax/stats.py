@@ -9,8 +9,10 @@ Intervals. Means and mean differences: t intervals (Welch-Satterthwaite degrees 
 cover 95% on normal returns, not on skewed or bimodal ones (82-89% on lognormal(0, 1) returns, or 20% of
 seeds failing far from the rest, at 5-10 seeds: experiments/results/report_calibration.md), and no
 interval of a mean from 10 seeds can cover on the bimodal ones (11% of such draws hold no failing
-seed). So no report prints a mean's t interval as a score's: paper_report prints the mean differences
-beside its equivalence claims (their Welch tests), labelled as for normal returns only. Medians: an
+seed). So no report prints a mean's t interval as a score's. Mean differences (paper_report, beside its
+equivalence claims): the shifts a studentized permutation test does not reject (permutation_interval),
+exact where both sides share a shape, 94.9-95.3% on the three at 5-10 seeds (Welch's t: 97-98% on the
+skewed and bimodal ones), 93.0-94.2% where one side spreads 3x the other (Welch: 94.7-95.0%). Medians: an
 interpolated order-statistic interval (median()), 94.8-95.2% on all three at 6 and 10 seeds (5 seeds:
 the range, 93.8% whatever the returns), what the reports give as a score (summary.md, the laptop
 study, dmc_report, bench_peers). P(X > Y): a score interval (Newcombe 2006), never zero-width. IQM:
@@ -27,7 +29,8 @@ interval, n being the smallest stratum. Fewer than 2 runs in any stratum give no
 (low = -inf, high = +inf), which reads as "unclear" and prints as "n/a (why)". tests/test_stats.py and
 experiments/report_calibration.py measure the coverage.
 
-Tests. One-sided exact Mann-Whitney rank tests, one-sided t and Welch tests, Holm's adjustment of a
+Tests. One-sided exact Mann-Whitney rank tests, one-sided t and Welch tests, a two-sided studentized
+permutation test of a difference of means, Holm's adjustment of a
 family, and the partial-conjunction test of "at least u of n". The point estimates equal rliable's
 (tests/test_stats.py checks them).
 """
@@ -227,6 +230,75 @@ def t_interval(value, parts, level: float = LEVEL) -> Estimate:
         half = np.where(total > 0, st.t.ppf(0.5 + level / 2, np.where(total > 0, df, 1.0)) * np.sqrt(total), np.inf)
     return Estimate(value[()], (value - half)[()], (value + half)[()], "" if value.ndim else
                     ("" if np.isfinite(half) else "no spread"))
+
+
+SPLITS = 2000  # random splits of a permutation test where there are more than this many
+
+
+@functools.lru_cache(maxsize=16)
+def _splits(n: int, m: int, splits: int = SPLITS, seed: int = 0) -> np.ndarray:
+    """Index arrays (splits, n + m) that deal n + m pooled runs into an X of n (first) and a Y of m:
+    every split where there are at most `splits` of them (an exact test: 252 at 5 v 5), else the
+    observed one first and `splits` - 1 random ones."""
+    import itertools
+    import math
+    if math.comb(n + m, n) <= splits:
+        out = [list(c) + [i for i in range(n + m) if i not in c] for c in itertools.combinations(range(n + m), n)]
+        return np.asarray(out)  # the first is the observed split
+    rng = np.random.default_rng(seed)
+    return np.concatenate([np.arange(n + m)[None], rng.permuted(np.tile(np.arange(n + m), (splits - 1, 1)), axis=1)])
+
+
+def _welch_t(x: np.ndarray, y: np.ndarray) -> np.ndarray:
+    vx, vy = x.var(ddof=1, axis=-1) / x.shape[-1], y.var(ddof=1, axis=-1) / y.shape[-1]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return (x.mean(-1) - y.mean(-1)) / np.sqrt(vx + vy)
+
+
+def permutation_p(x, y, shift=0.0, splits: int = SPLITS) -> np.ndarray:
+    """Two-sided p that mean(X) - mean(Y) = shift: a studentized permutation test (the Welch t of X - shift
+    against Y, referred to its values over the splits of the pooled runs: Janssen 1997, Chung & Romano
+    2013). Exact for any shape when both sides share it; with unequal spreads as valid as Welch's test
+    as the runs grow. Last axis: runs; leading axes broadcast (shift's too). No spread: p = 1."""
+    x, y = np.asarray(x, np.float64), np.asarray(y, np.float64)
+    n, m = x.shape[-1], y.shape[-1]
+    x = x - np.asarray(shift, np.float64)[..., None]
+    shape = np.broadcast_shapes(x.shape[:-1], y.shape[:-1])
+    pooled = np.concatenate([np.broadcast_to(x, shape + (n,)), np.broadcast_to(y, shape + (m,))], -1)
+    dealt = pooled[..., _splits(n, m, splits)]  # (..., splits, n + m)
+    t = np.abs(_welch_t(dealt[..., :n], dealt[..., n:]))
+    observed = t[..., :1]
+    with np.errstate(invalid="ignore"):
+        p = np.mean(t >= observed * (1 - 1e-9), axis=-1)  # the observed split counts (p > 0)
+    return np.where(np.isfinite(observed[..., 0]), p, 1.0)[()]
+
+
+def permutation_interval(x, y, level: float = LEVEL, splits: int = SPLITS) -> Estimate:
+    """mean(X) - mean(Y) with the shifts its studentized permutation test (permutation_p) does not reject at
+    1 - level: 94.9-95.3% on normal, lognormal and bimodal returns at 5-10 seeds a side, where the Welch t
+    interval covers 97-98% on the latter two, and 93.0-94.2% where one side spreads 3x the other
+    (experiments/results/report_calibration.md). One sample of runs a side (1-D); fewer than 2 runs a side,
+    no spread, or too few runs for any split to be rejected (3 v 3: 20 splits) give no interval."""
+    x, y = np.asarray(x, np.float64), np.asarray(y, np.float64)
+    value = float(x.mean() - y.mean()) if len(x) and len(y) else float("nan")
+    welch = t_interval(value, [(x, 1.0), (y, -1.0)], level) if len(x) and len(y) else None
+    if welch is None or not np.isfinite(welch.high):
+        return welch or Estimate(value, -np.inf, np.inf, "no runs")
+    alpha, step = 1 - level, welch.high - value
+
+    def end(sign: float) -> float:  # the outermost shift not rejected: doubled out from Welch's end, then halved in
+        inside, outside = 0.0, step
+        while permutation_p(x, y, value + sign * outside, splits) > alpha:
+            inside, outside = outside, 2 * outside
+            if outside > 2 ** 40 * step:  # no shift is rejected: too few splits for this level
+                return sign * np.inf
+        for _ in range(30):
+            middle = (inside + outside) / 2
+            inside, outside = (middle, outside) if permutation_p(x, y, value + sign * middle, splits) > alpha else (inside, middle)
+        return value + sign * inside
+
+    low, high = end(-1.0), end(1.0)
+    return Estimate(value, low, high, "" if np.isfinite(high - low) else f"{len(x)} v {len(y)} runs: too few")
 
 
 def _hanley_mcneil(theta: np.ndarray, n: int, m: int) -> np.ndarray:

@@ -53,6 +53,39 @@ def test_the_mean_difference_interval_covers_the_truth():
     assert abs(np.mean((e.low <= truth - 1.0) & (truth - 1.0 <= e.high)) - 0.95) <= 0.02
 
 
+SHARED_SHAPES = {"lognormal": lambda rng, s: rng.lognormal(0.0, 1.0, s),
+                 "bimodal": lambda rng, s: np.where(rng.random(s) < 0.2, rng.normal(0.0, 0.5, s), rng.normal(3.0, 0.5, s))}
+
+
+@pytest.mark.parametrize("kind,n", [("lognormal", 5), ("lognormal", 10), ("bimodal", 5)])
+def test_the_permutation_interval_of_a_difference_covers_where_welch_over_covers(kind, n):
+    """Both sides drawn alike (the report's equivalence claims at no difference): the studentized
+    permutation interval covers 95.2-95.6% here, where Welch's t covers 97.4-98.2% (printed before; planted
+    as permutation_p, it fails all three)."""
+    rng = np.random.default_rng(n)
+    x, y = SHARED_SHAPES[kind](rng, (4000, n)), SHARED_SHAPES[kind](rng, (4000, n))
+    covered = np.concatenate([stats.permutation_p(x[i:i + 500], y[i:i + 500], 0.0) > 0.05 for i in range(0, 4000, 500)])
+    assert abs(covered.mean() - 0.95) <= 0.015, covered.mean()
+
+
+def test_the_permutation_interval_is_the_set_of_shifts_its_test_accepts():
+    """Its ends bracket exactly the shifts not rejected (checked at the truth on 60 draws, and just inside and
+    outside each end); no interval from one run a side or without spread."""
+    rng = np.random.default_rng(3)
+    for _ in range(60):
+        x, y = rng.lognormal(0.0, 1.0, 10), rng.lognormal(0.0, 1.0, 10)
+        e = stats.permutation_interval(x, y)
+        assert e.low < x.mean() - y.mean() < e.high
+        assert (e.low <= 0.0 <= e.high) == (stats.permutation_p(x, y, 0.0) > 0.05)
+        width = e.high - e.low
+        for end, inward in ((e.low, 1.0), (e.high, -1.0)):
+            assert stats.permutation_p(x, y, end + inward * 1e-3 * width) > 0.05
+            assert stats.permutation_p(x, y, end - inward * 1e-3 * width) <= 0.05
+    assert stats.permutation_interval(np.ones(1), np.ones(3)).fmt() == "0.00 [n/a (1 seed a side)]"
+    assert stats.permutation_interval(np.ones(4), np.ones(4)).fmt() == "0.00 [n/a (no spread)]"
+    assert stats.permutation_interval(np.arange(3.0), np.arange(3.0)).fmt() == "0.00 [n/a (3 v 3 runs: too few)]"
+
+
 @pytest.mark.parametrize("n,m", [(5, 5), (10, 10), (5, 10)])
 def test_the_probability_of_improvement_interval_covers_the_truth_and_is_never_zero_wide(n, m):
     """X ~ N(d, 1), Y ~ N(0, 1): P(X > Y) = Phi(d / sqrt(2)), at truths from 0.5 to 0.96 (rank-based,
