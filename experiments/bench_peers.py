@@ -234,8 +234,7 @@ def summary_lines(rows: list[dict]) -> list[str]:
         mine = [r for r in rows if (r["env"], r["agent"]) == (env, agent)]
         ends = finals(mine)
         returns = np.array([r["eval_return"] for r in ends], np.float64)
-        final = f"{returns[0]:.1f}" if len(ends) == 1 else f"{stats.median(returns)}; mean {returns.mean():.1f}"
-        lines.append(f"| {env} | {agent} | {len(ends)} | {final} | {max(r['eval_return'] for r in mine):.1f} | "
+        lines.append(f"| {env} | {agent} | {len(ends)} | {stats.median_and_mean(returns)} | {max(r['eval_return'] for r in mine):.1f} | "
                      f"{round(sum(r['env_steps'] for r in ends) / len(ends)):,} | "
                      f"{sum(r['seconds'] for r in ends) / len(ends):.0f} |")
     return lines

@@ -184,9 +184,8 @@ def over_seeds(returns, where: str = "", count: bool = True) -> str:
     NaN returns (diverged seeds) are left out, and listed by dropped_lines."""
     returns = np.asarray(returns, np.float64)
     returns = returns[np.isfinite(returns)]
-    if len(returns) < 2:
-        return (f"{float(returns[0]):.1f}" if len(returns) else "n/a") + f" (1 seed{where})" * count
-    return f"{stats.median(returns)}; mean {returns.mean():.1f}" + f" ({len(returns)} seeds{where})" * count
+    seeds = f"{len(returns)} seed" + "s" * (len(returns) != 1)
+    return stats.median_and_mean(returns) + f" ({seeds}{where})" * count
 
 
 def measured_table(curves: dict[str, list], peers: dict[str, dict[str, list[dict]]]) -> list[str]:

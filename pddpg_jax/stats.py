@@ -408,6 +408,16 @@ def median(scores, level: float = LEVEL) -> Estimate:
     return Estimate(value, float(low), float(high), note) if n >= 2 else Estimate(value, -np.inf, np.inf, "1 seed")
 
 
+def median_and_mean(returns) -> str:
+    """How the reports give a score over seeds: 'median [95% CI]; mean m' (the median's order-statistic
+    interval covers on bimodal returns where a mean's t interval does not); one seed: its return alone;
+    none: 'n/a'."""
+    returns = np.asarray(returns, np.float64)
+    if len(returns) < 2:
+        return f"{float(returns[0]):.1f}" if len(returns) else "n/a"
+    return f"{median(returns)}; mean {returns.mean():.1f}"
+
+
 def order_coverage(n: int, k: int) -> float:
     """P(x_(k) <= median <= x_(n+1-k)) for n continuous draws (k counted from 1): 1 - 2 Binom(k - 1; n, 1/2)."""
     from scipy.stats import binom
