@@ -179,7 +179,7 @@ def _check_noise_options(overrides: Sequence[str], kind: str) -> None:
 
 
 # Options that only prioritized replay reads: given with i.i.d. uniform replay (algo=ddpg) they would do nothing.
-PRIORITIZED_ONLY = ("alpha", "beta0", "eps")
+PRIORITIZED_ONLY = ("alpha", "beta0", "eps", "weights_max")
 
 
 def _check_replay_options(overrides: Sequence[str], algo: str, prioritized: bool) -> None:

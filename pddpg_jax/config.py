@@ -33,6 +33,7 @@ ACTIVATIONS = tuple(networks.ACTIVATIONS)
 MATMUL_PRECISIONS = {"default": None, "float32": "float32", "tensorfloat32": "tensorfloat32",
                      "bfloat16": "BF16_BF16_F32"}
 REPLAY_METHODS = replay.METHODS
+WEIGHTS_MAX = replay.WEIGHTS_MAX
 INITIALIZERS = tuple(networks.INITIALIZERS)  # agent.initializers
 ADAPT_BATCHES = ("train", "uniform")  # noise.adapt_batch
 INT32_MAX = 2**31 - 1  # counters (env steps, updates) are int32 on the device
@@ -93,6 +94,8 @@ class ReplayConfig:
     alpha: float = knob(0.6, "prioritization exponent; 0 is stratified uniform with unit weights", traced=True)
     beta0: float = knob(0.4, "initial IS-weight exponent, annealed linearly to 1 at the last update", traced=True)
     eps: float = knob(1e-6, "priority = |td| + eps")
+    weights_max: str = knob("buffer", "IS weights over the largest: buffer (any stored item's, from the smallest "
+                                      "priority: deepq's) | batch (the batch's own)")
     method: str = knob("cumsum", "cumsum (prefix sums over the buffer, faster on an H100 at large batches) | blocks "
                                  "(per-block sums kept: for small batches and many vmapped runs)")
     final_obs_every: int = knob(10, "each obs is stored once (next_obs is read from the env's next transition); the "
@@ -385,6 +388,7 @@ def validate(cfg: Config) -> None:
     _check(0 <= r.beta0 <= 1, f"replay.beta0={r.beta0} must be in [0, 1]")
     _check(r.eps > 0, f"replay.eps={r.eps} must be > 0")
     _one_of("replay.method", r.method, REPLAY_METHODS)
+    _one_of("replay.weights_max", r.weights_max, WEIGHTS_MAX)
     _check(r.final_obs_every >= 1, f"replay.final_obs_every={r.final_obs_every} must be >= 1")
     _one_of("agent.activation", a.activation, ACTIVATIONS)
     _check(len(a.actor_hidden) > 0 and min(a.actor_hidden) > 0, f"agent.actor_hidden={list(a.actor_hidden)} needs positive sizes")

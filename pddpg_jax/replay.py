@@ -110,6 +110,13 @@ from pddpg_jax import obs_once, sum_tree
 # Slot indices are int32; the blocks cover capacity rounded up to a power of two (sum_tree.num_leaves).
 MAX_CAPACITY = 2**30
 METHODS = ("cumsum", "blocks")
+# What the IS weights are normalised by: the largest any stored item could get, from the buffer's smallest
+# priority (deepq's PrioritizedReplayBuffer: (p_i / p_min)^-beta), or the batch's own largest (each batch's
+# largest weight is 1, as in Dopamine's and many others' PER). With eps = 1e-6 one stored item whose |TD| is
+# near 0 makes the buffer's p_min tiny and every other weight with it: a preset=paper run's batches averaged
+# weights of 0.1 at the start and 0.0007 by its end (gymnax Pendulum, docs/paper.md), which leaves the TD
+# term far below a critic L2 term that the weights do not scale.
+WEIGHTS_MAX = ("buffer", "batch")
 # With a stride, one kept-apart next_obs per this many slots (obs_once.rows_for) unless told otherwise.
 DEFAULT_FINAL_OBS_EVERY = 10
 
@@ -192,6 +199,11 @@ def _check_eps(eps) -> None:
 def _check_method(method) -> None:
     if method not in METHODS:
         raise ValueError(f"method must be one of {METHODS}, got {method!r}")
+
+
+def _check_weights_max(weights_max) -> None:
+    if weights_max not in WEIGHTS_MAX:
+        raise ValueError(f"weights_max must be one of {WEIGHTS_MAX}, got {weights_max!r}")
 
 
 def _check_layout(capacity: int, stride, final_rows) -> None:
@@ -521,8 +533,10 @@ def _blocks_index(capacity: int) -> _PriorityIndex:
 _INDEXES = {"cumsum": _cumsum_index, "blocks": _blocks_index}
 
 
-def _proportional_draw(index: _PriorityIndex, capacity: int, state, key, batch_size: int, beta):
-    """(slots, IS weights) of a stratified proportional batch."""
+def _proportional_draw(index: _PriorityIndex, capacity: int, state, key, batch_size: int, beta,
+                       weights_max: str = "buffer"):
+    """(slots, IS weights) of a stratified proportional batch, the weights normalised by weights_max's
+    largest (WEIGHTS_MAX)."""
     _check_batch_size(batch_size, capacity)
     _check_unit_interval("beta", beta)
     # Clamp only matters for an empty buffer, where sampling is meaningless;
@@ -534,7 +548,7 @@ def _proportional_draw(index: _PriorityIndex, capacity: int, state, key, batch_s
         slots, leaves = index.drawn_leaves(state.priorities, key, batch_size)
         slots = jnp.clip(slots, 0, capacity - 1)
     # Stored items are exactly the positive leaves, since eps > 0.
-    min_leaf = index.min_leaf(state.priorities)
+    min_leaf = index.min_leaf(state.priorities) if weights_max == "buffer" else jnp.min(leaves)
     # (N P_i)^-beta / (N P_min)^-beta == (leaf_i / leaf_min)^-beta: N and the
     # total cancel, and the ratio is exactly 1 when all leaves are equal.
     weights = (leaves / min_leaf) ** (-jnp.asarray(beta, jnp.float32))
@@ -559,7 +573,7 @@ def uniform_slots(state: UniformState | PrioritizedState, key: jax.Array, batch_
 
 def prioritized(
     capacity: int, alpha=0.6, eps=1e-6, method: str = "cumsum", stride: int | None = None,
-    final_rows: int | None = None,
+    final_rows: int | None = None, weights_max: str = "buffer",
 ) -> ReplayBuffer:
     """Proportional prioritized replay (see the module docstring).
 
@@ -571,12 +585,15 @@ def prioritized(
         beside the leaves: for small batches and many vmapped runs), both in two levels (blocks, then a slot within the block; module
         docstring).
       stride, final_rows: the storage's layout (``_check_layout``; module docstring).
+      weights_max: "buffer" (the IS weights over the largest any stored item could get, deepq's) or
+        "batch" (over the batch's largest): WEIGHTS_MAX.
     """
     capacity = _check_capacity(capacity)
     _check_layout(capacity, stride, final_rows)
     _check_unit_interval("alpha", alpha)
     _check_eps(eps)
     _check_method(method)
+    _check_weights_max(weights_max)
     index = _INDEXES[method](capacity)
 
     def init(example_transition: PyTree) -> PrioritizedState:
@@ -603,7 +620,7 @@ def prioritized(
         )
 
     def sample(state: PrioritizedState, key: jax.Array, batch_size: int, beta):
-        slots, weights = _proportional_draw(index, capacity, state, key, batch_size, beta)
+        slots, weights = _proportional_draw(index, capacity, state, key, batch_size, beta, weights_max)
         return _gather(state, slots), slots, weights
 
     def update(state: PrioritizedState, indices: jax.Array, td_errors: jax.Array):

@@ -93,7 +93,8 @@ def make_buffer(cfg: Config, hp: Hyperparams) -> replay.ReplayBuffer:
     r, layout = cfg.replay, buffer_layout(cfg)
     if not r.prioritized:
         return replay.uniform(capacity=r.capacity, **layout)
-    return replay.prioritized(capacity=r.capacity, alpha=hp.alpha, eps=r.eps, method=r.method, **layout)
+    return replay.prioritized(capacity=r.capacity, alpha=hp.alpha, eps=r.eps, method=r.method,
+                              weights_max=r.weights_max, **layout)
 
 
 def _each_split(runs, key, n: int) -> tuple:

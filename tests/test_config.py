@@ -51,6 +51,7 @@ def test_every_noise_kind_trains_the_same_networks():
     (dict(env={"name": "fast", "solver_iterations": 1}), "env.solver_iterations / env.ls_iterations set the MJX solver"),
     (dict(env={"name": "ant", "ls_iterations": -1}), r"env.ls_iterations=-1 must be >= 0"),
     (dict(env={"reset": "last"}), "env.reset='last' is not valid; valid: fresh, ahead"),
+    (dict(replay={"weights_max": "max"}), "replay.weights_max='max' is not valid; valid: buffer, batch"),
     (dict(agent={"critic_action_layer": 2}), r"agent.critic_action_layer=2 must be in \[0, 1\]"),
     (dict(train={"total_steps": 5000}), "train.learning_starts=100000 must be < train.total_steps=5000"),
 ])

@@ -203,6 +203,28 @@ def test_probabilities_and_weights_match_float64_reference(method):
 
 
 @pytest.mark.parametrize("method", METHODS)
+def test_batch_normalised_weights_are_over_the_batchs_largest(method):
+    """weights_max="batch": (N P_i)^-beta over the batch's largest, so each batch's largest weight is 1; and a
+    stored item of near-zero priority that no batch draws (the buffer's p_min) shrinks every "buffer" weight
+    but no "batch" one: the difference between deepq's PER and the batch-normalised kind."""
+    capacity, stored, beta = 64, 20, 0.7
+    buf = replay.prioritized(capacity, alpha=0.6, eps=1e-6, method=method, weights_max="batch")
+    state, td = filled_state(buf, stored, seed=3)
+    probs = reference_probabilities(td, 0.6, 1e-6, capacity)
+    _, indices, weights = jax.jit(buf.sample, static_argnums=2)(state, jax.random.key(7), 16, np.float32(beta))
+    w = (stored * probs[np.asarray(indices)]) ** (-beta)
+    np.testing.assert_allclose(weights, w / w.max(), rtol=2e-6)
+    assert np.max(weights) == 1.0
+
+    buffer_wide = replay.prioritized(capacity, alpha=0.6, eps=1e-6, method=method)
+    tiny = lambda b: b.update(filled_state(b, stored, seed=3)[0], np.array([0]), np.array([0.0]))  # slot 0: |TD| 0
+    for b, lowest in ((buffer_wide, 1e-2), (buf, 0.2)):
+        _, slots, weights = draw_many(b, tiny(b), num_batches=20, batch_size=8, beta=1.0)
+        weights = np.asarray(weights)[np.asarray(slots) != 0]
+        assert (weights.max() < lowest) == (b is buffer_wide), (lowest, weights.max())
+
+
+@pytest.mark.parametrize("method", METHODS)
 def test_weight_is_one_for_min_priority_item(method):
     # Every slot sampled: the weight of the smallest-priority slot must be exactly 1.
     buf = jitted_buffer(method, 8)
@@ -466,6 +488,7 @@ def _bad_add(kind, transitions, capacity=8):
         (lambda: replay.prioritized(8, eps=0.0), r"eps must be in \(0, inf\), got 0\.0"),
         (lambda: replay.prioritized(8, eps=-1e-6), r"eps must be in \(0, inf\), got -1e-06"),
         (lambda: replay.prioritized(8, method="heap"), r"method must be one of \('cumsum', 'blocks'\), got 'heap'"),
+        (lambda: replay.prioritized(8, weights_max="max"), r"weights_max must be one of \('buffer', 'batch'\), got 'max'"),
     ],
 )
 def test_constructor_errors(make, match):
