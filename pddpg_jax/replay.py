@@ -112,10 +112,8 @@ MAX_CAPACITY = 2**30
 METHODS = ("cumsum", "blocks")
 # What the IS weights are normalised by: the largest any stored item could get, from the buffer's smallest
 # priority (deepq's PrioritizedReplayBuffer: (p_i / p_min)^-beta), or the batch's own largest (each batch's
-# largest weight is 1, as in Dopamine's and many others' PER). With eps = 1e-6 one stored item whose |TD| is
-# near 0 makes the buffer's p_min tiny and every other weight with it: a preset=paper run's batches averaged
-# weights of 0.1 at the start and 0.0007 by its end (gymnax Pendulum, docs/paper.md), which leaves the TD
-# term far below a critic L2 term that the weights do not scale.
+# largest weight is 1, as in Dopamine's PER). The first lets one stored item of near-zero |TD| shrink every
+# weight, and the TD loss with them, against terms the weights do not scale (a critic L2: docs/paper.md).
 WEIGHTS_MAX = ("buffer", "batch")
 # With a stride, one kept-apart next_obs per this many slots (obs_once.rows_for) unless told otherwise.
 DEFAULT_FINAL_OBS_EVERY = 10
