@@ -26,7 +26,7 @@ if os.environ.get("PDDPG_TEST_COMPILE_LOG"):
         lambda event, seconds, **_: _spent.__setitem__(event, _spent.get(event, 0.0) + seconds))
 
     def pytest_runtest_logreport(report):
-        if report.when == "teardown":
+        if report.when == "teardown" and _spent:  # (xdist's controller gets every report too: its _spent is empty)
             with open(os.environ["PDDPG_TEST_COMPILE_LOG"], "a") as f:
                 f.write(json.dumps({"test": report.nodeid, **{k.rsplit("/", 1)[-1]: v for k, v in _spent.items()}}) + "\n")
             _spent.clear()

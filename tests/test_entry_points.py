@@ -101,7 +101,7 @@ def test_the_library_never_imports_a_command():
 # What an entry point needs besides options (a required argument), so that the bad option is all that is wrong.
 NEEDS = {"pddpg_jax.evaluate": ["some_run_dir"], "pddpg_jax.render": ["some_run_dir"], "pddpg_jax.plot": ["some_run_dir"],
          "bench_peers.py": ["--out", "x"], "paper.py": ["--out", "x"], "paper_report.py": ["x"], "paper_unpack.py": ["x"],
-         "laptop_report.py": ["x"], "dmc_report.py": ["x"]}
+         "laptop_report.py": ["x"], "dmc_report.py": ["x"], "suite_compile.py": ["x"]}
 
 
 def test_a_bad_option_is_one_line_and_exit_2_at_every_entry_point():
