@@ -27,7 +27,8 @@
 #   profile_tasks   profile_grid's chunk and evaluation alone (no parts, --repeats 2) for each of PROFILE_TASKS at
 #                   PROFILE_TASKS_NUM_ENVS (200) envs a run, PROFILE_TASK_SECONDS (110) each: $OUT/profile_<task>.md
 #   paper           PAPER_TASKS' grids under preset=paper (PAPER_SEEDS, default 10), each packed as $OUT/paper_<task>.tar.xz,
-#                   and its compiled programs as paper_cache_<task>.tar.xz beside PACK (PAPER_CACHE=<one, carried>: loaded)
+#                   and its compiled programs as paper_cache_<task>.tar.xz beside PACK (PAPER_CACHE=<one, carried>: loaded);
+#                   PAPER_ARGS: more paper.py arguments; PAPER_TAG=<word>: names paper_<task>_<word> (other options' grids)
 #   fused  ~3 min   bench_fused: the experimental Pallas update beside XLA's at the MJX default and paper-grid shapes
 #   dmc_peers       bench_peers on DMC: Brax's SAC and PPO with Playground's configs, 3 seeds (DMC_PEERS_SEEDS), at the env
 #                   steps our committed runs reached (DMC_PEERS="task:steps ...", default walker_walk:627200
@@ -147,7 +148,10 @@ part() {
            # a task run again on the same kind of card with PAPER_CACHE=<that file, carried> loads them instead of
            # compiling (the start before its first chunk took 58-78 s, most of it compiling).
            local task seconds=${PAPER_SECONDS:-480} dir name cache
-           for task in ${PAPER_TASKS:?"PAPER_TASKS=task ..."}; do name=${task//\//_} dir=/tmp/paper/$name; rm -rf "$dir"
+           # PAPER_TAG=<word>: the names take _<word> after the task's (paper_hopper_batch.tar.xz), so that grids of one
+           # task under other options (PAPER_ARGS) can share a call; paper_unpack.py --into keeps them apart.
+           for task in ${PAPER_TASKS:?"PAPER_TASKS=task ..."}; do name=${task//\//_}${PAPER_TAG:+_$PAPER_TAG} dir=/tmp/paper/$name
+             rm -rf "$dir"
              cache=/tmp/paper_cache/$name; rm -rf "$cache"; mkdir -p "$cache"
              [[ -n ${PAPER_CACHE:-} && -f $PAPER_CACHE ]] && tar xJf "$PAPER_CACHE" -C "$cache"
              local cmd="python3 experiments/paper.py env=$task ${PAPER_ARGS:-} --seeds ${PAPER_SEEDS:-10} --out $dir --quiet --no-checkpoints --seconds $((seconds - 25))"
