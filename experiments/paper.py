@@ -180,7 +180,9 @@ class Experiment:
             for _, _, where, _ in runs:
                 rundir.record_session(where)
             print(f"resuming from env step {step:,}", flush=True)
-        print(f"{len(names)} variants x {len(self.seeds)} seeds of {cfg.env.name} in one program ({len(runs)} runs), "
+        count = lambda n, what: f"{n} {what}" + "s" * (n != 1)
+        print(f"{count(len(names), 'variant')} x {count(len(self.seeds), 'seed')} of {cfg.env.name} in one program "
+              f"({len(runs)} runs), "
               f"{cfg.num_chunks} chunks of {steps_per_chunk:,} env steps per run; ready after "
               f"{time.perf_counter() - self.started:.0f} s (tracing, compiling, the first state)", flush=True)
         progress = Progress(cfg.num_chunks * steps_per_chunk, start * steps_per_chunk, quiet=self.quiet,
