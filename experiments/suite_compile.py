@@ -35,7 +35,7 @@ def main(argv=None) -> int:
     except ValueError as e:
         print(f"error: {args.log} is not a PDDPG_TEST_COMPILE_LOG file (one JSON object a line): {e}", file=sys.stderr)
         return 2
-    spent = collections.defaultdict(lambda: collections.Counter())
+    spent = collections.defaultdict(collections.Counter)
     for row in rows:
         spent[row["test"].split("::")[0]].update({k: row.get(k, 0.0) for k in PARTS})
     took = collections.Counter()
@@ -48,9 +48,7 @@ def main(argv=None) -> int:
     for f in order:
         s = spent[f]
         print(f"| {f} | {took[f]:.0f} | " + " | ".join(f"{s[k]:.0f}" for k in PARTS) + " |")
-    total = collections.Counter()
-    for s in spent.values():
-        total.update(s)
+    total = sum(spent.values(), collections.Counter())
     print(f"| all | {sum(took.values()):.0f} | " + " | ".join(f"{total[k]:.0f}" for k in PARTS) + " |")
     return 0
 

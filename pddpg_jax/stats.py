@@ -37,6 +37,8 @@ family, and the partial-conjunction test of "at least u of n". The point estimat
 from __future__ import annotations
 
 import functools
+import itertools
+import math
 from typing import Callable, NamedTuple, Sequence
 
 import numpy as np
@@ -240,8 +242,6 @@ def _splits(n: int, m: int, splits: int = SPLITS, seed: int = 0) -> np.ndarray:
     """Index arrays (splits, n + m) that deal n + m pooled runs into an X of n (first) and a Y of m:
     every split where there are at most `splits` of them (an exact test: 252 at 5 v 5), else the
     observed one first and `splits` - 1 random ones."""
-    import itertools
-    import math
     if math.comb(n + m, n) <= splits:
         out = [list(c) + [i for i in range(n + m) if i not in c] for c in itertools.combinations(range(n + m), n)]
         return np.asarray(out)  # the first is the observed split
